@@ -1,0 +1,8 @@
+"""lap-warp: batched MuJoCo Warp legged locomotion with latent action priors."""
+
+import warp as wp
+
+# Kernel compilation is reported once by the front ends, not per module.
+wp.config.quiet = True
+
+__version__ = "0.1.0"

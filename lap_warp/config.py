@@ -1,0 +1,152 @@
+"""Typed, nested configuration: dataclasses loaded and overridden from YAML and
+``--set key.path=value`` strings, with errors that list what is valid."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from lap_warp.errors import LapWarpError
+
+
+def to_dict(cfg: Any) -> dict:
+    """A plain nested dict of a dataclass config (for saving and logging)."""
+    return dataclasses.asdict(cfg)
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def _describe(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _coerce(value: Any, tp: Any, path: str) -> Any:
+    """Check ``value`` against the annotation ``tp``; convert where lossless."""
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        options = typing.get_args(tp)
+        if value is None and type(None) in options:
+            return None
+        errors = []
+        for option in options:
+            if option is type(None):
+                continue
+            try:
+                return _coerce(value, option, path)
+            except LapWarpError as e:
+                errors.append(str(e))
+        raise LapWarpError(f"{path}: {value!r} is not a valid {_describe(tp)}")
+    if origin is typing.Literal:
+        if value not in typing.get_args(tp):
+            raise LapWarpError(f"{path}: {value!r} is not one of {list(typing.get_args(tp))}")
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise LapWarpError(f"{path}: expected a list for {_describe(tp)}, got {value!r}")
+        args = typing.get_args(tp)
+        if origin is tuple and args and args[-1] is not Ellipsis and len(args) != len(value):
+            raise LapWarpError(f"{path}: expected {len(args)} items, got {len(value)}")
+        item_types = [args[0]] * len(value) if (origin is list or (args and args[-1] is Ellipsis)) else args
+        items = [_coerce(v, t, f"{path}[{i}]") for i, (v, t) in enumerate(zip(value, item_types))]
+        return origin(items)
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise LapWarpError(f"{path}: expected a mapping, got {value!r}")
+        key_t, val_t = typing.get_args(tp) or (Any, Any)
+        return {_coerce(k, key_t, path): _coerce(v, val_t, f"{path}.{k}") for k, v in value.items()}
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, dict):
+            raise LapWarpError(f"{path}: expected a mapping of {_describe(tp)} fields, got {value!r}")
+        return merge(tp(), value, path)
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        raise LapWarpError(f"{path}: expected true or false, got {value!r}")
+    if tp is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        raise LapWarpError(f"{path}: expected a number, got {value!r}")
+    if tp is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise LapWarpError(f"{path}: expected an integer, got {value!r}")
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        raise LapWarpError(f"{path}: expected a string, got {value!r}")
+    return value
+
+
+def merge(cfg: Any, updates: dict, path: str = "") -> Any:
+    """A copy of the dataclass ``cfg`` with the nested ``updates`` applied.
+
+    Dict-typed fields (reward weights) take new keys; dataclass fields reject
+    unknown keys with the list of valid ones.
+    """
+    cfg = copy.deepcopy(cfg)
+    types_ = _field_types(type(cfg))
+    for key, value in updates.items():
+        where = f"{path}.{key}" if path else key
+        if key not in types_:
+            raise LapWarpError(f"unknown config key '{where}'; valid keys here: {sorted(types_)}")
+        tp = types_[key]
+        current = getattr(cfg, key)
+        if dataclasses.is_dataclass(current) and isinstance(value, dict):
+            setattr(cfg, key, merge(current, value, where))
+        elif isinstance(current, dict) and isinstance(value, dict):
+            merged = dict(current)
+            merged.update(_coerce(value, tp, where))
+            setattr(cfg, key, merged)
+        else:
+            setattr(cfg, key, _coerce(value, tp, where))
+    return cfg
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``["a.b=1", "c=[1, 2]"]`` -> ``{"a": {"b": 1}, "c": [1, 2]}`` (values parsed as YAML)."""
+    out: dict = {}
+    for item in items:
+        if "=" not in item:
+            raise LapWarpError(f"bad override '{item}': expected key.path=value")
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        if not key or any(not part for part in key.split(".")):
+            raise LapWarpError(f"bad override '{item}': empty key")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else ""
+        except yaml.YAMLError as e:
+            raise LapWarpError(f"bad override '{item}': value is not valid YAML ({e})") from None
+        node = out
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise LapWarpError(f"bad override '{item}': '{part}' is set twice")
+        node[parts[-1]] = value
+    return out
+
+
+def load_yaml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise LapWarpError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise LapWarpError(f"config file {path} is not valid YAML: {e}") from None
+    if not isinstance(data, dict):
+        raise LapWarpError(f"config file {path} must hold a mapping at the top level")
+    return data

@@ -1,0 +1,262 @@
+"""Batched MuJoCo Warp simulation of N worlds of one MJCF model.
+
+The task reads and writes the simulation only through zero-copy torch views
+(``Sim.qpos``, ``Sim.ctrl``, ...): writes land in the Warp arrays in place.
+On a CUDA device the ``decimation`` physics sub-steps of one control step are
+captured once as a CUDA graph and replayed; torch and Warp share one stream,
+so nothing in a step waits on the host.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import mujoco
+import mujoco_warp as mjw
+import numpy as np
+import torch
+import warp as wp
+
+from lap_warp.errors import LapWarpError
+
+# Overflow bits that mean a capacity set at start-up was too small.
+_CAPACITY_BITS = {
+    int(mjw.OverflowType.NEFC): "constraint rows per world (sim.njmax)",
+    int(mjw.OverflowType.NJMAX_NNZ): "constraint Jacobian non-zeros (sim.njmax)",
+    int(mjw.OverflowType.BROADPHASE): "contact candidates (sim.nconmax)",
+    int(mjw.OverflowType.NARROWPHASE): "contacts (sim.nconmax)",
+}
+
+# Most contacts one geom of each type makes with a plane (generous: mujoco's
+# plane-box and plane-cylinder routines return at most 4 each).
+_PLANE_CONTACTS = {
+    mujoco.mjtGeom.mjGEOM_SPHERE: 1,
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: 1,
+    mujoco.mjtGeom.mjGEOM_CAPSULE: 2,
+    mujoco.mjtGeom.mjGEOM_CYLINDER: 4,
+    mujoco.mjtGeom.mjGEOM_BOX: 4,
+}
+
+
+@dataclass
+class SimCfg:
+    """Physics settings; the model file gives the rest."""
+
+    timestep: float = 0.002  # physics sub-step (s)
+    decimation: int = 5  # sub-steps per control step: 0.002 x 5 = 100 Hz control
+    cone: Literal["elliptic", "pyramidal"] = "elliptic"
+    impratio: float = 100.0
+    iterations: int = 10  # solver iterations
+    ls_iterations: int = 20  # line-search iterations
+    nconmax: int | None = None  # contacts per world; None: sized from the model
+    njmax: int | None = None  # constraint rows per world; None: sized from the model
+    capacity_headroom: float = 1.25  # factor on the sizes derived from the model
+    cuda_graph: bool = True  # capture the sub-steps as a CUDA graph (CUDA devices only)
+
+
+def plane_contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
+    """Upper bounds (contacts, constraint rows) per world for a model whose
+    only collisions are its geoms against planes: every geom touching at once.
+    """
+    planes = [g for g in range(mjm.ngeom) if mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
+    ncon = nrows = 0
+    elliptic = mjm.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    for g in range(mjm.ngeom):
+        if mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        for p in planes:
+            collides = (mjm.geom_contype[g] & mjm.geom_conaffinity[p]) or (
+                mjm.geom_contype[p] & mjm.geom_conaffinity[g]
+            )
+            if not collides:
+                continue
+            n = _PLANE_CONTACTS.get(int(mjm.geom_type[g]), 8)
+            if mjm.geom_priority[g] == mjm.geom_priority[p]:
+                condim = max(int(mjm.geom_condim[g]), int(mjm.geom_condim[p]))
+            else:  # the geom of higher priority sets condim
+                condim = int(mjm.geom_condim[g] if mjm.geom_priority[g] > mjm.geom_priority[p] else mjm.geom_condim[p])
+            rows = condim if elliptic or condim == 1 else 2 * (condim - 1)
+            ncon += n
+            nrows += n * rows
+    # Non-contact rows: dof friction loss, joint limits (one side at a time), equalities.
+    nrows += int(np.count_nonzero(mjm.dof_frictionloss > 0))
+    nrows += int(np.count_nonzero(mjm.jnt_limited))
+    nrows += 6 * mjm.neq
+    return ncon, nrows
+
+
+class Sim:
+    """N worlds of one model on one Warp device.
+
+    Attributes (torch views of the Warp data, shapes with N = num_worlds):
+      qpos [N, nq], qvel [N, nv], ctrl [N, nu], act [N, na], qacc_warmstart [N, nv],
+      xpos_w [N, nbody, 3], xquat_w [N, nbody, 4] (w, x, y, z),
+      cvel [N, nbody, 6] (com-based, rot:lin), sensordata [N, nsensordata],
+      qfrc_actuator [N, nv], time [N].
+    """
+
+    def __init__(self, model: str | Path | mujoco.MjModel, num_worlds: int, device: str, cfg: SimCfg | None = None):
+        self.cfg = cfg = cfg or SimCfg()
+        if num_worlds < 1:
+            raise LapWarpError(f"num_worlds must be >= 1, got {num_worlds}")
+        if cfg.decimation < 1:
+            raise LapWarpError(f"sim.decimation must be >= 1, got {cfg.decimation}")
+        self.mjm = self._load(model)
+        self._apply_options(self.mjm, cfg)
+        self.num_worlds = num_worlds
+        self.device = device
+        self.wp_device = wp.get_device(device)
+        self.torch_device = torch.device(device)
+
+        bound_con, bound_rows = plane_contact_bound(self.mjm)
+        self.nconmax = cfg.nconmax or max(8, int(np.ceil(bound_con * cfg.capacity_headroom)))
+        self.njmax = cfg.njmax or max(16, int(np.ceil(bound_rows * cfg.capacity_headroom)))
+
+        with wp.ScopedDevice(self.wp_device):
+            self.model = mjw.put_model(self.mjm)
+            # Overflows are reported by check_capacity with the setting to raise, not printed by kernels.
+            self.model.opt.warn_overflow = 0
+            self.data = mjw.make_data(self.mjm, nworld=num_worlds, nconmax=self.nconmax, njmax=self.njmax)
+            self._make_views()
+        self._graph = None
+        self.use_graph = self.wp_device.is_cuda and cfg.cuda_graph
+        # Default state of every world: the model's first keyframe, or qpos0.
+        mjd = mujoco.MjData(self.mjm)
+        if self.mjm.nkey > 0:
+            mujoco.mj_resetDataKeyframe(self.mjm, mjd, 0)
+        self.default_qpos = torch.tensor(mjd.qpos, dtype=torch.float32, device=self.torch_device)
+        self.default_qvel = torch.zeros(self.mjm.nv, dtype=torch.float32, device=self.torch_device)
+
+    # ----------------------------------------------------------------- set-up
+    @staticmethod
+    def _load(model) -> mujoco.MjModel:
+        if isinstance(model, mujoco.MjModel):
+            return model
+        path = Path(model)
+        if not path.is_file():
+            raise LapWarpError(f"model file not found: {path}")
+        try:
+            return mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as e:
+            raise LapWarpError(f"could not load model {path}: {e}") from None
+
+    @staticmethod
+    def _apply_options(mjm: mujoco.MjModel, cfg: SimCfg) -> None:
+        mjm.opt.timestep = cfg.timestep
+        mjm.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if cfg.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+        mjm.opt.impratio = cfg.impratio
+        mjm.opt.iterations = cfg.iterations
+        mjm.opt.ls_iterations = cfg.ls_iterations
+
+    def _make_views(self) -> None:
+        d = self.data
+        t = wp.to_torch
+        self.qpos = t(d.qpos)
+        self.qvel = t(d.qvel)
+        self.ctrl = t(d.ctrl)
+        self.act = t(d.act)
+        self.qacc_warmstart = t(d.qacc_warmstart)
+        self.xpos_w = t(d.xpos)
+        self.xquat_w = t(d.xquat)
+        self.cvel = t(d.cvel)
+        self.sensordata = t(d.sensordata)
+        self.qfrc_actuator = t(d.qfrc_actuator)
+        self.time = t(d.time)
+        self.nefc = t(d.nefc)
+        self.nacon = t(d.nacon)
+        self.overflow = t(d.overflow)
+
+    # ------------------------------------------------------------------ names
+    def body_id(self, name: str) -> int:
+        return self._id(mujoco.mjtObj.mjOBJ_BODY, name, "body")
+
+    def sensor_slice(self, name: str) -> slice:
+        i = self._id(mujoco.mjtObj.mjOBJ_SENSOR, name, "sensor")
+        adr = int(self.mjm.sensor_adr[i])
+        return slice(adr, adr + int(self.mjm.sensor_dim[i]))
+
+    def joint_qpos_ids(self, names) -> list[int]:
+        return [int(self.mjm.jnt_qposadr[self._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint")]) for n in names]
+
+    def joint_dof_ids(self, names) -> list[int]:
+        return [int(self.mjm.jnt_dofadr[self._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint")]) for n in names]
+
+    def names(self, obj: mujoco.mjtObj, count: int) -> list[str]:
+        return [mujoco.mj_id2name(self.mjm, obj, i) for i in range(count)]
+
+    def _id(self, obj, name: str, kind: str) -> int:
+        i = mujoco.mj_name2id(self.mjm, obj, name)
+        if i < 0:
+            raise LapWarpError(f"model has no {kind} named '{name}'")
+        return i
+
+    # ---------------------------------------------------------------- physics
+    def _substeps(self) -> None:
+        for _ in range(self.cfg.decimation):
+            mjw.step(self.model, self.data)
+
+    def step(self) -> None:
+        """One control step: ``decimation`` physics sub-steps with the current ctrl."""
+        with wp.ScopedDevice(self.wp_device):
+            if not self.use_graph:
+                self._substeps()
+                return
+            if self._graph is None:
+                with wp.ScopedCapture() as capture:
+                    self._substeps()
+                self._graph = capture.graph
+            wp.capture_launch(self._graph)
+
+    def forward(self) -> None:
+        """Recompute every derived quantity from qpos / qvel (all worlds; a
+        world whose state did not change gets the same values again)."""
+        with wp.ScopedDevice(self.wp_device):
+            mjw.forward(self.model, self.data)
+
+    def reset(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Set the worlds where ``mask`` [N] is true to (qpos [N, nq], qvel [N, nv]).
+
+        Controls, actuator states, warm starts and time of those worlds are
+        cleared; the other worlds are left as they are. Runs on the device
+        (no host sync), then a forward pass refreshes the derived quantities.
+        """
+        m = mask.view(-1, 1)
+        self.qpos.copy_(torch.where(m, qpos, self.qpos))
+        self.qvel.copy_(torch.where(m, qvel, self.qvel))
+        self.ctrl.masked_fill_(m, 0.0)
+        self.qacc_warmstart.masked_fill_(m, 0.0)
+        if self.act.shape[1]:
+            self.act.masked_fill_(m, 0.0)
+        self.time.masked_fill_(mask, 0.0)
+        self.forward()
+
+    # ---------------------------------------------------------------- checks
+    def check_capacity(self) -> None:
+        """Raise if any world overflowed a contact or constraint capacity
+        since start-up (reads one small array from the device)."""
+        flags = int(np.bitwise_or.reduce(self.overflow.cpu().numpy())) if self.num_worlds else 0
+        hit = [what for bit, what in _CAPACITY_BITS.items() if flags & bit]
+        if hit:
+            raise LapWarpError(
+                "simulation capacity exceeded: "
+                + "; ".join(hit)
+                + f". Current sim.nconmax={self.nconmax}, sim.njmax={self.njmax} per world: raise them, "
+                "e.g. --set sim.njmax=<larger> sim.nconmax=<larger>"
+            )
+
+    def stats(self) -> dict:
+        """Contacts and constraint rows now, against the capacities (host sync)."""
+        nefc = self.nefc.float()
+        return {
+            "contacts_per_world": float(self.nacon[0].item()) / self.num_worlds,
+            "nconmax": self.nconmax,
+            "rows_per_world_mean": float(nefc.mean().item()),
+            "rows_per_world_max": int(nefc.max().item()),
+            "njmax": self.njmax,
+        }
+
+    def config(self) -> dict:
+        return dataclasses.asdict(self.cfg) | {"nconmax": self.nconmax, "njmax": self.njmax}

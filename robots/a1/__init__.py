@@ -1,0 +1,20 @@
+"""Unitree A1 (torque control): every figure the tasks need, in one place."""
+from robots import ROBOTS_DIR
+
+MODEL_XML = ROBOTS_DIR / "a1" / "a1.xml"
+
+LEGS = ("FR", "FL", "RR", "RL")
+# Actuator order of the model: per leg abduction (hip), hip (thigh), knee (calf).
+JOINT_NAMES = tuple(f"{leg}_{part}_joint" for leg in LEGS for part in ("hip", "thigh", "calf"))
+FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEGS)
+TRUNK_BODY = "trunk"
+
+MOTOR_GEAR = 34.0  # Nm per unit of ctrl; ctrl is in [-1, 1]
+# Standing pose: abduction 0, hip 0.9 rad, knee -1.8 rad; the torso then stands at about 0.30 m.
+STANDING_JOINT_POS = (0.0, 0.9, -1.8) * 4
+STANDING_HEIGHT = 0.30
+
+# Fall limits of the paper's A1 task.
+MIN_TRUNK_HEIGHT = 0.19
+MAX_ROLL = 0.2793
+MAX_PITCH = 0.192
