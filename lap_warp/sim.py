@@ -98,7 +98,14 @@ class Sim:
       qfrc_actuator [N, nv], time [N].
     """
 
-    def __init__(self, model: str | Path | mujoco.MjModel, num_worlds: int, device: str, cfg: SimCfg | None = None):
+    def __init__(
+        self,
+        model: str | Path | mujoco.MjModel,
+        num_worlds: int,
+        device: str,
+        cfg: SimCfg | None = None,
+        per_world_friction: bool = False,
+    ):
         self.cfg = cfg = cfg or SimCfg()
         if num_worlds < 1:
             raise LapWarpError(f"num_worlds must be >= 1, got {num_worlds}")
@@ -116,7 +123,10 @@ class Sim:
         self.njmax = cfg.njmax or max(16, int(np.ceil(bound_rows * cfg.capacity_headroom)))
 
         with wp.ScopedDevice(self.wp_device):
-            self.model = mjw.put_model(self.mjm)
+            # Fields given one value per world (domain randomisation) are batched by world.
+            batch = {"geom_friction": num_worlds} if per_world_friction else None
+            self.model = mjw.put_model(self.mjm, batch_sizes=batch)
+            self.geom_friction = wp.to_torch(self.model.geom_friction)  # [1 or N, ngeom, 3]
             # Overflows are reported by check_capacity with the setting to raise, not printed by kernels.
             self.model.opt.warn_overflow = 0
             self.data = mjw.make_data(self.mjm, nworld=num_worlds, nconmax=self.nconmax, njmax=self.njmax)
@@ -232,6 +242,13 @@ class Sim:
             self.act.masked_fill_(m, 0.0)
         self.time.masked_fill_(mask, 0.0)
         self.forward()
+
+    def set_geom_friction(self, geom_ids: list[int], sliding: torch.Tensor) -> None:
+        """Per-world sliding friction [N, len(geom_ids)] of the given geoms
+        (needs ``per_world_friction=True``)."""
+        if self.geom_friction.shape[0] != self.num_worlds:
+            raise LapWarpError("friction randomisation needs the simulation built with per_world_friction=True")
+        self.geom_friction[:, geom_ids, 0] = sliding
 
     # ---------------------------------------------------------------- checks
     def check_capacity(self) -> None:

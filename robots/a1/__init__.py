@@ -10,9 +10,9 @@ FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEGS)
 TRUNK_BODY = "trunk"
 
 MOTOR_GEAR = 34.0  # Nm per unit of ctrl; ctrl is in [-1, 1]
-# Standing pose: abduction 0, hip 0.9 rad, knee -1.8 rad; the torso then stands at about 0.30 m.
+# Standing pose: abduction 0, hip 0.9 rad, knee -1.8 rad; the feet then touch the floor with the torso at 0.27 m.
 STANDING_JOINT_POS = (0.0, 0.9, -1.8) * 4
-STANDING_HEIGHT = 0.30
+STANDING_HEIGHT = 0.27
 
 # Fall limits of the paper's A1 task.
 MIN_TRUNK_HEIGHT = 0.19

@@ -55,7 +55,7 @@
     <light name="sun" directional="true" pos="0 0 3" dir="0 0.3 -1" diffuse="0.8 0.8 0.8" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="1" conaffinity="1" condim="3"/>
 
-    <body name="trunk" pos="0 0 0.30" childclass="a1">
+    <body name="trunk" pos="0 0 0.27" childclass="a1">
       <camera name="track" mode="trackcom" pos="0.6 -1.6 0.35" xyaxes="0.94 0.34 0 -0.05 0.14 0.99"/>
       <freejoint name="root"/>
       <inertial mass="4.713" pos="0 0.0041 -0.0005"
@@ -191,6 +191,6 @@
   </sensor>
 
   <keyframe>
-    <key name="home" qpos="0 0 0.30 1 0 0 0  0 0.9 -1.8  0 0.9 -1.8  0 0.9 -1.8  0 0.9 -1.8"/>
+    <key name="home" qpos="0 0 0.27 1 0 0 0  0 0.9 -1.8  0 0.9 -1.8  0 0.9 -1.8  0 0.9 -1.8"/>
   </keyframe>
 </mujoco>

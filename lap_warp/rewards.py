@@ -1,0 +1,78 @@
+"""Reward-term registry.
+
+A reward term is a method of the task, marked with ``@reward_term``, that
+returns a tensor [num_envs] from the task's current state; its name is the
+method's name. The task's config maps names to weights (``rewards.task=0.67``):
+the weighted sum is the reward of one control step (weights are per step, not
+per second). Zero weights are skipped, an unknown name is an error that lists
+the terms the task has, and a subclass adds a term by defining a new marked
+method or replaces one by overriding it.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+
+from lap_warp.errors import LapWarpError
+
+_MARK = "_lap_reward_term"
+
+
+def reward_term(fn: Callable) -> Callable:
+    """Mark a task method ``fn(self) -> Tensor[num_envs]`` as a reward term."""
+    setattr(fn, _MARK, True)
+    return fn
+
+
+def available_terms(task_class: type) -> dict[str, Callable]:
+    """Every reward term of ``task_class`` (inherited ones included), by name."""
+    terms: dict[str, Callable] = {}
+    for klass in reversed(task_class.__mro__):
+        for name, attr in vars(klass).items():
+            if callable(attr) and (getattr(attr, _MARK, False) or name in terms):
+                terms[name] = attr  # a new term, or an override of an inherited one
+            elif name in terms and attr is None:
+                del terms[name]  # a subclass removed the term
+    return terms
+
+
+class RewardManager:
+    """Evaluates the weighted terms and keeps their per-episode sums."""
+
+    def __init__(self, task, weights: dict[str, float], monitor=()):
+        terms = available_terms(type(task))
+        unknown = sorted((set(weights) | set(monitor)) - set(terms))
+        if unknown:
+            raise LapWarpError(
+                f"unknown reward term(s) {unknown} for task {type(task).__name__}; available: {sorted(terms)}"
+            )
+        self.task = task
+        self.weights = {name: float(w) for name, w in weights.items() if w is not None and float(w) != 0.0}
+        # Monitored terms are evaluated and logged with weight 0 (e.g. the style
+        # reward of a policy not trained on it).
+        evaluated = list(self.weights) + [m for m in monitor if m not in self.weights]
+        self.terms = {name: terms[name].__get__(task) for name in evaluated}
+        n, dev = task.num_envs, task.device
+        # Unweighted sums over the running episode, and the last step's values.
+        self.episode_sums = {name: torch.zeros(n, device=dev) for name in evaluated}
+        self.last_values = {name: torch.zeros(n, device=dev) for name in evaluated}
+
+    def compute(self, valid: torch.Tensor) -> torch.Tensor:
+        """The step's reward [num_envs]; worlds where ``valid`` is false (a
+        diverged state) get 0 and add nothing to their sums."""
+        total = torch.zeros(self.task.num_envs, device=self.task.device)
+        for name, fn in self.terms.items():
+            value = torch.where(valid, fn(), 0.0)
+            self.last_values[name] = value
+            self.episode_sums[name] += value
+            weight = self.weights.get(name, 0.0)
+            if weight:
+                total += weight * value
+        return total
+
+    def table(self) -> str:
+        """The active terms and their weights, for the start-up printout."""
+        rows = [f"  {name:<28} {w:+.4f}" for name, w in self.weights.items()]
+        return "reward terms (weight per step):\n" + "\n".join(rows or ["  (none)"])

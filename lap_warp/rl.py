@@ -1,0 +1,156 @@
+"""The contract with rsl-rl 5.5 in one place: the VecEnv adapter, the runner
+config, atomic checkpoints and resuming."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+from rsl_rl.env import VecEnv
+from rsl_rl.runners import OnPolicyRunner
+
+from lap_warp.errors import LapWarpError
+from lap_warp.task_cfg import RunnerCfg
+
+
+class RslRlVecEnv(VecEnv):
+    """rsl-rl's view of a task. Time-outs are reported in ``extras`` so PPO
+    bootstraps them; episode statistics are reported once per rollout."""
+
+    def __init__(self, task, cfg_dict: dict | None = None):
+        self.task = task
+        self.num_envs = task.num_envs
+        self.num_actions = task.num_actions
+        self.max_episode_length = task.max_episode_length
+        self.device = task.device
+        self.cfg = cfg_dict or {}
+        self.log_interval = task.cfg.runner.num_steps_per_env
+        self._steps = 0
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.task.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.task.episode_length_buf.copy_(value)
+
+    def get_observations(self):
+        return self.task.get_observations()
+
+    def step(self, actions: torch.Tensor):
+        obs, reward, done, extras = self.task.step(actions)
+        self._steps += 1
+        if self._steps % self.log_interval == 0:
+            extras["log"] = self.task.pop_episode_log()
+        return obs, reward, done.long(), extras
+
+
+def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
+    """rsl-rl 5.5's nested training config from our flat, typed one."""
+    model = {
+        "class_name": "rsl_rl.models.MLPModel",
+        "hidden_dims": list(cfg.hidden_dims),
+        "activation": cfg.activation,
+        "obs_normalization": cfg.obs_normalization,
+    }
+    return {
+        "num_steps_per_env": cfg.num_steps_per_env,
+        "save_interval": cfg.save_interval,
+        "run_name": run_name,
+        "logger": "tensorboard",
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "actor": model
+        | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
+        "critic": dict(model),
+        "algorithm": {
+            "class_name": "rsl_rl.algorithms.PPO",
+            "learning_rate": cfg.learning_rate,
+            "schedule": cfg.schedule,
+            "desired_kl": cfg.desired_kl,
+            "num_learning_epochs": cfg.num_learning_epochs,
+            "num_mini_batches": cfg.num_mini_batches,
+            "clip_param": cfg.clip_param,
+            "gamma": cfg.gamma,
+            "lam": cfg.lam,
+            "entropy_coef": cfg.entropy_coef,
+            "value_loss_coef": cfg.value_loss_coef,
+            "max_grad_norm": cfg.max_grad_norm,
+        },
+    }
+
+
+def atomic_torch_save(obj, path: str | Path) -> None:
+    """Write to a temporary file in the same folder, then rename: a crash
+    leaves the previous checkpoint intact, never a truncated one."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class Runner(OnPolicyRunner):
+    """rsl-rl's on-policy runner with atomic checkpoints that also name the task."""
+
+    task_name: str = ""
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        state = self.alg.save()
+        state["iter"] = self.current_learning_iteration
+        state["infos"] = (infos or {}) | {"task": self.task_name}
+        atomic_torch_save(state, path)
+        self.logger.save_model(path, self.current_learning_iteration)
+
+    def load_checkpoint(self, path: Path) -> int:
+        """Load weights, optimiser and iteration; returns the next iteration."""
+        try:
+            state = torch.load(path, weights_only=False, map_location=self.device)
+        except Exception as e:  # a truncated or foreign file
+            raise LapWarpError(f"cannot read checkpoint {path}: {e}") from None
+        saved_task = (state.get("infos") or {}).get("task")
+        if saved_task and self.task_name and saved_task != self.task_name:
+            raise LapWarpError(f"checkpoint {path} is from task '{saved_task}', not '{self.task_name}'")
+        try:
+            self.alg.load(state, None, True)
+        except RuntimeError as e:
+            raise LapWarpError(f"checkpoint {path} does not fit this task's networks: {e}") from None
+        # rsl-rl stores the iteration it saved at; training resumes after it.
+        self.current_learning_iteration = int(state["iter"]) + 1
+        return self.current_learning_iteration
+
+
+def checkpoint_iteration(path: Path) -> int:
+    return int(path.stem.split("_")[-1])
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    ckpts = sorted(run_dir.glob("model_*.pt"), key=checkpoint_iteration)
+    if not ckpts:
+        raise LapWarpError(f"no checkpoint (model_<iteration>.pt) in {run_dir}")
+    return ckpts[-1]
+
+
+def find_checkpoint(spec: str, log_root: Path, task_name: str) -> Path:
+    """A checkpoint from a file, a run folder, or ``latest`` (newest run of the task)."""
+    if spec == "latest":
+        task_dir = log_root / task_name
+        runs = sorted((d for d in task_dir.glob("*") if d.is_dir() and any(d.glob("model_*.pt"))), key=lambda d: d.stat().st_mtime)
+        if not runs:
+            raise LapWarpError(f"no runs with checkpoints under {task_dir}")
+        return latest_checkpoint(runs[-1])
+    path = Path(spec)
+    if path.is_dir():
+        return latest_checkpoint(path)
+    if path.is_file():
+        return path
+    raise LapWarpError(f"checkpoint not found: {spec} (give a file, a run folder, or 'latest')")

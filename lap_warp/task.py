@@ -1,0 +1,314 @@
+"""The base task: one floating-base robot in N batched worlds.
+
+One control step, in order (``LeggedTask.step``):
+  1. action term: raw policy output -> normalised torque command -> ``ctrl``
+  2. ``Sim.step``: ``decimation`` physics sub-steps (one CUDA graph on a GPU)
+  3. state read from the zero-copy views (trunk pose, joint angles, ...)
+  4. terminations (falls, diverged worlds) and time-outs
+  5. reward terms: sum of weight x term, per-term episode sums
+  6. reset of finished worlds (masked, on the device), their phase and command
+  7. observations -> TensorDict {"policy", "critic"}
+All of it is torch on the task's device; nothing waits on the host except a
+capacity check every ``env.capacity_check_interval`` steps.
+A concrete task sets the robot and its reward terms; see tasks/a1_flat.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import torch
+from tensordict import TensorDict
+
+from lap_warp.actions import make_action_term
+from lap_warp.errors import LapWarpError
+from lap_warp.math_utils import quat_to_rpy, rpy_to_quat
+from lap_warp.paths import resolve_path
+from lap_warp.rewards import RewardManager
+from lap_warp.sim import Sim
+from lap_warp.streams import use_warp_stream
+from lap_warp.task_cfg import TaskCfg
+
+
+class LeggedTask:
+    """Batched episodes of one legged robot on flat ground."""
+
+    def __init__(self, cfg: TaskCfg, device: str = "cpu"):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.num_envs = cfg.env.num_envs
+        self.max_episode_length = cfg.env.episode_length
+        use_warp_stream(device)
+        self.sim = Sim(
+            resolve_path(cfg.robot.model),
+            self.num_envs,
+            device,
+            cfg.sim,
+            per_world_friction=cfg.randomization.friction_range is not None,
+        )
+        self.control_dt = cfg.sim.timestep * cfg.sim.decimation
+        self.generator = torch.Generator(device=self.device).manual_seed(cfg.env.seed)
+        self._setup_robot()
+        self.action_term = make_action_term(
+            cfg.actions, self.num_joints, cfg.robot.joint_names, self.device, resolve_path
+        )
+        self.num_actions = self.action_term.raw_dim
+        self._setup_reference()
+
+        n, dev = self.num_envs, self.device
+        # episode_length_buf drives time-outs (rsl-rl may randomise it at the start);
+        # episode_steps counts the steps really taken, for the statistics.
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
+        self.episode_steps = torch.zeros(n, dtype=torch.long, device=dev)
+        self.phase = torch.zeros(n, dtype=torch.long, device=dev)
+        self.command_dir = torch.full((n,), cfg.commands.direction, device=dev)
+        self.command_vel_w = torch.zeros(n, 2, device=dev)
+        self.raw_action = torch.zeros(n, self.num_actions, device=dev)
+        self.applied_action = torch.zeros(n, self.num_joints, device=dev)
+        self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.time_out = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.nonfinite = torch.zeros(n, dtype=torch.bool, device=dev)
+        self._friction_scale = torch.ones(n, device=dev)
+
+        self.rewards = RewardManager(self, cfg.rewards, cfg.monitor)
+        self._log_sums: dict[str, torch.Tensor] = {}
+        self._steps = 0
+
+        self.reset_all()
+
+    # ----------------------------------------------------------------- set-up
+    def _setup_robot(self) -> None:
+        rc, sim, mjm = self.cfg.robot, self.sim, self.sim.mjm
+        if not rc.joint_names:
+            raise LapWarpError("robot.joint_names is empty: the task must name its actuated joints")
+        self.num_joints = len(rc.joint_names)
+        if mjm.nu != self.num_joints:
+            raise LapWarpError(f"model has {mjm.nu} actuators but robot.joint_names lists {self.num_joints} joints")
+        actuated = [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, int(mjm.actuator_trnid[i, 0])) for i in range(mjm.nu)]
+        if tuple(actuated) != tuple(rc.joint_names):
+            raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {list(rc.joint_names)}")
+        self.trunk_id = sim.body_id(rc.trunk_body)
+        jnt = int(mjm.body_jntadr[self.trunk_id])
+        if jnt < 0 or mjm.jnt_type[jnt] != mujoco.mjtJoint.mjJNT_FREE:
+            raise LapWarpError(f"body '{rc.trunk_body}' has no free joint: the task needs a floating base")
+        self.root_qpos = int(mjm.jnt_qposadr[jnt])
+        self.root_dof = int(mjm.jnt_dofadr[jnt])
+        dev = self.device
+        self.joint_qpos_ids = torch.tensor(sim.joint_qpos_ids(rc.joint_names), device=dev)
+        self.joint_dof_ids = torch.tensor(sim.joint_dof_ids(rc.joint_names), device=dev)
+        touch = [sim.sensor_slice(s).start for s in rc.foot_touch_sensors]
+        self.touch_ids = torch.tensor(touch, dtype=torch.long, device=dev)
+        if len(rc.standing_joint_pos) != self.num_joints:
+            raise LapWarpError(f"robot.standing_joint_pos needs {self.num_joints} values, got {len(rc.standing_joint_pos)}")
+        self.standing_joint_pos = torch.tensor(rc.standing_joint_pos, device=dev)
+        self.robot_weight = float(mjm.body_subtreemass[self.trunk_id]) * 9.81
+        self.foot_geom_ids = [g for g in range(mjm.ngeom) if mjm.geom_condim[g] == 6 and mjm.geom_bodyid[g] != 0]
+        self._base_friction = torch.tensor(mjm.geom_friction[:, 0], device=dev)
+
+    def _setup_reference(self) -> None:
+        """The demonstration that drives the phase, the style reward and demo resets."""
+        self.demo = None
+        self.cycle_length = 1
+        if self.cfg.style.demo:
+            from lap_warp.reference import load_reference
+
+            self.demo = load_reference(resolve_path(self.cfg.style.demo), self)
+            self.cycle_length = self.demo.length
+        elif self.cfg.observations.phase or self.cfg.init_state.from_demo_prob > 0:
+            raise LapWarpError("observations.phase and init_state.from_demo_prob need style.demo (a demonstration file)")
+
+    # ------------------------------------------------------------------ state
+    @property
+    def base_pos_w(self) -> torch.Tensor:  # [N, 3]
+        return self.sim.qpos[:, self.root_qpos : self.root_qpos + 3]
+
+    @property
+    def base_quat_w(self) -> torch.Tensor:  # [N, 4] (w, x, y, z)
+        return self.sim.qpos[:, self.root_qpos + 3 : self.root_qpos + 7]
+
+    @property
+    def base_lin_vel_w(self) -> torch.Tensor:  # [N, 3]; a free joint's linear velocity is in the world frame
+        return self.sim.qvel[:, self.root_dof : self.root_dof + 3]
+
+    @property
+    def base_ang_vel_b(self) -> torch.Tensor:  # [N, 3]; a free joint's angular velocity is in the body frame
+        return self.sim.qvel[:, self.root_dof + 3 : self.root_dof + 6]
+
+    @property
+    def joint_pos(self) -> torch.Tensor:  # [N, J]
+        return self.sim.qpos[:, self.joint_qpos_ids]
+
+    @property
+    def joint_vel(self) -> torch.Tensor:  # [N, J]
+        return self.sim.qvel[:, self.joint_dof_ids]
+
+    @property
+    def foot_forces(self) -> torch.Tensor:  # [N, feet]: normal contact force of each foot (N)
+        return self.sim.sensordata[:, self.touch_ids]
+
+    def _read_state(self) -> None:
+        """Quantities several terms share, computed once per step."""
+        self.base_rpy = quat_to_rpy(self.base_quat_w)
+
+    # ------------------------------------------------------------------- step
+    def step(self, raw_action: torch.Tensor):
+        """Advance every world by one control step; returns (obs, reward, done, extras)."""
+        self.raw_action = raw_action
+        self.applied_action = self.action_term(raw_action)
+        self.sim.ctrl.copy_(self.applied_action)
+        self.sim.step()
+
+        self.episode_length_buf += 1
+        self.episode_steps += 1
+        self.phase = (self.phase + 1) % self.cycle_length
+        self._read_state()
+        self.nonfinite = ~(torch.isfinite(self.sim.qpos).all(1) & torch.isfinite(self.sim.qvel).all(1))
+        self.terminated = self.check_terminations() | self.nonfinite
+        self.time_out = (self.episode_length_buf >= self.max_episode_length) & ~self.terminated
+        reward = self.rewards.compute(valid=~self.nonfinite)
+        done = self.terminated | self.time_out
+        self._record_episodes(done)
+        self._reset(done)
+        obs = self.compute_observations()
+
+        self._steps += 1
+        if self._steps % self.cfg.env.capacity_check_interval == 0:
+            self.sim.check_capacity()
+        return obs, reward, done, {"time_outs": self.time_out}
+
+    def check_terminations(self) -> torch.Tensor:
+        """Falls: torso too low, or rolled / pitched beyond the limits."""
+        t = self.cfg.terminations
+        roll, pitch = self.base_rpy[:, 0], self.base_rpy[:, 1]
+        return (self.base_pos_w[:, 2] < t.min_height) | (roll.abs() > t.max_roll) | (pitch.abs() > t.max_pitch)
+
+    # ---------------------------------------------------------- observations
+    def compute_observations(self) -> TensorDict:
+        parts = [
+            self.base_pos_w[:, 2:3],
+            self.base_quat_w,
+            self.joint_pos - self.standing_joint_pos,
+            self.sim.qvel,
+            self.command_vel_w,
+        ]
+        if self.cfg.observations.phase:
+            parts.append(self.phase_features())
+        policy = torch.cat(parts, dim=-1)
+        critic = policy
+        if self.cfg.observations.foot_contacts_in_critic and self.touch_ids.numel():
+            critic = torch.cat((policy, self.foot_forces / self.robot_weight), dim=-1)
+        clip = self.cfg.observations.clip
+        # A diverged world is reset before observation, so these are finite; the
+        # clip guards the learner against a state that exploded without NaN.
+        return TensorDict(
+            {"policy": policy.clamp(-clip, clip), "critic": critic.clamp(-clip, clip)},
+            batch_size=[self.num_envs],
+        )
+
+    def phase_features(self) -> torch.Tensor:
+        angle = (2.0 * math.pi / self.cycle_length) * self.phase.float()
+        return torch.stack((torch.sin(angle), torch.cos(angle)), dim=-1)
+
+    def get_observations(self) -> TensorDict:
+        return self.compute_observations()
+
+    # ----------------------------------------------------------------- resets
+    def reset_all(self) -> TensorDict:
+        self._reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+        self._read_state()
+        return self.compute_observations()
+
+    def _uniform(self, shape, half_width: float) -> torch.Tensor:
+        return (torch.rand(shape, generator=self.generator, device=self.device) * 2.0 - 1.0) * half_width
+
+    def sample_start_states(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Candidate start states for every world: (qpos, qvel, phase). The
+        reset keeps them only where a world is reset (no host sync)."""
+        n, ic = self.num_envs, self.cfg.init_state
+        qpos = self.sim.default_qpos.expand(n, -1).clone()
+        qvel = self.sim.default_qvel.expand(n, -1).clone()
+        r = self.root_qpos
+        qpos[:, r + 2] = self.cfg.robot.standing_height + self._uniform(n, ic.height_noise)
+        rpy = torch.stack((self._uniform(n, ic.rpy_noise), self._uniform(n, ic.rpy_noise), self._uniform(n, ic.yaw_range)), -1)
+        qpos[:, r + 3 : r + 7] = rpy_to_quat(rpy)
+        qpos[:, self.joint_qpos_ids] = self.standing_joint_pos + self._uniform((n, self.num_joints), ic.joint_pos_noise)
+        d = self.root_dof
+        qvel[:, d : d + 3] = self._uniform((n, 3), ic.lin_vel_noise)
+        qvel[:, d + 3 : d + 6] = self._uniform((n, 3), ic.ang_vel_noise)
+        qvel[:, self.joint_dof_ids] = self._uniform((n, self.num_joints), ic.joint_vel_noise)
+        phase = torch.zeros(n, dtype=torch.long, device=self.device)
+        if self.demo is not None:
+            phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)
+            if ic.from_demo_prob > 0:
+                use_demo = torch.rand(n, generator=self.generator, device=self.device) < ic.from_demo_prob
+                demo_qpos, demo_qvel = self.demo.start_states(phase, qpos[:, r : r + 2])
+                qpos = torch.where(use_demo[:, None], demo_qpos, qpos)
+                qvel = torch.where(use_demo[:, None], demo_qvel, qvel)
+        return qpos, qvel, phase
+
+    def _reset(self, mask: torch.Tensor) -> None:
+        """Reset the worlds where ``mask`` is true; the others are untouched."""
+        qpos, qvel, phase = self.sample_start_states()
+        # Start where the world is now in the plane, so worlds spread over the floor don't pile up
+        # in one place, unless the state is not finite.
+        here = self.sim.qpos[:, self.root_qpos : self.root_qpos + 2]
+        qpos[:, self.root_qpos : self.root_qpos + 2] = torch.where(torch.isfinite(here), here, 0.0)
+        rz = self.cfg.randomization
+        if rz.push_vel > 0:
+            qvel[:, self.root_dof : self.root_dof + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
+        self.sim.reset(mask, qpos, qvel)
+        self.episode_length_buf.masked_fill_(mask, 0)
+        self.episode_steps.masked_fill_(mask, 0)
+        self.phase = torch.where(mask, phase, self.phase)
+        self._resample_commands(mask)
+        if rz.friction_range is not None:
+            self._randomize_friction(mask)
+        for sums in self.rewards.episode_sums.values():
+            sums.masked_fill_(mask, 0.0)
+
+    def _resample_commands(self, mask: torch.Tensor) -> None:
+        c = self.cfg.commands
+        if c.any_direction:
+            drawn = self._uniform(self.num_envs, math.pi)
+            self.command_dir = torch.where(mask, drawn, self.command_dir)
+        self.command_vel_w = c.speed * torch.stack((torch.cos(self.command_dir), torch.sin(self.command_dir)), -1)
+
+    def _randomize_friction(self, mask: torch.Tensor) -> None:
+        lo, hi = self.cfg.randomization.friction_range
+        scale = lo + (hi - lo) * torch.rand(self.num_envs, generator=self.generator, device=self.device)
+        self._friction_scale = torch.where(mask, scale, self._friction_scale)
+        self.sim.set_geom_friction(self.foot_geom_ids, self._base_friction[self.foot_geom_ids] * self._friction_scale[:, None])
+
+    # ---------------------------------------------------------------- logging
+    def _record_episodes(self, done: torch.Tensor) -> None:
+        """Accumulate, on the device, the statistics of the episodes that end now."""
+        d = done.float()
+        length = self.episode_steps.float().clamp(min=1.0)
+        stats = {
+            "Episode/count": d.sum(),
+            "Episode/length": (d * self.episode_steps.float()).sum(),
+            "Episode/fall": (self.terminated & ~self.nonfinite).float().sum(),
+            "Episode/time_out": self.time_out.float().sum(),
+            "Episode/nonfinite_reset": self.nonfinite.float().sum(),
+        }
+        for name, sums in self.rewards.episode_sums.items():
+            weight = self.rewards.weights.get(name, 0.0)
+            stats[f"Episode_Reward/{name}"] = (d * sums * weight).sum()
+            stats[f"Episode_Metric/{name}_per_step"] = (d * sums / length).sum()
+        for key, value in stats.items():
+            self._log_sums[key] = self._log_sums.get(key, 0.0) + value
+
+    def pop_episode_log(self) -> dict[str, torch.Tensor]:
+        """Means over the episodes that ended since the last call (device
+        tensors; 0 where none ended), then start counting afresh."""
+        if not self._log_sums:
+            return {}
+        count = self._log_sums["Episode/count"]
+        per_episode = count.clamp(min=1.0)
+        log = {}
+        for key, total in self._log_sums.items():
+            # Counts stay totals; the rest (falls and time-outs as fractions) are per episode.
+            log[key] = total if key in ("Episode/count", "Episode/nonfinite_reset") else total / per_episode
+        self._log_sums = {}
+        return log

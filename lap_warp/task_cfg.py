@@ -1,0 +1,131 @@
+"""The configuration of a task: its whole MDP and its learner, in one tree.
+
+Every field can be set from YAML (``--config``) or the command line
+(``--set rewards.task=1.0 env.num_envs=4096``). Variant tasks are built by
+functions that return new instances; nothing edits a config after the task
+is made.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lap_warp.actions import ActionsCfg
+from lap_warp.sim import SimCfg
+
+
+@dataclass
+class EnvCfg:
+    num_envs: int = 4096
+    episode_length: int = 1000  # control steps per episode (time-out)
+    seed: int = 0
+    capacity_check_interval: int = 200  # control steps between checks of the contact / row capacities
+
+
+@dataclass
+class RobotCfg:
+    """Which model and which of its parts the task uses (names, not indices)."""
+
+    model: str = ""  # MJCF path, relative to the project root or absolute
+    joint_names: tuple[str, ...] = ()  # actuated joints, in actuator order
+    trunk_body: str = "trunk"
+    foot_touch_sensors: tuple[str, ...] = ()
+    standing_joint_pos: tuple[float, ...] = ()
+    standing_height: float = 0.3
+
+
+@dataclass
+class InitStateCfg:
+    """Randomised start states: the standing pose plus uniform noise."""
+
+    joint_pos_noise: float = 0.1  # rad, +-
+    joint_vel_noise: float = 0.1  # rad/s, +-
+    height_noise: float = 0.01  # m, +-
+    rpy_noise: float = 0.05  # rad, +- roll and pitch
+    yaw_range: float = 0.0  # rad, +- yaw of the start heading
+    lin_vel_noise: float = 0.05  # m/s, +-
+    ang_vel_noise: float = 0.05  # rad/s, +-
+    from_demo_prob: float = 0.0  # chance that a reset starts from a demonstration state instead
+
+
+@dataclass
+class CommandsCfg:
+    """The desired planar velocity of the torso (world frame)."""
+
+    speed: float = 0.23  # m/s
+    direction: float = 0.0  # rad; heading of the desired velocity
+    any_direction: bool = False  # draw the direction from the whole circle at each reset
+
+
+@dataclass
+class ObservationsCfg:
+    phase: bool = False  # add sin / cos of the demonstration phase
+    foot_contacts_in_critic: bool = True  # privileged critic input: foot touch forces
+    clip: float = 100.0
+
+
+@dataclass
+class TerminationsCfg:
+    """Falls end an episode (distinct from time-outs)."""
+
+    min_height: float = 0.19  # m
+    max_roll: float = 0.2793  # rad
+    max_pitch: float = 0.192  # rad
+
+
+@dataclass
+class StyleCfg:
+    """DeepMimic-style pose imitation of a demonstration's gait cycle."""
+
+    demo: str | None = None  # demonstration file; also drives the phase variable
+    scale: float = 1.0  # r_style = exp(-scale * || q - q_ref[phase] ||)
+
+
+@dataclass
+class RandomizationCfg:
+    """Domain randomisation hooks, applied per world at every reset."""
+
+    friction_range: tuple[float, float] | None = None  # scale of the foot friction, e.g. [0.7, 1.3]
+    push_vel: float = 0.0  # m/s: random planar kick of the torso at reset (0: off)
+
+
+@dataclass
+class RunnerCfg:
+    """rsl-rl PPO settings (see lap_warp.rl for how they map onto rsl-rl)."""
+
+    num_steps_per_env: int = 24
+    max_iterations: int = 300
+    save_interval: int = 50
+    hidden_dims: tuple[int, ...] = (256, 256)
+    activation: str = "elu"
+    obs_normalization: bool = True
+    init_std: float = 1.0
+    learning_rate: float = 1.0e-3
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    entropy_coef: float = 0.005
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+    init_at_random_ep_len: bool = True
+
+
+@dataclass
+class TaskCfg:
+    env: EnvCfg = field(default_factory=EnvCfg)
+    sim: SimCfg = field(default_factory=SimCfg)
+    robot: RobotCfg = field(default_factory=RobotCfg)
+    init_state: InitStateCfg = field(default_factory=InitStateCfg)
+    commands: CommandsCfg = field(default_factory=CommandsCfg)
+    actions: ActionsCfg = field(default_factory=ActionsCfg)
+    observations: ObservationsCfg = field(default_factory=ObservationsCfg)
+    rewards: dict[str, float] = field(default_factory=dict)  # term name -> weight per step
+    monitor: tuple[str, ...] = ()  # terms evaluated and logged for every episode, rewarded or not
+    terminations: TerminationsCfg = field(default_factory=TerminationsCfg)
+    style: StyleCfg = field(default_factory=StyleCfg)
+    randomization: RandomizationCfg = field(default_factory=RandomizationCfg)
+    runner: RunnerCfg = field(default_factory=RunnerCfg)

@@ -1,0 +1,38 @@
+import pytest
+
+from lap_warp.config import merge, parse_overrides
+from lap_warp.errors import LapWarpError
+from lap_warp.registry import get_task
+
+
+def cfg():
+    return get_task("a1_flat").make_cfg()
+
+
+def test_overrides_parse_and_apply():
+    c = merge(cfg(), parse_overrides(["rewards.task=0.5", "env.num_envs=64", "sim.cone=pyramidal", "runner.hidden_dims=[64, 64]"]))
+    assert c.rewards["task"] == 0.5 and c.env.num_envs == 64 and c.sim.cone == "pyramidal"
+    assert c.runner.hidden_dims == (64, 64)
+
+
+def test_unknown_key_lists_valid_keys():
+    with pytest.raises(LapWarpError, match=r"unknown config key 'env.num_env'.*num_envs"):
+        merge(cfg(), parse_overrides(["env.num_env=3"]))
+
+
+def test_bad_type_is_rejected():
+    with pytest.raises(LapWarpError, match="expected an integer"):
+        merge(cfg(), parse_overrides(["env.num_envs=many"]))
+    with pytest.raises(LapWarpError, match="not one of"):
+        merge(cfg(), parse_overrides(["sim.cone=round"]))
+
+
+def test_bad_override_syntax():
+    with pytest.raises(LapWarpError, match="expected key.path=value"):
+        parse_overrides(["env.num_envs"])
+
+
+def test_factory_returns_fresh_configs():
+    a = cfg()
+    a.rewards["task"] = 9.0
+    assert cfg().rewards["task"] == 1.0

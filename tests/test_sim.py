@@ -1,0 +1,114 @@
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from lap_warp.errors import LapWarpError
+from lap_warp.sim import Sim, SimCfg
+from robots.a1 import MODEL_XML
+
+
+@pytest.fixture(scope="module")
+def sims():
+    """The same A1 worlds, one stepping 5 sub-steps per call, one 1."""
+    return Sim(MODEL_XML, 3, "cpu", SimCfg(decimation=5)), Sim(MODEL_XML, 3, "cpu", SimCfg(decimation=1))
+
+
+def start(sim):
+    n = sim.num_worlds
+    qpos = sim.default_qpos.expand(n, -1).clone()
+    qpos[:, 2] += torch.tensor([0.0, 0.01, 0.02])  # worlds differ
+    sim.reset(torch.ones(n, dtype=torch.bool), qpos, sim.default_qvel.expand(n, -1).clone())
+
+
+def test_views_shapes_dtypes(sims):
+    sim = sims[0]
+    m = sim.mjm
+    n = sim.num_worlds
+    expected = {
+        "qpos": (n, m.nq), "qvel": (n, m.nv), "ctrl": (n, m.nu), "xpos_w": (n, m.nbody, 3),
+        "xquat_w": (n, m.nbody, 4), "cvel": (n, m.nbody, 6), "sensordata": (n, m.nsensordata),
+        "qfrc_actuator": (n, m.nv),
+    }
+    for name, shape in expected.items():
+        view = getattr(sim, name)
+        assert tuple(view.shape) == shape, name
+        assert view.dtype == torch.float32, name
+
+
+def test_views_are_zero_copy(sims):
+    sim = sims[0]
+    sim.ctrl.fill_(0.25)
+    assert np.allclose(sim.data.ctrl.numpy(), 0.25)
+    sim.ctrl.zero_()
+
+
+def test_decimated_step_equals_single_steps(sims):
+    coarse, fine = sims
+    start(coarse)
+    start(fine)
+    torque = torch.linspace(-0.3, 0.3, coarse.mjm.nu)
+    for _ in range(4):
+        coarse.ctrl[:] = torque
+        fine.ctrl[:] = torque
+        coarse.step()
+        for _ in range(5):
+            fine.step()
+    torch.testing.assert_close(coarse.qpos, fine.qpos, rtol=0, atol=1e-6)
+    torch.testing.assert_close(coarse.qvel, fine.qvel, rtol=0, atol=1e-5)
+
+
+def test_masked_reset_changes_only_masked_worlds(sims):
+    sim, reference = sims[0], Sim(MODEL_XML, 3, "cpu", SimCfg(decimation=5))
+    for s in (sim, reference):
+        start(s)
+        for _ in range(3):
+            s.step()
+    before_qpos, before_qvel = sim.qpos.clone(), sim.qvel.clone()
+    mask = torch.tensor([False, True, False])
+    target_q = torch.full_like(sim.qpos, 0.0)
+    target_q[:, 2] = 0.5
+    target_q[:, 3] = 1.0
+    sim.reset(mask, target_q, torch.zeros_like(sim.qvel))
+    assert torch.equal(sim.qpos[1], target_q[1]) and torch.equal(sim.qvel[1], torch.zeros_like(sim.qvel[1]))
+    keep = ~mask
+    assert torch.equal(sim.qpos[keep], before_qpos[keep]) and torch.equal(sim.qvel[keep], before_qvel[keep])
+    # The forward pass of the reset leaves the other worlds' dynamics as they were.
+    sim.step()
+    reference.step()
+    assert torch.equal(sim.qpos[keep], reference.qpos[keep])
+    # The reset world's derived quantities were refreshed: trunk body at the new position.
+    assert abs(sim.xpos_w[1, 1, 2].item() - 0.5) < 0.05
+
+
+def test_matches_classic_mujoco(sims):
+    """The Warp worlds follow the C engine from the same state (a few steps)."""
+    sim = sims[1]
+    start(sim)
+    mjm = sim.mjm
+    mjd = mujoco.MjData(mjm)
+    mjd.qpos[:] = sim.qpos[0].numpy()
+    mujoco.mj_forward(mjm, mjd)
+    for _ in range(10):
+        sim.step()
+        mujoco.mj_step(mjm, mjd)
+    assert np.allclose(sim.qpos[0].numpy(), mjd.qpos, atol=2e-3)
+
+
+def test_capacity_overflow_is_a_clear_error():
+    sim = Sim(MODEL_XML, 2, "cpu", SimCfg(decimation=2, njmax=16))
+    start_q = sim.default_qpos.expand(2, -1).clone()
+    start_q[:, 2] = 0.1  # lying on the floor: many contacts, many rows
+    sim.reset(torch.ones(2, dtype=torch.bool), start_q, sim.default_qvel.expand(2, -1).clone())
+    sim.step()
+    with pytest.raises(LapWarpError, match="sim.njmax"):
+        sim.check_capacity()
+
+
+def test_capacities_sized_from_model(sims):
+    sim = sims[0]
+    start(sim)
+    sim.step()
+    stats = sim.stats()
+    assert 0 < stats["rows_per_world_max"] <= sim.njmax
+    assert 0 < stats["contacts_per_world"] <= sim.nconmax

@@ -1,0 +1,110 @@
+import math
+
+import pytest
+import torch
+
+from lap_warp.errors import LapWarpError
+from lap_warp.rewards import RewardManager, available_terms, reward_term
+from tasks.a1_flat import A1Flat
+
+
+def test_observations_finite_and_shaped(fresh_a1, zero_action):
+    obs, reward, done, extras = fresh_a1.step(zero_action)
+    assert obs["policy"].shape == (fresh_a1.num_envs, 37)
+    assert obs["critic"].shape == (fresh_a1.num_envs, 41)
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all()
+    assert reward.shape == (fresh_a1.num_envs,) and "time_outs" in extras
+
+
+def test_reward_weights_applied_and_zero_terms_skipped(fresh_a1, zero_action):
+    task = fresh_a1
+    manager = RewardManager(task, {"task": 0.5, "alive": 0.0, "torque_l2": -2.0})
+    assert set(manager.weights) == {"task", "torque_l2"}  # zero weight: not evaluated
+    task.step(zero_action + 0.3)
+    valid = torch.ones(task.num_envs, dtype=torch.bool)
+    total = manager.compute(valid)
+    expected = 0.5 * task.task() - 2.0 * task.torque_l2()
+    torch.testing.assert_close(total, expected)
+    assert "alive" not in manager.terms
+
+
+def test_unknown_reward_term_rejected(fresh_a1):
+    with pytest.raises(LapWarpError, match=r"unknown reward term.*'speed'.*available.*task"):
+        RewardManager(fresh_a1, {"speed": 1.0})
+
+
+def test_subclass_adds_and_overrides_terms():
+    class Custom(A1Flat):
+        @reward_term
+        def upright(self):
+            return torch.ones(self.num_envs)
+
+        def task(self):  # overriding keeps it a term
+            return torch.zeros(self.num_envs)
+
+    terms = available_terms(Custom)
+    assert {"upright", "task", "alive"} <= set(terms)
+    assert terms["task"] is Custom.task
+
+
+def test_task_reward_formula(fresh_a1):
+    task = fresh_a1
+    task.sim.qvel[:, 0] = 0.23
+    task.sim.qvel[:, 1] = torch.tensor([0.0, 0.1, 0.2, 0.3])
+    expected = torch.exp(-5.0 * torch.tensor([0.0, 0.1, 0.2, 0.3]))
+    torch.testing.assert_close(task.task(), expected)
+
+
+def test_falls_terminate(fresh_a1, zero_action):
+    task = fresh_a1
+    task.sim.qpos[0, 2] = 0.1  # torso below 0.19 m
+    half = 0.5 * 0.35  # rolled 0.35 rad > 0.2793
+    task.sim.qpos[1, 3:7] = torch.tensor([math.cos(half), math.sin(half), 0.0, 0.0])
+    task.sim.forward()
+    _, _, done, extras = task.step(zero_action)
+    assert done[0] and done[1]
+    assert not extras["time_outs"][0] and not extras["time_outs"][1]
+    assert task.terminated[0] and task.terminated[1]
+    assert task.episode_steps[0] == 0  # reset inside step
+
+
+def test_time_outs_are_flagged_not_terminations(fresh_a1, zero_action):
+    task = fresh_a1
+    task.episode_length_buf[:] = task.max_episode_length - 1
+    _, _, done, extras = task.step(zero_action)
+    standing = ~task.terminated
+    assert standing.any()
+    assert torch.equal(extras["time_outs"], standing)
+    assert done.all()
+    assert (task.episode_length_buf == 0).all()
+
+
+def test_nonfinite_worlds_reset_others_run_on(fresh_a1, zero_action):
+    task = fresh_a1
+    for _ in range(2):
+        task.step(zero_action)
+    task.pop_episode_log()
+    steps_before = task.episode_steps.clone()
+    task.sim.qvel[1, 7] = float("nan")
+    task.sim.qpos[2, 0] = float("inf")
+    obs, reward, done, _ = task.step(zero_action)
+    assert torch.isfinite(task.sim.qpos).all() and torch.isfinite(task.sim.qvel).all()
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
+    assert done[1] and done[2]
+    assert task.episode_steps[1] == 0 and task.episode_steps[2] == 0
+    for i in (0, 3):
+        if not done[i]:
+            assert task.episode_steps[i] == steps_before[i] + 1
+    assert task.pop_episode_log()["Episode/nonfinite_reset"].item() == 2
+    task.step(zero_action)  # and the batch goes on
+    assert torch.isfinite(task.sim.qpos).all()
+
+
+def test_episode_log_means(fresh_a1, zero_action):
+    task = fresh_a1
+    task.pop_episode_log()
+    task.episode_length_buf[:] = task.max_episode_length - 1
+    task.step(zero_action)
+    log = task.pop_episode_log()
+    assert log["Episode/count"].item() == task.num_envs
+    assert 0.0 <= log["Episode_Metric/task_per_step"].item() <= 1.0
