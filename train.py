@@ -34,7 +34,7 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def main(argv=None) -> None:
+def main(argv=None) -> Path:
     args = parse_args(argv)
     task_name, task_class, cfg, device = resolve_task_cfg(args)
     if args.max_iterations is not None:
@@ -67,7 +67,11 @@ def main(argv=None) -> None:
         print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
     runner.learn(cfg.runner.max_iterations, init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
     task.sim.check_capacity()
+    writer = getattr(runner.logger, "writer", None)
+    if writer is not None:
+        writer.close()  # flush the TensorBoard events now, not on interpreter exit
     print(f"[lap-warp] done: {log_dir}")
+    return log_dir
 
 
 if __name__ == "__main__":

@@ -28,10 +28,13 @@ def default_device() -> str:
     return "cpu"
 
 
-def add_task_args(parser: argparse.ArgumentParser) -> None:
+def add_task_args(parser: argparse.ArgumentParser, several_sizes: bool = False) -> None:
     parser.add_argument("--task", help="registered task name (see --list)")
     parser.add_argument("--list", action="store_true", help="list the registered tasks and exit")
-    parser.add_argument("--num_envs", type=int, help="number of batched worlds")
+    if several_sizes:
+        parser.add_argument("--num_envs", type=int, nargs="+", help="numbers of batched worlds to measure")
+    else:
+        parser.add_argument("--num_envs", type=int, help="number of batched worlds")
     parser.add_argument("--seed", type=int, help="random seed of the task and the learner")
     parser.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
     parser.add_argument("--config", action="append", default=[], help="YAML file of config overrides (repeatable)")
@@ -60,7 +63,7 @@ def resolve_task_cfg(args) -> tuple[str, type, TaskCfg, str]:
     if device != "cpu" and not device.startswith("cuda"):
         raise LapWarpError(f"--device must be 'cpu' or 'cuda:K', got '{device}'")
     if args.num_envs is not None:
-        cfg.env.num_envs = args.num_envs
+        cfg.env.num_envs = args.num_envs[0] if isinstance(args.num_envs, list) else args.num_envs
     elif device == "cpu" and not any(s.startswith("env.num_envs=") for s in args.set):
         cfg.env.num_envs = min(cfg.env.num_envs, CPU_DEFAULT_ENVS)
     if args.seed is not None:

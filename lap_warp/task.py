@@ -23,9 +23,9 @@ from tensordict import TensorDict
 
 from lap_warp.actions import make_action_term
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_to_rpy, rpy_to_quat
+from lap_warp.math_utils import quat_to_rpy, rpy_to_quat, wrap_to_pi
 from lap_warp.paths import resolve_path
-from lap_warp.rewards import RewardManager
+from lap_warp.rewards import RewardManager, reward_term
 from lap_warp.sim import Sim
 from lap_warp.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
@@ -72,7 +72,13 @@ class LeggedTask:
         self._friction_scale = torch.ones(n, device=dev)
 
         self.rewards = RewardManager(self, cfg.rewards, cfg.monitor)
+        if "style" in self.rewards.terms and self.demo is None:
+            raise LapWarpError("the 'style' reward term needs style.demo (a demonstration file)")
         self._log_sums: dict[str, torch.Tensor] = {}
+        # Per-term sums over every world and step since the last log: the
+        # current policy's reward, not only that of the episodes that ended.
+        self._rollout_sums = {name: torch.zeros((), device=dev) for name in self.rewards.terms}
+        self._rollout_steps = 0
         self._steps = 0
 
         self.reset_all()
@@ -167,6 +173,9 @@ class LeggedTask:
         self.terminated = self.check_terminations() | self.nonfinite
         self.time_out = (self.episode_length_buf >= self.max_episode_length) & ~self.terminated
         reward = self.rewards.compute(valid=~self.nonfinite)
+        for name, value in self.rewards.last_values.items():
+            self._rollout_sums[name] += value.mean()
+        self._rollout_steps += 1
         done = self.terminated | self.time_out
         self._record_episodes(done)
         self._reset(done)
@@ -182,6 +191,19 @@ class LeggedTask:
         t = self.cfg.terminations
         roll, pitch = self.base_rpy[:, 0], self.base_rpy[:, 1]
         return (self.base_pos_w[:, 2] < t.min_height) | (roll.abs() > t.max_roll) | (pitch.abs() > t.max_pitch)
+
+    @reward_term
+    def style(self) -> torch.Tensor:
+        """DeepMimic-style pose imitation: exp(-scale * || q - q_ref[phase] ||)
+        over torso height, roll / pitch / yaw and the joint angles. The
+        reference heading is turned to the commanded direction, so a task with
+        any direction imitates the gait, not the demo's heading."""
+        ref = self.demo.target_pose(self.phase)
+        pose = torch.cat((self.base_pos_w[:, 2:3], self.base_rpy, self.joint_pos), dim=-1)
+        diff = pose - ref
+        yaw_error = wrap_to_pi(diff[:, 3] - self.command_dir)
+        diff = torch.cat((diff[:, :3], yaw_error[:, None], diff[:, 4:]), dim=-1)
+        return torch.exp(-self.cfg.style.scale * torch.linalg.norm(diff, dim=-1))
 
     # ---------------------------------------------------------- observations
     def compute_observations(self) -> TensorDict:
@@ -300,15 +322,23 @@ class LeggedTask:
             self._log_sums[key] = self._log_sums.get(key, 0.0) + value
 
     def pop_episode_log(self) -> dict[str, torch.Tensor]:
-        """Means over the episodes that ended since the last call (device
-        tensors; 0 where none ended), then start counting afresh."""
-        if not self._log_sums:
-            return {}
-        count = self._log_sums["Episode/count"]
-        per_episode = count.clamp(min=1.0)
+        """The statistics since the last call, then start counting afresh:
+        ``Rollout/<term>_per_step``, the mean of each term over every world and
+        step; ``Episode*/...``, means over the episodes that ended (kept for
+        the next call while none has ended, so no mean is of nothing)."""
         log = {}
+        if self._rollout_steps:
+            for name, total in self._rollout_sums.items():
+                log[f"Rollout/{name}_per_step"] = total / self._rollout_steps
+                total.zero_()
+            self._rollout_steps = 0
+        if not self._log_sums:
+            return log
+        count = self._log_sums["Episode/count"]
+        if float(count) == 0.0:  # one small host read per log, not per step
+            return log
         for key, total in self._log_sums.items():
             # Counts stay totals; the rest (falls and time-outs as fractions) are per episode.
-            log[key] = total if key in ("Episode/count", "Episode/nonfinite_reset") else total / per_episode
+            log[key] = total if key in ("Episode/count", "Episode/nonfinite_reset") else total / count
         self._log_sums = {}
         return log

@@ -1,7 +1,14 @@
 """The paper's A1 task in direct torque control at 100 Hz, and its variants.
 
 Task reward ``exp(-5 * || v_xy - v_des ||)`` with ``v_des = (0.23, 0)`` m/s,
-episodes of 1000 control steps, falls end an episode.
+episodes of 1000 control steps, falls end an episode. Every variant records
+the style reward (how close the gait is to the expert's) whether it is
+rewarded or not, so that all methods can be compared on it.
+
+Variants are configurations of the one task class:
+  a1_flat[_style|_latent|_latent_style]        0.23 m/s straight ahead
+  a1_flat_x2|_x3|_x4[_latent|_latent_style]    0.46 / 0.69 / 0.92 m/s
+  a1_anydir[_latent|_latent_style]             a direction drawn from the whole circle
 """
 
 from __future__ import annotations
@@ -12,7 +19,8 @@ import robots.a1 as a1
 from lap_warp.registry import register_task
 from lap_warp.rewards import reward_term
 from lap_warp.task import LeggedTask
-from lap_warp.task_cfg import RobotCfg, TaskCfg, TerminationsCfg
+from lap_warp.actions import ActionsCfg
+from lap_warp.task_cfg import CommandsCfg, ObservationsCfg, RobotCfg, StyleCfg, TaskCfg, TerminationsCfg
 
 
 class A1Flat(LeggedTask):
@@ -51,12 +59,53 @@ def a1_robot_cfg() -> RobotCfg:
     )
 
 
-def a1_flat_cfg() -> TaskCfg:
+BASE_SPEED = 0.23  # m/s, the expert's speed
+DEMO = "robots/a1/trot_demo.npz"
+PRIOR = "robots/a1/prior_decoder.pt"
+# The paper's task / style weights when the style reward is used.
+TASK_WEIGHT, STYLE_WEIGHT = 0.67, 0.33
+
+
+def a1_flat_cfg(
+    speed: float = BASE_SPEED,
+    any_direction: bool = False,
+    latent: bool = False,
+    style: bool = False,
+    full_action_weight: float = 0.1,
+) -> TaskCfg:
+    """The A1 task; ``latent`` acts through the prior, ``style`` adds the
+    imitation reward and the phase observation."""
     return TaskCfg(
         robot=a1_robot_cfg(),
-        rewards={"task": 1.0},
+        commands=CommandsCfg(speed=speed, any_direction=any_direction),
+        actions=ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight) if latent else ActionsCfg(),
+        observations=ObservationsCfg(phase=style),
+        rewards={"task": TASK_WEIGHT, "style": STYLE_WEIGHT} if style else {"task": 1.0},
+        monitor=("style",),
+        style=StyleCfg(demo=DEMO, scale=1.0),
         terminations=TerminationsCfg(a1.MIN_TRUNK_HEIGHT, a1.MAX_ROLL, a1.MAX_PITCH),
     )
 
 
-register_task("a1_flat", A1Flat, a1_flat_cfg)
+def _register(name: str, description: str, **kwargs) -> None:
+    register_task(name, A1Flat, lambda: a1_flat_cfg(**kwargs), description)
+
+
+_register("a1_flat", "A1 at 0.23 m/s, torque control (PPO)")
+_register("a1_flat_style", "A1 at 0.23 m/s, torque control, style reward", style=True)
+for _suffix, _w, _what in (("_latent", 0.1, "latent prior"), ("_latent_style", 0.1, "latent prior + style reward")):
+    _register(f"a1_flat{_suffix}", f"A1 at 0.23 m/s, {_what}", latent=True, style="style" in _suffix, full_action_weight=_w)
+# Transfer tasks: the prior and demo of the 0.23 m/s trot, other targets; w as in the paper.
+for _name, _kwargs, _w in (
+    ("a1_flat_x2", dict(speed=2 * BASE_SPEED), 0.1),
+    ("a1_flat_x3", dict(speed=3 * BASE_SPEED), 0.3),
+    ("a1_flat_x4", dict(speed=4 * BASE_SPEED), 0.5),
+    ("a1_anydir", dict(any_direction=True), 0.2),
+):
+    _what = f"{_kwargs['speed']:.2f} m/s" if "speed" in _kwargs else "0.23 m/s in any direction"
+    _register(_name, f"A1 at {_what}, torque control (PPO)", **_kwargs)
+    _register(f"{_name}_latent", f"A1 at {_what}, latent prior", latent=True, full_action_weight=_w, **_kwargs)
+    _register(
+        f"{_name}_latent_style", f"A1 at {_what}, latent prior + style reward",
+        latent=True, style=True, full_action_weight=_w, **_kwargs,
+    )

@@ -1,0 +1,198 @@
+"""Throughput benchmark: the physics ceiling, the task's env step, and training.
+
+    python -m lap_warp.bench --task a1_flat_latent --num_envs 4096 8192 16384 --json bench.json
+
+For each size, after warm-up (compilation and graph capture excluded):
+  1. physics: device time of the physics sub-steps inside the real env step
+     (events around the physics graph, over a rollout with resets), and the
+     same graph replayed alone on a snapshot of the rollout's states;
+  2. env steps/s of the task's full step with random actions and resets;
+  3. training steps/s of the real rsl-rl runner (collection and learning).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import torch
+
+from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
+from lap_warp.config import to_dict
+from lap_warp.rl import Runner, RslRlVecEnv, runner_dict
+
+
+class Clock:
+    """Wall-clock intervals that include all queued device work."""
+
+    def __init__(self, device: torch.device):
+        self.cuda = device.type == "cuda"
+
+    def sync(self) -> None:
+        if self.cuda:
+            torch.cuda.synchronize()
+
+    def now(self) -> float:
+        self.sync()
+        return time.perf_counter()
+
+
+class PhysicsTimer:
+    """Device events around every ``Sim.step`` call of a task (CUDA only)."""
+
+    def __init__(self, sim):
+        self.sim = sim
+        self.inner = sim.step
+        self.pairs: list[tuple] = []
+        sim.step = self.step
+
+    def step(self) -> None:
+        start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+        start.record()
+        self.inner()
+        end.record()
+        self.pairs.append((start, end))
+
+    def total_s(self) -> float:
+        torch.cuda.synchronize()
+        total = sum(s.elapsed_time(e) for s, e in self.pairs) / 1e3
+        self.pairs.clear()
+        return total
+
+    def remove(self) -> None:
+        self.sim.step = self.inner
+
+
+def random_actions(task) -> torch.Tensor:
+    # PPO's first actions: a unit Gaussian around zero.
+    return torch.randn(task.num_envs, task.num_actions, device=task.device)
+
+
+def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, warmup_steps: int = 50) -> dict:
+    clock = Clock(torch.device(device))
+    t0 = clock.now()
+    task = task_class(cfg, device)
+    for _ in range(10):  # compile, capture the graph
+        task.step(random_actions(task))
+    startup = clock.now() - t0
+    n = task.num_envs
+    for _ in range(warmup_steps):  # leave the start states behind
+        task.step(random_actions(task))
+
+    timer = PhysicsTimer(task.sim) if clock.cuda else None
+    actions = [random_actions(task) for _ in range(8)]
+    t0 = clock.now()
+    for i in range(steps):
+        task.step(actions[i % len(actions)])
+    env_s = clock.now() - t0
+    result = {
+        "num_envs": n,
+        "startup_s": startup,
+        "env_steps_per_s": n * steps / env_s,
+        "physics_substeps_per_s_in_step": None,
+        "physics_share": None,
+    }
+    result |= task.sim.stats()
+    if timer is not None:
+        phys_s = timer.total_s()
+        timer.remove()
+        result["physics_share"] = phys_s / env_s
+        result["physics_substeps_per_s_in_step"] = n * steps * cfg.sim.decimation / phys_s
+        result["physics_alone_substeps_per_s"] = replay_alone(task, reps=min(steps, 100))
+    task.sim.check_capacity()
+
+    env = RslRlVecEnv(task, to_dict(cfg))
+    runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
+    learn_s = [0.0]
+    update = runner.alg.update
+
+    def timed_update():
+        t = clock.now()
+        out = update()
+        learn_s[0] += clock.now() - t
+        return out
+
+    runner.alg.update = timed_update
+    runner.learn(1)  # warm-up iteration
+    learn_s[0] = 0.0
+    t0 = clock.now()
+    runner.learn(train_iterations)
+    total = clock.now() - t0
+    collected = n * cfg.runner.num_steps_per_env * train_iterations
+    result["train_steps_per_s"] = collected / total
+    result["train_collection_steps_per_s"] = collected / (total - learn_s[0])
+    result["train_learn_share"] = learn_s[0] / total
+    result["train_over_env"] = result["train_steps_per_s"] / result["env_steps_per_s"]
+    if clock.cuda:
+        free, total_mem = torch.cuda.mem_get_info()
+        result["device_memory_used_gib"] = (total_mem - free) / 2**30
+        result["torch_peak_gib"] = torch.cuda.max_memory_allocated() / 2**30
+    return result
+
+
+def replay_alone(task, reps: int) -> float:
+    """Sub-steps/s of the physics graph alone, replayed from one snapshot of
+    the rollout's states (restored before every replay, outside the timing)."""
+    sim = task.sim
+    snapshot = [v.clone() for v in (sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart)]
+    total = 0.0
+    for _ in range(reps):
+        for view, saved in zip((sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart), snapshot):
+            view.copy_(saved)
+        start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+        start.record()
+        sim.step()
+        end.record()
+        end.synchronize()
+        total += start.elapsed_time(end) / 1e3
+    for view, saved in zip((sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart), snapshot):
+        view.copy_(saved)
+    return sim.num_worlds * reps * sim.cfg.decimation / total
+
+
+def fmt(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def print_table(rows: list[dict], task_name: str, device: str) -> None:
+    print(f"\nlap-warp benchmark: task {task_name} on {device}")
+    header = f"{'envs':>7} {'env steps/s':>12} {'physics %':>9} {'phys sub/s':>11} {'alone sub/s':>11} " \
+             f"{'train st/s':>11} {'train/env':>9} {'learn %':>7} {'contacts':>8} {'rows max':>11} {'mem GiB':>7} {'start s':>7}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        print(
+            f"{r['num_envs']:>7} {r['env_steps_per_s']:>12,.0f} {fmt(r['physics_share'] and 100 * r['physics_share'], '9.1f')} "
+            f"{fmt(r['physics_substeps_per_s_in_step'], '11,.0f')} {fmt(r.get('physics_alone_substeps_per_s'), '11,.0f')} "
+            f"{r['train_steps_per_s']:>11,.0f} {r['train_over_env']:>9.2f} {100 * r['train_learn_share']:>7.1f} "
+            f"{r['contacts_per_world']:>4.1f}/{r['nconmax']:<3} {r['rows_per_world_max']:>5}/{r['njmax']:<5} "
+            f"{fmt(r.get('device_memory_used_gib'), '7.1f')} {r['startup_s']:>7.1f}"
+        )
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_task_args(parser, several_sizes=True)
+    parser.add_argument("--steps", type=int, default=300, help="env steps timed per size")
+    parser.add_argument("--train_iterations", type=int, default=5, help="PPO iterations timed per size")
+    parser.add_argument("--warmup_steps", type=int, default=50, help="untimed env steps after start-up, per size")
+    parser.add_argument("--json", help="write the results to this file")
+    args = parser.parse_args(argv)
+    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    sizes = args.num_envs or [cfg.env.num_envs]
+    rows = []
+    for n in sizes:
+        cfg.env.num_envs = n
+        rows.append(bench_size(task_class, cfg, device, args.steps, args.train_iterations, args.warmup_steps))
+        print(json.dumps(rows[-1]), flush=True)
+    print_table(rows, task_name, device)
+    if args.json:
+        meta = {"task": task_name, "device": device, "gpu": torch.cuda.get_device_name() if device != "cpu" else "cpu",
+                "steps": args.steps, "train_iterations": args.train_iterations, "date": time.strftime("%Y-%m-%d %H:%M")}
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "results": rows}, f, indent=2)
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,136 @@
+"""Tables and plots of a sweep (``lap_warp.sweep``'s JSON).
+
+    python -m lap_warp.report results/sweep_2m.json --plot docs/img/sweep_2m.png
+
+Per task: mean and standard deviation over seeds of the per-step task and
+style rewards at fixed fractions of the budget. Each value is the mean over
+the iterations in a window around that point (the episode metrics of one
+iteration are the few episodes that ended in it: noisy), so a point is
+"about 10 % of the budget", not one iteration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+POINTS = (0.1, 0.25, 0.5, 1.0)  # fractions of the budget reported
+WINDOW = 0.05  # half-width of the averaging window, as a fraction of the budget
+METRICS = ("task_per_step", "style_per_step")
+
+
+def load(path) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def curve(run: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps, value) of one run's metric; empty if never logged."""
+    data = np.asarray(run["curves"].get(key, []), dtype=float).reshape(-1, 2)
+    return (data[:, 0] + 1) * run["steps_per_iteration"], data[:, 1]
+
+
+def value_at(run: dict, key: str, fraction: float) -> float:
+    steps, values = curve(run, key)
+    if not len(steps):
+        return float("nan")
+    budget = run["iterations"] * run["steps_per_iteration"]
+    lo, hi = (fraction - WINDOW) * budget, (fraction + WINDOW) * budget
+    inside = (steps >= lo) & (steps <= hi)
+    return float(values[inside].mean()) if inside.any() else float(values[np.argmin(abs(steps - fraction * budget))])
+
+
+def by_task(data: dict) -> dict[str, list[dict]]:
+    groups: dict[str, list[dict]] = {}
+    for run in data["runs"]:
+        groups.setdefault(run["task"], []).append(run)
+    return groups
+
+
+def table(data: dict, metric: str) -> str:
+    """Markdown: one row per task, mean +- std over seeds at each point."""
+    groups = by_task(data)
+    any_run = data["runs"][0]
+    budget = any_run["iterations"] * any_run["steps_per_iteration"]
+    head = "| task | seeds | " + " | ".join(f"{p:.0%} ({p * budget / 1e6:.2g}M)" for p in POINTS) + " |"
+    rows = [head, "|" + "---|" * (len(POINTS) + 2)]
+    for task, runs in groups.items():
+        cells = []
+        for p in POINTS:
+            v = np.array([value_at(r, metric, p) for r in runs])
+            cells.append(f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}")
+        rows.append(f"| {task} | {len(runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def throughput(data: dict) -> str:
+    rows = ["| task | env steps/s (rsl-rl, mean of runs) | wall s per run |", "|---|---|---|"]
+    for task, runs in by_task(data).items():
+        fps = [np.mean([v for _, v in r["curves"].get("total_fps", [])[1:]] or [np.nan]) for r in runs]
+        rows.append(f"| {task} | {np.nanmean(fps):,.0f} | {np.mean([r['wall_s'] for r in runs]):.0f} |")
+    return "\n".join(rows)
+
+
+def smooth(values: np.ndarray, width: int) -> np.ndarray:
+    if len(values) < width or width <= 1:
+        return values
+    kernel = np.ones(width) / width
+    padded = np.concatenate((np.full(width // 2, values[0]), values, np.full(width - 1 - width // 2, values[-1])))
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def plot(data: dict, path, title: str = "") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(6 * len(METRICS), 4.2))
+    for ax, metric in zip(axes, METRICS):
+        for task, runs in by_task(data).items():
+            curves = [curve(r, metric) for r in runs]
+            curves = [c for c in curves if len(c[0])]
+            if not curves:
+                continue
+            n = min(len(c[0]) for c in curves)
+            steps = curves[0][0][:n]
+            width = max(1, n // 30)
+            values = np.stack([smooth(c[1][:n], width) for c in curves])
+            mean, std = values.mean(0), values.std(0)
+            ax.plot(steps / 1e6, mean, label=task)
+            ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2)
+        ax.set_xlabel("env steps (millions)")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title or f"{data['meta']['num_envs']} envs, mean ± std over seeds")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("sweeps", nargs="+", help="JSON files written by lap_warp.sweep")
+    parser.add_argument("--plot", help="PNG of the curves (one file per sweep: _<i> added if several)")
+    args = parser.parse_args(argv)
+    for i, path in enumerate(args.sweeps):
+        data = load(path)
+        print(f"## {path}: {data['meta']['num_envs']} envs\n")
+        for metric in METRICS:
+            print(f"{metric} (per step, mean ± std over seeds):\n\n{table(data, metric)}\n")
+        print(throughput(data) + "\n")
+        if args.plot:
+            target = Path(args.plot)
+            if len(args.sweeps) > 1:
+                target = target.with_name(f"{target.stem}_{i}{target.suffix}")
+            plot(data, target)
+            print(f"plot: {target}\n")
+
+
+if __name__ == "__main__":
+    main()

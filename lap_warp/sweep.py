@@ -1,0 +1,118 @@
+"""Run a grid of trainings (tasks x seeds) in one process and collect their curves.
+
+    python -m lap_warp.sweep --tasks a1_flat a1_flat_latent --seeds 0 1 2 \\
+        --num_envs 256 --env_steps 2e6 --out results/sweep_2m.json
+
+Each run is an ordinary ``train.py`` run (its own folder under --log_root);
+one process for the whole grid compiles the kernels once. After every run
+the curves (per iteration: the per-step task and style rewards over the
+rollout and over the episodes that ended, falls, episode length, throughput) are read back
+from its TensorBoard file and the JSON is rewritten, so a grid cut short
+keeps every run it finished. ``python -m lap_warp.report`` turns the JSON
+into tables and plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from lap_warp.cli import run_main
+from lap_warp.errors import LapWarpError
+from lap_warp.registry import get_task
+
+# TensorBoard tags kept in the curves (rsl-rl's own and the task's episode logs).
+CURVE_TAGS = {
+    "task_per_step": "Rollout/task_per_step",
+    "style_per_step": "Rollout/style_per_step",
+    "episode_task_per_step": "Episode_Metric/task_per_step",
+    "episode_style_per_step": "Episode_Metric/style_per_step",
+    "fall": "Episode/fall",
+    "episode_length": "Episode/length",
+    "mean_return": "Train/mean_reward",
+    "total_fps": "Perf/total_fps",
+    "collection_s": "Perf/collection_time",
+    "learning_s": "Perf/learning_time",
+}
+
+
+def read_curves(run_dir: Path) -> dict[str, list]:
+    """Scalars of one run's TensorBoard events, by iteration."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(run_dir), size_guidance={"scalars": 0})
+    acc.Reload()
+    have = set(acc.Tags()["scalars"])
+    curves: dict[str, list] = {}
+    for key, tag in CURVE_TAGS.items():
+        if tag in have:
+            events = acc.Scalars(tag)
+            curves[key] = [[int(e.step), float(e.value)] for e in events]
+    return curves
+
+
+def write_json_atomic(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> None:
+    import train  # the project's train.py: every run of the grid is a real train.py run
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="+", required=True)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--num_envs", type=int, required=True)
+    budget = parser.add_mutually_exclusive_group(required=True)
+    budget.add_argument("--env_steps", type=float, help="env steps per run (sets the iterations)")
+    budget.add_argument("--max_iterations", type=int)
+    parser.add_argument("--device")
+    parser.add_argument("--log_root", default="logs/sweeps")
+    parser.add_argument("--out", required=True, help="JSON file of all runs' curves")
+    parser.add_argument("--set", nargs="*", default=[], help="config overrides for every run")
+    args = parser.parse_args(argv)
+    for name in args.tasks:
+        get_task(name)  # fail before the first run, not after hours
+
+    out = Path(args.out)
+    results = {"meta": {"num_envs": args.num_envs, "env_steps": args.env_steps, "set": args.set,
+                        "date": time.strftime("%Y-%m-%d %H:%M")}, "runs": []}
+    steps_per_env = None
+    for name in args.tasks:
+        steps_per_env = get_task(name).make_cfg().runner.num_steps_per_env
+        for o in args.set:
+            if o.startswith("runner.num_steps_per_env="):
+                steps_per_env = int(o.split("=", 1)[1])
+        iterations = args.max_iterations or math.ceil(args.env_steps / (args.num_envs * steps_per_env))
+        for seed in args.seeds:
+            run_name = f"sweep_s{seed}_n{args.num_envs}"
+            train_args = ["--task", name, "--seed", str(seed), "--num_envs", str(args.num_envs),
+                          "--max_iterations", str(iterations), "--run_name", run_name, "--log_root", args.log_root]
+            if args.device:
+                train_args += ["--device", args.device]
+            if args.set:
+                train_args += ["--set", *args.set]
+            print(f"[sweep] {name} seed {seed}: {iterations} iterations x {args.num_envs} envs", flush=True)
+            started = time.time()
+            run_dir = train.main(train_args)
+            if run_dir is None:
+                raise LapWarpError("train.main returned no run folder")
+            results["runs"].append({
+                "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
+                "steps_per_iteration": args.num_envs * steps_per_env, "wall_s": time.time() - started,
+                "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)),
+            })
+            write_json_atomic(out, results)
+            print(f"[sweep] {name} seed {seed} done in {time.time() - started:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    run_main(main)
