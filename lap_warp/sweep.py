@@ -85,14 +85,14 @@ def main(argv=None) -> None:
     out = Path(args.out)
     results = {"meta": {"num_envs": args.num_envs, "env_steps": args.env_steps, "set": args.set,
                         "date": time.strftime("%Y-%m-%d %H:%M")}, "runs": []}
-    steps_per_env = None
-    for name in args.tasks:
-        steps_per_env = get_task(name).make_cfg().runner.num_steps_per_env
-        for o in args.set:
-            if o.startswith("runner.num_steps_per_env="):
-                steps_per_env = int(o.split("=", 1)[1])
-        iterations = args.max_iterations or math.ceil(args.env_steps / (args.num_envs * steps_per_env))
-        for seed in args.seeds:
+    # Seeds outermost: a grid cut short still has every task at its first seeds.
+    for seed in args.seeds:
+        for name in args.tasks:
+            steps_per_env = get_task(name).make_cfg().runner.num_steps_per_env
+            for o in args.set:
+                if o.startswith("runner.num_steps_per_env="):
+                    steps_per_env = int(o.split("=", 1)[1])
+            iterations = args.max_iterations or math.ceil(args.env_steps / (args.num_envs * steps_per_env))
             run_name = f"sweep_s{seed}_n{args.num_envs}"
             train_args = ["--task", name, "--seed", str(seed), "--num_envs", str(args.num_envs),
                           "--max_iterations", str(iterations), "--run_name", run_name, "--log_root", args.log_root]
