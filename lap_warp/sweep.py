@@ -15,6 +15,7 @@ into tables and plots.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -111,6 +112,7 @@ def main(argv=None) -> None:
                 "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)),
             })
             write_json_atomic(out, results)
+            gc.collect()  # free the finished run's worlds and graphs before the next one
             print(f"[sweep] {name} seed {seed} done in {time.time() - started:.0f} s", flush=True)
 
 
