@@ -4,6 +4,7 @@
     python train.py --task a1_flat --device cpu --max_iterations 2
     python train.py --task a1_flat --resume latest        # continue the newest run
     python train.py --list
+    torchrun --nproc_per_node=4 train.py --task a1_flat_latent --distributed   # 4 GPUs of one host
 
 Runs are written to logs/<task>/<run>/: checkpoints model_<it>.pt (atomic),
 the resolved config (config.yaml) and TensorBoard events.
@@ -16,10 +17,12 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+import torch
 import yaml
 
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
+from lap_warp.distributed import rank_setup, single_process
 from lap_warp.errors import LapWarpError
 from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, runner_dict
 
@@ -31,12 +34,17 @@ def parse_args(argv=None):
     parser.add_argument("--resume", metavar="CKPT", help="checkpoint file, run folder, or 'latest' of this task")
     parser.add_argument("--run_name", default="", help="suffix of the run folder name")
     parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
+    parser.add_argument("--distributed", action="store_true",
+                        help="one rank per GPU under torchrun; --num_envs is per GPU, rank 0 logs and saves")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> Path:
     args = parse_args(argv)
+    ranks = rank_setup(0, args.device) if args.distributed else None  # fail before any work without torchrun
     task_name, task_class, cfg, device = resolve_task_cfg(args)
+    ranks = rank_setup(cfg.env.seed, args.device) if args.distributed else single_process(device, cfg.env.seed)
+    device, cfg.env.seed = ranks.device, ranks.seed
     if args.max_iterations is not None:
         if args.max_iterations < 1:
             raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
@@ -48,19 +56,22 @@ def main(argv=None) -> Path:
     else:
         stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
         log_dir = log_root / task_name / (f"{stamp}_{args.run_name}" if args.run_name else stamp)
-    log_dir.mkdir(parents=True, exist_ok=True)
-
-    print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}; run folder {log_dir}")
+    if ranks.is_main:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    ranks_note = f" (rank {ranks.rank} of {ranks.world_size})" if ranks.world_size > 1 else ""
+    print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}{ranks_note}; run folder {log_dir}")
     started = time.time()
     task = task_class(cfg, device)
     print(f"[lap-warp] simulation ready in {time.time() - started:.1f} s "
           f"(nconmax {task.sim.nconmax}, njmax {task.sim.njmax} per world)")
     print(task.rewards.table())
-    (log_dir / "config.yaml").write_text(yaml.safe_dump({"task": task_name, "device": device} | to_dict(cfg), sort_keys=False))
+    if ranks.is_main:
+        (log_dir / "config.yaml").write_text(yaml.safe_dump({"task": task_name, "device": device} | to_dict(cfg), sort_keys=False))
 
+    torch.manual_seed(cfg.env.seed)  # the networks' initial weights and PPO's sampling
     train_cfg = runner_dict(cfg.runner, args.run_name)
     env = RslRlVecEnv(task, to_dict(cfg))
-    runner = Runner(env, train_cfg, log_dir=str(log_dir), device=device)
+    runner = Runner(env, train_cfg, log_dir=str(log_dir) if ranks.is_main else None, device=device)
     runner.task_name = task_name
     if checkpoint is not None:
         start = runner.load_checkpoint(checkpoint)

@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils.logger import Logger
 
 from lap_warp.errors import LapWarpError
 from lap_warp.task_cfg import RunnerCfg
@@ -61,6 +62,10 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
         "save_interval": cfg.save_interval,
         "run_name": run_name,
         "logger": "tensorboard",
+        # rsl-rl's NaN check reads three device values back every step (a host
+        # sync); the task guarantees finite outputs instead: a diverged world
+        # is reset before its observation and its reward is zeroed.
+        "check_for_nan": False,
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "actor": model
         | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
@@ -99,10 +104,64 @@ def atomic_torch_save(obj, path: str | Path) -> None:
         raise
 
 
+class EpisodeLogger(Logger):
+    """rsl-rl's logger without a host sync per step.
+
+    rsl-rl's own logger copies the returns of finished episodes to the host
+    at every step; this one sums them on the device and hands rsl-rl the mean
+    return and length of the episodes that ended in the iteration, once per
+    iteration (so "Mean reward" is that mean, not a mean over the last 100
+    episodes)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        zero = lambda: torch.zeros((), device=self.device)  # noqa: E731
+        self._ended, self._ended_return, self._ended_length = zero(), zero(), zero()
+
+    def process_env_step(self, rewards, dones, extras, intrinsic_rewards=None) -> None:
+        if self.writer is None:
+            return
+        if "log" in extras:
+            self.ep_extras.append(extras["log"])
+        self.cur_reward_sum += rewards
+        self.cur_episode_length += 1
+        ended = dones > 0
+        self._ended += ended.sum()
+        self._ended_return += torch.where(ended, self.cur_reward_sum, 0.0).sum()
+        self._ended_length += torch.where(ended, self.cur_episode_length, 0.0).sum()
+        self.cur_reward_sum.masked_fill_(ended, 0.0)
+        self.cur_episode_length.masked_fill_(ended, 0.0)
+
+    def flush_ended(self) -> None:
+        """Move the iteration's ended-episode means into rsl-rl's buffers."""
+        count = float(self._ended)
+        if count > 0:  # otherwise the previous iteration's means stand
+            self.rewbuffer.clear()
+            self.lenbuffer.clear()
+            self.rewbuffer.append(float(self._ended_return) / count)
+            self.lenbuffer.append(float(self._ended_length) / count)
+            for total in (self._ended, self._ended_return, self._ended_length):
+                total.zero_()
+
+    def log(self, *args, **kwargs) -> None:
+        if self.writer is not None:
+            self.flush_ended()
+        super().log(*args, **kwargs)
+
+
 class Runner(OnPolicyRunner):
-    """rsl-rl's on-policy runner with atomic checkpoints that also name the task."""
+    """rsl-rl's on-policy runner with atomic checkpoints that also name the
+    task, and a logger that keeps the rollout free of host syncs."""
 
     task_name: str = ""
+
+    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu"):
+        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        self.logger = EpisodeLogger(
+            log_dir=log_dir, cfg=self.cfg, env_cfg=self.env.cfg, num_envs=self.env.num_envs,
+            is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
+            gpu_global_rank=self.gpu_global_rank, device=self.device,
+        )
 
     def save(self, path: str, infos: dict | None = None) -> None:
         state = self.alg.save()

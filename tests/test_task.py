@@ -108,3 +108,22 @@ def test_episode_log_means(fresh_a1, zero_action):
     log = task.pop_episode_log()
     assert log["Episode/count"].item() == task.num_envs
     assert 0.0 <= log["Episode_Metric/task_per_step"].item() <= 1.0
+
+
+def test_episode_logger_means_of_ended_episodes():
+    from lap_warp.rl import EpisodeLogger, runner_dict
+    from lap_warp.task_cfg import RunnerCfg
+
+    log = EpisodeLogger(log_dir=None, cfg=runner_dict(RunnerCfg()), env_cfg={}, num_envs=3,
+                        is_distributed=False, gpu_world_size=1, gpu_global_rank=0, device="cpu")
+    log.writer = object()  # as when logging is on
+    rewards = torch.tensor([1.0, 2.0, 3.0])
+    for dones in ([0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 0]):
+        log.process_env_step(rewards, torch.tensor(dones), {})
+    log.flush_ended()
+    # world 0 ended after 2 steps (return 2), then after 2 more (2); world 2 after 3 steps (9)
+    assert list(log.rewbuffer) == [pytest.approx((2 + 2 + 9) / 3)]
+    assert list(log.lenbuffer) == [pytest.approx((2 + 2 + 3) / 3)]
+    log.flush_ended()  # nothing ended since: the means stand
+    assert list(log.rewbuffer) == [pytest.approx(13 / 3)]
+    assert log.cur_reward_sum.tolist() == [0.0, 8.0, 3.0]
