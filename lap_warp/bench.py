@@ -94,6 +94,7 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
         "physics_share": None,
     }
     result |= task.sim.stats()
+    phys_s = None
     if timer is not None:
         phys_s = timer.total_s()
         timer.remove()
@@ -124,6 +125,17 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
     result["train_collection_steps_per_s"] = collected / (total - learn_s[0])
     result["train_learn_share"] = learn_s[0] / total
     result["train_over_env"] = result["train_steps_per_s"] / result["env_steps_per_s"]
+    # Where the time of one training step goes (ms per control step of all worlds).
+    env_step_ms = 1e3 * env_s / steps
+    collect_step_ms = 1e3 * (total - learn_s[0]) / (cfg.runner.num_steps_per_env * train_iterations)
+    physics_ms = 1e3 * phys_s / steps if timer is not None else None
+    result["ms_per_step"] = {
+        "physics": physics_ms,
+        "task": env_step_ms - physics_ms if physics_ms is not None else None,
+        "env_step": env_step_ms,
+        "policy_and_storage": collect_step_ms - env_step_ms,
+        "ppo_update": 1e3 * learn_s[0] / (cfg.runner.num_steps_per_env * train_iterations),
+    }
     if clock.cuda:
         free, total_mem = torch.cuda.mem_get_info()
         result["device_memory_used_gib"] = (total_mem - free) / 2**30
@@ -169,6 +181,11 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
             f"{r['contacts_per_world']:>4.1f}/{r['nconmax']:<3} {r['rows_per_world_max']:>5}/{r['njmax']:<5} "
             f"{fmt(r.get('device_memory_used_gib'), '7.1f')} {r['startup_s']:>7.1f}"
         )
+    print("\nms per control step of all worlds: physics | task (rest of the env step) | policy + storage | PPO update")
+    for r in rows:
+        t = r["ms_per_step"]
+        print(f"{r['num_envs']:>7}  {fmt(t['physics'], '8.3f')} | {fmt(t['task'], '8.3f')} | "
+              f"{t['policy_and_storage']:8.3f} | {t['ppo_update']:8.3f}")
 
 
 def main(argv=None) -> None:
