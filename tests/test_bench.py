@@ -20,8 +20,9 @@ def test_bench_prints_table_and_writes_json(tmp_path):
     assert "lap-warp benchmark: task a1_flat_latent on cpu" in r.stdout
     table = r.stdout.split("lap-warp benchmark")[1].splitlines()
     assert "env steps/s" in table[1] and "train st/s" in table[1]
-    rows = [line.split() for line in table[3:] if line.strip()]
+    rows = [line.split() for line in table[3:5]]
     assert [row[0] for row in rows] == ["2", "3"]
+    assert "ms per control step" in r.stdout
     data = json.loads(out.read_text())
     assert data["meta"]["task"] == "a1_flat_latent" and len(data["results"]) == 2
     for result, n in zip(data["results"], (2, 3)):
