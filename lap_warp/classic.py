@@ -1,0 +1,111 @@
+"""Sim-to-sim: the exported policy driving classic MuJoCo (the C engine, CPU, float64).
+
+Nothing of the task is rewritten for classic MuJoCo. A task instance with a
+few worlds keeps doing everything it does in training (observations, phase,
+commands, reward terms, terminations, resets and their statistics); only its
+physics step is handed to ``ClassicPhysics``, which steps one ``mujoco.MjData``
+per world and writes the resulting state into the task's state views. The
+task's own Warp model then only evaluates resets (a forward pass).
+
+Per control step (``LeggedTask.step`` with the classic physics):
+  1. the exported network maps the "policy" observation to the command;
+  2. the task clips it (a torque action term) and writes it to ``ctrl``;
+  3. each world where an episode starts takes the task's start state;
+     ``decimation`` calls of ``mujoco.mj_step`` with that ``ctrl``;
+  4. qpos, qvel, time and the derived quantities the task may read
+     (xpos, xquat, cvel, sensordata, qfrc_actuator) go back to the task.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+import torch
+
+from lap_warp.actions import TorqueAction
+from lap_warp.rollout import OBS_GROUP, run_rollout
+
+# Task state views that mirror classic MjData fields of the same meaning.
+_DERIVED = (("xpos_w", "xpos"), ("xquat_w", "xquat"), ("cvel", "cvel"),
+            ("sensordata", "sensordata"), ("qfrc_actuator", "qfrc_actuator"))
+
+
+class ClassicPhysics:
+    """Classic MuJoCo in place of a task's Warp physics step (one MjData per world)."""
+
+    def __init__(self, task):
+        self.task = task
+        sim = task.sim
+        # One model per world: per-world friction (domain randomisation) lives in the model.
+        self.models = [copy.deepcopy(sim.mjm) for _ in range(task.num_envs)]
+        self.datas = [mujoco.MjData(m) for m in self.models]
+        self.decimation = sim.cfg.decimation
+        # The exported network already outputs the command: the task only clips it.
+        task.action_term = TorqueAction(task.num_joints)
+        task.num_actions = task.num_joints
+        sim.step = self.step  # this instance only: the task's step now runs classic MuJoCo
+
+    def step(self) -> None:
+        sim, task = self.task.sim, self.task
+        ctrl = sim.ctrl.detach().cpu().numpy().astype(np.float64)
+        self._take_start_states()
+        for k, (m, d) in enumerate(zip(self.models, self.datas)):
+            d.ctrl[:] = ctrl[k]
+            for _ in range(self.decimation):
+                mujoco.mj_step(m, d)
+        self._write_back()
+
+    def refresh(self, task) -> None:
+        """Derived quantities of the current state (a forward pass per world)."""
+        self._take_start_states()
+        for m, d in zip(self.models, self.datas):
+            mujoco.mj_forward(m, d)
+        self._write_back(derived_only=True)
+
+    def _take_start_states(self) -> None:
+        """Worlds whose episode starts now (reset by the task) take the task's state."""
+        starts = (self.task.episode_steps == 0).cpu().numpy()
+        if not starts.any():
+            return
+        sim = self.task.sim
+        qpos, qvel = sim.qpos.cpu().numpy(), sim.qvel.cpu().numpy()
+        friction = sim.geom_friction.cpu().numpy()
+        for k in np.flatnonzero(starts):
+            m, d = self.models[k], self.datas[k]
+            mujoco.mj_resetData(m, d)
+            m.geom_friction[:] = friction[k if friction.shape[0] > 1 else 0]
+            d.qpos[:] = qpos[k]
+            d.qvel[:] = qvel[k]
+            mujoco.mj_forward(m, d)
+
+    def _write_back(self, derived_only: bool = False) -> None:
+        sim = self.task.sim
+
+        def put(view: torch.Tensor, field: str) -> None:
+            values = np.stack([np.asarray(getattr(d, field)) for d in self.datas])
+            view.copy_(torch.from_numpy(values.reshape(view.shape)).to(view.dtype))
+
+        if not derived_only:
+            put(sim.qpos, "qpos")
+            put(sim.qvel, "qvel")
+            sim.time.copy_(torch.tensor([d.time for d in self.datas], dtype=sim.time.dtype))
+        for view_name, field in _DERIVED:
+            view = getattr(sim, view_name)
+            if view.numel():
+                put(view, field)
+
+
+def run_classic(task, policy_fn, steps: int):
+    """Roll ``task`` out in classic MuJoCo driven by ``policy_fn(obs [B, obs_dim]) -> command``
+    (the exported network); returns the recorder. ``task`` must be on the CPU."""
+    physics = ClassicPhysics(task)
+    task.reset_all()
+
+    def act(obs):
+        return policy_fn(obs[OBS_GROUP])
+
+    recorder = run_rollout(task, act, steps, refresh=physics.refresh)
+    recorder.steps.pop("raw_action", None)  # the exported network's output is the command itself
+    return recorder

@@ -1,0 +1,185 @@
+"""A trained policy as one self-contained network: observation in, torque command out.
+
+The exported network folds in everything between the "policy" observation
+group and the motor command, so a deployment needs no rsl-rl and no lap-warp:
+
+    obs [B, obs_dim] -> observation normaliser -> actor MLP (mean, no sampling)
+        -> action term (torque: clip; latent: (1 - w) * decoder(clip(z)) + w * clip(a_full))
+        -> clip to the actuators' ctrlrange -> command [B, J]
+
+The command is the normalised torque (torque / gear) that the task writes to
+MuJoCo's ``ctrl``. Both files (TorchScript ``policy.pt`` and ``policy.onnx``)
+are checked against the torch pipeline (the runner's inference policy, then
+the task's action term) before they are put in place.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from lap_warp.actions import LatentPriorAction, TorqueAction
+from lap_warp.errors import LapWarpError
+from lap_warp.rollout import OBS_GROUP, atomic_path, ctrl_limits
+
+CHECK_TOL = 1e-5  # largest |exported - torch pipeline| accepted
+CHECK_SAMPLES = 512  # random observations in the export check
+
+
+class PolicyCommand(nn.Module):
+    """Deterministic actor plus action term plus ctrlrange clip, as one module."""
+
+    def __init__(self, actor: nn.Module, decoder: nn.Module | None, latent_dim: int, full_action_weight: float,
+                 ctrl_low: torch.Tensor, ctrl_high: torch.Tensor):
+        super().__init__()
+        self.actor = actor
+        self.has_decoder = decoder is not None
+        self.decoder = decoder if decoder is not None else nn.Identity()
+        self.latent_dim = latent_dim
+        self.w = full_action_weight
+        self.register_buffer("ctrl_low", ctrl_low)
+        self.register_buffer("ctrl_high", ctrl_high)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        raw = self.actor(obs).clamp(-1.0, 1.0)
+        if self.has_decoder:
+            z, a_full = raw[:, : self.latent_dim], raw[:, self.latent_dim :]
+            command = (1.0 - self.w) * self.decoder(z) + self.w * a_full
+        else:
+            command = raw
+        return torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low)
+
+
+def build_policy_command(policy, task) -> PolicyCommand:
+    """The exported module (CPU, float32, eval) from rsl-rl's actor and the task's action term.
+
+    ``policy.as_jit()`` is rsl-rl's own export view of the actor: the
+    observation normaliser, the MLP and the distribution's deterministic output."""
+    actor = policy.as_jit().cpu().eval()
+    term = task.action_term
+    low, high = ctrl_limits(task)
+    if isinstance(term, LatentPriorAction):
+        decoder = copy.deepcopy(term.decoder).cpu().float().eval()
+        module = PolicyCommand(actor, decoder, term.latent_dim, term.w, low, high)
+    elif isinstance(term, TorqueAction):
+        module = PolicyCommand(actor, None, 0, 0.0, low, high)
+    else:
+        raise LapWarpError(f"cannot export the action term {type(term).__name__}: only torque and latent are known")
+    module.requires_grad_(False)
+    return module.eval()
+
+
+def pipeline_command(policy, task, obs: torch.Tensor) -> torch.Tensor:
+    """The reference: runner's inference policy, the task's action term, MuJoCo's ctrl clip."""
+    low, high = (t.to(obs.device) for t in ctrl_limits(task))
+    with torch.inference_mode():
+        raw = policy(TensorDict({OBS_GROUP: obs}, batch_size=[obs.shape[0]]))
+        command = task.action_term(raw)
+    return torch.maximum(torch.minimum(command, high), low)
+
+
+def check_observations(policy, task, count: int = CHECK_SAMPLES) -> torch.Tensor:
+    """Observations [B, obs_dim] on the task's device for the export check:
+    the task's current ones plus random draws around the normaliser's
+    statistics (where the trained network is meant to work)."""
+    now = task.get_observations()[OBS_GROUP]
+    gen = torch.Generator(device=task.device).manual_seed(0)
+    noise = torch.randn((count, now.shape[1]), generator=gen, device=task.device)
+    norm = policy.obs_normalizer
+    if hasattr(norm, "_mean") and hasattr(norm, "_std"):
+        noise = norm._mean.to(task.device) + noise * (norm._std.to(task.device) + norm.eps)
+    return torch.cat((now, noise), dim=0).float()
+
+
+def _max_error(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float((a.detach().cpu().double() - b.detach().cpu().double()).abs().max())
+
+
+def _onnx_session(path: Path):
+    try:
+        import onnxruntime
+    except ImportError:
+        raise LapWarpError("checking policy.onnx needs onnxruntime: pip install -e '.[export]'") from None
+    return onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+
+
+def export_policy(policy, task, out_dir: Path) -> dict:
+    """Write ``policy.pt`` (TorchScript) and ``policy.onnx`` into ``out_dir``,
+    each checked against the torch pipeline first; returns the check's errors.
+
+    Raises ``LapWarpError`` (and leaves no file) if either export differs from
+    the pipeline by more than ``CHECK_TOL``."""
+    module = build_policy_command(policy, task)
+    obs = check_observations(policy, task)
+    want = pipeline_command(policy, task, obs)
+    obs_cpu = obs.cpu()
+    report = {"check_samples": int(obs.shape[0]), "tolerance": CHECK_TOL}
+
+    scripted = torch.jit.script(module)
+    with atomic_path(out_dir / "policy.pt") as tmp:
+        scripted.save(str(tmp))
+        got = torch.jit.load(str(tmp))(obs_cpu)
+        report["torchscript_max_abs_error"] = _check("policy.pt", got, want)
+
+    with atomic_path(out_dir / "policy.onnx") as tmp:
+        _onnx_export(module, obs_cpu[:1], tmp)
+        session = _onnx_session(tmp)
+        got = torch.from_numpy(session.run(["command"], {"obs": obs_cpu.numpy()})[0])
+        report["onnx_max_abs_error"] = _check("policy.onnx", got, want)
+    report |= {"obs_dim": int(obs.shape[1]), "command_dim": int(want.shape[1]),
+               "inputs": ["obs"], "outputs": ["command"]}
+    return report
+
+
+def _check(name: str, got: torch.Tensor, want: torch.Tensor) -> float:
+    if got.shape != want.shape:
+        raise LapWarpError(f"exported {name} gives shape {list(got.shape)}, the pipeline {list(want.shape)}")
+    error = _max_error(got, want)
+    if not error <= CHECK_TOL:
+        raise LapWarpError(f"exported {name} differs from the torch pipeline by {error:.3g} (> {CHECK_TOL:g})")
+    return error
+
+
+def _onnx_export(module: nn.Module, example: torch.Tensor, path: Path) -> None:
+    """ONNX with a dynamic batch axis, weights inside the one file."""
+    try:
+        import onnx  # noqa: F401  (the exporter needs it)
+    except ImportError:
+        raise LapWarpError("writing policy.onnx needs onnx: pip install -e '.[export]'") from None
+    torch.onnx.export(
+        module,
+        (example,),
+        str(path),
+        input_names=["obs"],
+        output_names=["command"],
+        dynamic_axes={"obs": {0: "batch"}, "command": {0: "batch"}},
+        opset_version=18,
+        dynamo=False,
+    )
+
+
+def load_torchscript(path) -> torch.jit.ScriptModule:
+    """The exported command network (CPU, eval)."""
+    path = Path(path)
+    if not path.is_file():
+        raise LapWarpError(f"exported policy not found: {path}")
+    return torch.jit.load(str(path), map_location="cpu").eval()
+
+
+def load_onnx(path):
+    """The exported command network in onnxruntime, as a function of a torch
+    observation batch [B, obs_dim] (returns a CPU tensor)."""
+    path = Path(path)
+    if not path.is_file():
+        raise LapWarpError(f"exported policy not found: {path}")
+    session = _onnx_session(path)
+
+    def run(obs: torch.Tensor) -> torch.Tensor:
+        batch = obs.detach().cpu().float().numpy()
+        return torch.from_numpy(session.run(["command"], {"obs": batch})[0])
+
+    return run

@@ -1,0 +1,210 @@
+"""Recording a rollout of a task, its summary, and the output folder.
+
+One record holds, per control step t and world n, the transition
+(s_t, a_t, r_t, done_t): the state the policy acted on, what it output,
+what the motors got, the reward terms and the end-of-episode flags. A world
+that ends at step t is reset inside the step, so s_{t+1} is its new start.
+
+Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
+  time [T, N]                 the world's simulation time at s_t (s, 0 at a reset)
+  qpos [T, N, nq], qvel [T, N, nv]
+  xpos_w [T, N, nbody, 3]     body positions of s_t (from a forward pass on qpos)
+  obs [T, N, obs_dim]         the "policy" observation of s_t
+  raw_action [T, N, A]        the policy's output (Warp engine only; the exported policy outputs the command)
+  command [T, N, J]           the normalised torque command written to ctrl (task.applied_action)
+  torque [T, N, J]            the joint torque in N m: clip(command, ctrlrange) * gear
+  reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
+  done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
+  command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir)
+  joint_names [J], body_names [nbody], reward_terms, model_sha256, metadata (JSON)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+
+from lap_warp.demos import model_checksum
+from lap_warp.errors import LapWarpError
+from lap_warp.paths import resolve_path
+
+OBS_GROUP = "policy"
+
+
+# ------------------------------------------------------------------ outputs
+def prepare_out_dir(path, overwrite: bool) -> Path:
+    """Check the output folder before anything is computed; create it if absent."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise LapWarpError(f"--out {out} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise LapWarpError(f"output folder {out} exists and is not empty; pass --overwrite or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path beside ``path`` (same suffix); on success it
+    replaces ``path``, on any error it is removed and ``path`` is untouched."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, data: dict) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+
+
+def save_record(path: Path, record: dict) -> None:
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **record)
+
+
+def ctrl_limits(task) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-actuator command range [J] (CPU) that MuJoCo applies to ``ctrl``; +-inf where unlimited."""
+    mjm = task.sim.mjm
+    low = torch.full((mjm.nu,), -torch.inf)
+    high = torch.full((mjm.nu,), torch.inf)
+    for i in range(mjm.nu):
+        # ctrllimited: 0 false, 1 true, 2 auto (limited where a range is given)
+        flag = int(mjm.actuator_ctrllimited[i])
+        lo, hi = (float(v) for v in mjm.actuator_ctrlrange[i])
+        if flag == 1 or (flag == 2 and lo < hi):
+            low[i], high[i] = lo, hi
+    return low, high
+
+
+# ---------------------------------------------------------------- recording
+class Recorder:
+    """Per-step snapshots kept on the task's device until ``arrays``."""
+
+    def __init__(self, task):
+        self.task = task
+        self.terms = list(task.rewards.terms)
+        mjm = task.sim.mjm
+        self.gear = torch.tensor(mjm.actuator_gear[:, 0], dtype=torch.float32, device=task.device)
+        self.ctrl_low, self.ctrl_high = (t.to(task.device) for t in ctrl_limits(task))
+        self.steps: dict[str, list[torch.Tensor]] = {}
+
+    def _add(self, key: str, value: torch.Tensor) -> None:
+        self.steps.setdefault(key, []).append(value.detach().clone())
+
+    def before_step(self, obs: torch.Tensor) -> None:
+        """Record s_t (call before the step, after ``refresh_derived``)."""
+        t = self.task
+        self._add("time", t.sim.time)
+        self._add("qpos", t.sim.qpos)
+        self._add("qvel", t.sim.qvel)
+        self._add("xpos_w", t.sim.xpos_w)
+        self._add("obs", obs)
+        self._add("episode_step", t.episode_steps)
+        self._add("command_dir", t.command_dir)
+        heading = torch.stack((torch.cos(t.command_dir), torch.sin(t.command_dir)), -1)
+        self._add("forward_speed", (t.base_lin_vel_w[:, :2] * heading).sum(-1))
+
+    def after_step(self, raw_action: torch.Tensor | None, reward: torch.Tensor, done: torch.Tensor) -> None:
+        """Record a_t, r_t and the flags of the step just taken."""
+        t = self.task
+        if raw_action is not None:
+            self._add("raw_action", raw_action)
+        command = t.applied_action
+        self._add("command", command)
+        self._add("torque", torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low) * self.gear)
+        self._add("reward", reward)
+        for name in self.terms:
+            self._add(f"reward_{name}", t.rewards.last_values[name])
+        self._add("done", done.bool())
+        self._add("time_out", t.time_out)
+        self._add("terminated", t.terminated)
+        self._add("nonfinite", t.nonfinite)
+
+    def arrays(self, metadata: dict) -> dict:
+        """The record as numpy arrays (one host transfer), with names and metadata."""
+        t = self.task
+        out = {k: torch.stack(v).cpu().numpy() for k, v in self.steps.items()}
+        for k, v in out.items():
+            if v.dtype == np.float64:
+                out[k] = v.astype(np.float32)
+        mjm = t.sim.mjm
+        out["joint_names"] = np.array(t.cfg.robot.joint_names, dtype=np.str_)
+        out["body_names"] = np.array(t.sim.names(mujoco.mjtObj.mjOBJ_BODY, mjm.nbody), dtype=np.str_)
+        out["reward_terms"] = np.array(self.terms, dtype=np.str_)
+        out["model_sha256"] = np.array(model_checksum(resolve_path(t.cfg.robot.model)))
+        out["control_dt"] = np.float64(t.control_dt)
+        meta = metadata | {"reward_weights": t.rewards.weights, "trunk_body": t.cfg.robot.trunk_body,
+                           "torque_units": "command: torque / gear in ctrlrange; torque: N m"}
+        out["metadata"] = np.array(json.dumps(meta, sort_keys=True))
+        return out
+
+
+def refresh_derived(task) -> None:
+    """Recompute body positions etc. from qpos / qvel: after a physics step they
+    belong to the last sub-step's start. Changes no state the next step uses."""
+    task.sim.forward()
+
+
+def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
+    """Step ``task`` ``steps`` times with ``act(obs TensorDict) -> raw action``."""
+    if steps < 1:
+        raise LapWarpError(f"--steps must be >= 1, got {steps}")
+    recorder = Recorder(task)
+    obs = task.get_observations()
+    with torch.no_grad():
+        for _ in range(steps):
+            refresh(task)
+            recorder.before_step(obs[OBS_GROUP])
+            raw = act(obs)
+            obs, reward, done, _ = task.step(raw)
+            recorder.after_step(raw, reward, done)
+    task.sim.check_capacity()
+    return recorder
+
+
+# ------------------------------------------------------------------ summary
+def summarize(record: dict, style_term: str = "style") -> dict:
+    """Per-step means and episode statistics of one record (numpy arrays)."""
+    done, time_out = record["done"], record["time_out"]
+    falls = record["terminated"] & ~record["nonfinite"]
+    lengths = (record["episode_step"][done] + 1).astype(int)
+    steps, worlds = done.shape
+    summary = {
+        "steps": int(steps),
+        "num_envs": int(worlds),
+        "reward_per_step": float(record["reward"].mean()),
+        "task_reward_per_step": _mean_or_none(record, "reward_task"),
+        "style_reward_per_step": _mean_or_none(record, f"reward_{style_term}"),
+        "reward_terms_per_step": {str(n): float(record[f"reward_{n}"].mean()) for n in record["reward_terms"]},
+        "forward_speed_mean": float(record["forward_speed"].mean()),
+        "episodes_ended": int(done.sum()),
+        "episode_lengths": lengths.tolist(),
+        "episode_length_mean": float(lengths.mean()) if lengths.size else None,
+        # Episodes still running at the end count with the steps they have had.
+        "episode_length_mean_with_running": float(
+            np.concatenate((lengths, (record["episode_step"][-1] + 1)[~done[-1]])).mean()
+        ),
+        "falls": int(falls.sum()),
+        "time_outs": int(time_out.sum()),
+        "diverged": int(record["nonfinite"].sum()),
+        "falls_per_world_episode": float(falls.sum() / (done.sum() + (~done[-1]).sum())),
+    }
+    return summary
+
+
+def _mean_or_none(record: dict, key: str):
+    return float(record[key].mean()) if key in record else None

@@ -1,0 +1,171 @@
+"""Play a trained policy headless: export it, record a rollout, film it, summarise.
+
+    python play.py --task a1_flat_latent --checkpoint latest --num_envs 16 --steps 1000 \\
+        --out exports/a1_flat_latent
+    python play.py --task a1_flat --checkpoint logs/a1_flat/<run> --engine mujoco
+
+--checkpoint is a file, a run folder, or 'latest' (newest run of the task under
+--log_root). Written into --out, each file atomically:
+  policy.pt, policy.onnx   "policy" observation -> normalised torque command (torque / gear),
+                           with the normaliser, the actor's mean, the latent decoder and the clips
+  rollout.npz              per step and world: states, actions, torques, reward terms, flags
+  rollout.mp4              world 0 (or --video_worlds tiles) from the model's "track" camera
+  summary.json             rewards, forward speed, episode lengths and falls per engine
+--engine mujoco also runs the exported policy in classic MuJoCo (rollout_mujoco.npz).
+Rendering uses MuJoCo's offscreen renderer; MUJOCO_GL is set to egl unless given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+from pathlib import Path
+
+from lap_warp.render import choose_gl_backend
+
+choose_gl_backend()  # before anything imports mujoco
+
+import torch  # noqa: E402
+import yaml  # noqa: E402
+
+from lap_warp.classic import run_classic  # noqa: E402
+from lap_warp.cli import add_task_args, resolve_task_cfg, run_main  # noqa: E402
+from lap_warp.config import to_dict  # noqa: E402
+from lap_warp.errors import LapWarpError  # noqa: E402
+from lap_warp.export import export_policy, load_onnx, load_torchscript  # noqa: E402
+from lap_warp.render import render_video  # noqa: E402
+from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, runner_dict  # noqa: E402
+from lap_warp.rollout import atomic_path, prepare_out_dir, run_rollout, save_record, summarize, write_json  # noqa: E402
+
+NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_task_args(parser)
+    parser.add_argument("--checkpoint", default="latest", metavar="CKPT",
+                        help="checkpoint file, run folder, or 'latest' of this task (default: latest)")
+    parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
+    parser.add_argument("--steps", type=int, default=1000, help="control steps to record")
+    parser.add_argument("--out", help="output folder (default: exports/<task>)")
+    parser.add_argument("--overwrite", action="store_true", help="write into a non-empty --out")
+    parser.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
+                        help="mujoco: also drive classic MuJoCo with the exported policy")
+    parser.add_argument("--mujoco_envs", type=int, default=2, help="worlds of the classic MuJoCo rollout")
+    parser.add_argument("--mujoco_policy", choices=("torchscript", "onnx"), default="torchscript",
+                        help="exported file that drives classic MuJoCo")
+    parser.add_argument("--no_video", action="store_true", help="skip rollout.mp4")
+    parser.add_argument("--video_fps", type=float, default=50.0, help="frame rate; frames are every k-th control step")
+    parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")
+    parser.add_argument("--video_size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="per world")
+    return parser.parse_args(argv)
+
+
+def checkpoint_task(path: Path) -> str | None:
+    """The task a checkpoint was trained on (``infos["task"]``), read before any set-up."""
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as e:
+        raise LapWarpError(f"cannot read checkpoint {path}: {e}") from None
+    infos = state.get("infos") if isinstance(state, dict) else None
+    return (infos or {}).get("task")
+
+
+def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
+    """Network sizes from the run's saved config (config.yaml beside the
+    checkpoint), so a run trained with other sizes loads; --set wins."""
+    saved = checkpoint.parent / "config.yaml"
+    if not saved.is_file():
+        return
+    runner = (yaml.safe_load(saved.read_text()) or {}).get("runner") or {}
+    for name in NETWORK_FIELDS:
+        if name in runner and not any(s.startswith(f"runner.{name}=") for s in overrides):
+            value = runner[name]
+            setattr(cfg.runner, name, tuple(value) if isinstance(value, list) else value)
+
+
+def check_arguments(args) -> None:
+    for name in ("steps", "mujoco_envs", "video_worlds"):
+        if getattr(args, name) < 1:
+            raise LapWarpError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.video_fps <= 0 or min(args.video_size) < 16:
+        raise LapWarpError("--video_fps must be > 0 and --video_size at least 16 x 16")
+
+
+def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
+    """The task and a runner holding the checkpoint's networks, as train.py builds them."""
+    task = task_class(cfg, device)
+    env = RslRlVecEnv(task, to_dict(cfg))
+    runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
+    runner.task_name = task_name
+    runner.load_checkpoint(checkpoint)
+    return task, runner
+
+
+def record_warp(task, policy, args, out: Path, meta: dict) -> dict:
+    record = run_rollout(task, policy, args.steps).arrays(meta | {"engine": "warp"})
+    save_record(out / "rollout.npz", record)
+    summary = summarize(record)
+    if not args.no_video:
+        stride = max(1, round(1.0 / (task.control_dt * args.video_fps)))
+        worlds = min(args.video_worlds, task.num_envs)
+        fps = 1.0 / (task.control_dt * stride)
+        w, h = (2 * (s // 2) for s in args.video_size)  # the encoder wants even sizes
+        with atomic_path(out / "rollout.mp4") as tmp:
+            frames = render_video(task.sim.mjm, record["qpos"][::stride, :worlds], tmp, fps, w, h)
+        summary["video"] = {"frames": frames, "fps": fps, "worlds": worlds}
+    return summary
+
+
+def record_classic(task_class, cfg, device: str, args, out: Path, meta: dict) -> dict:
+    """The exported policy in classic MuJoCo, a few worlds of a fresh task."""
+    cfg = copy.deepcopy(cfg)
+    cfg.env.num_envs = args.mujoco_envs
+    task = task_class(cfg, device)
+    if args.mujoco_policy == "onnx":
+        policy = load_onnx(out / "policy.onnx")
+    else:
+        net = load_torchscript(out / "policy.pt")
+        policy = lambda obs: net(obs.cpu())  # noqa: E731
+    recorder = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps)
+    policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
+    record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
+    save_record(out / "rollout_mujoco.npz", record)
+    return summarize(record)
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
+    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    check_arguments(args)
+    checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name)
+    saved_task = checkpoint_task(checkpoint)
+    if saved_task and saved_task != task_name:
+        raise LapWarpError(f"checkpoint {checkpoint} is from task '{saved_task}', not '{task_name}'")
+    out = prepare_out_dir(args.out or Path("exports") / task_name, args.overwrite)
+    apply_run_networks(cfg, checkpoint, args.set)
+
+    print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
+    task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
+    policy = runner.get_inference_policy(device)
+    check = export_policy(policy, task, out)
+    worst = max(check["torchscript_max_abs_error"], check["onnx_max_abs_error"])
+    print(f"[lap-warp] wrote policy.pt and policy.onnx (largest difference to the torch pipeline {worst:.1e})")
+
+    meta = {"task": task_name, "checkpoint": str(checkpoint)}
+    summary = {"task": task_name, "checkpoint": str(checkpoint), "num_envs": cfg.env.num_envs, "steps": args.steps,
+               "engine": args.engine, "device": device, "export_check": check}
+    summary["warp"] = record_warp(task, policy, args, out, meta)
+    if args.engine == "mujoco":
+        summary["mujoco"] = record_classic(task_class, cfg, device, args, out, meta)
+    write_json(out / "summary.json", summary)
+    for engine in ("warp", "mujoco"):
+        if engine in summary:
+            s = summary[engine]
+            print(f"[lap-warp] {engine:>6}: task reward/step {s['task_reward_per_step']}, style/step "
+                  f"{s['style_reward_per_step']}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}")
+    print(f"[lap-warp] done: {out}")
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,257 @@
+"""play.py end to end on the CPU: export, rollout record, video, classic MuJoCo, errors."""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from lap_warp.demos import model_checksum
+from lap_warp.errors import LapWarpError
+
+ROOT = Path(__file__).resolve().parent.parent
+TASK = "a1_flat_latent"
+ENVS, STEPS, VIDEO_WORLDS = 2, 40, 2
+FPS = 50  # every 2nd step of the 100 Hz control
+W, H = 160, 120
+
+
+def _run(script, *args, cwd):
+    env = os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    return subprocess.run([sys.executable, str(ROOT / script), *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=600, env=env)
+
+
+@pytest.fixture(scope="module")
+def log_root(tmp_path_factory):
+    """A run of one PPO iteration with small networks (its config.yaml names the sizes)."""
+    root = tmp_path_factory.mktemp("logs")
+    r = _run("train.py", "--task", TASK, "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
+             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "--log_root", str(root), cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return root
+
+
+@pytest.fixture(scope="module")
+def checkpoint(log_root):
+    return next((log_root / TASK).iterdir()) / "model_0.pt"
+
+
+@pytest.fixture(scope="module")
+def played(log_root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("play") / "out"
+    r = _run("play.py", "--task", TASK, "--device", "cpu", "--checkpoint", "latest", "--log_root", str(log_root),
+             "--num_envs", str(ENVS), "--steps", str(STEPS), "--out", str(out), "--engine", "mujoco",
+             "--video_fps", str(FPS), "--video_worlds", str(VIDEO_WORLDS), "--video_size", str(W), str(H), cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def _play_module():
+    spec = importlib.util.spec_from_file_location("play_cli", ROOT / "play.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_file_written(played):
+    for name in ("policy.pt", "policy.onnx", "rollout.npz", "rollout.mp4", "summary.json", "rollout_mujoco.npz"):
+        assert (played / name).is_file() and (played / name).stat().st_size > 0, name
+    assert not list(played.glob(".*")), "temporary files left behind"
+
+
+def test_record_keys_and_shapes(played):
+    rec = np.load(played / "rollout.npz")
+    mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))
+    J = mjm.nu
+    shapes = {
+        "time": (STEPS, ENVS), "qpos": (STEPS, ENVS, mjm.nq), "qvel": (STEPS, ENVS, mjm.nv),
+        "xpos_w": (STEPS, ENVS, mjm.nbody, 3), "command": (STEPS, ENVS, J), "torque": (STEPS, ENVS, J),
+        "reward": (STEPS, ENVS), "reward_task": (STEPS, ENVS), "reward_style": (STEPS, ENVS),
+        "done": (STEPS, ENVS), "time_out": (STEPS, ENVS), "terminated": (STEPS, ENVS),
+        "forward_speed": (STEPS, ENVS), "joint_names": (J,),
+    }
+    for key, shape in shapes.items():
+        assert rec[key].shape == shape, key
+    assert rec["raw_action"].shape[:2] == (STEPS, ENVS) and rec["raw_action"].shape[2] > J  # latent + residual
+    assert rec["done"].dtype == bool
+    assert str(rec["model_sha256"]) == model_checksum(ROOT / "robots/a1/a1.xml")
+    gear = mjm.actuator_gear[:, 0]
+    np.testing.assert_allclose(rec["torque"], np.clip(rec["command"], -1, 1) * gear, rtol=1e-6, atol=1e-5)
+    assert json.loads(str(rec["metadata"]))["task"] == TASK
+
+
+def test_video_decodes(played):
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(str(played / "rollout.mp4"), format="FFMPEG") as reader:
+        frames = [frame for frame in reader]  # list() would trust the reader's infinite length hint
+    assert len(frames) == STEPS // 2
+    assert frames[0].shape == (H, W * VIDEO_WORLDS, 3)
+    assert frames[0].std() > 5  # not a blank image
+
+
+def test_exported_policies_reproduce_the_recorded_commands(played):
+    import onnxruntime
+
+    rec = np.load(played / "rollout.npz")
+    obs = rec["obs"].reshape(-1, rec["obs"].shape[-1])
+    want = rec["command"].reshape(obs.shape[0], -1)
+    session = onnxruntime.InferenceSession(str(played / "policy.onnx"), providers=["CPUExecutionProvider"])
+    onnx_out = session.run(["command"], {"obs": obs})[0]
+    jit_out = torch.jit.load(str(played / "policy.pt"))(torch.from_numpy(obs)).numpy()
+    np.testing.assert_allclose(onnx_out, jit_out, atol=1e-5)
+    np.testing.assert_allclose(jit_out, want, atol=1e-5)
+    assert np.abs(jit_out).max() <= 1.0
+
+
+def test_replayed_qpos_gives_the_recorded_body_positions(played):
+    rec = np.load(played / "rollout.npz")
+    mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))
+    assert str(rec["model_sha256"]) == model_checksum(ROOT / "robots/a1/a1.xml")
+    data = mujoco.MjData(mjm)
+    for t in range(0, STEPS, 7):
+        for n in range(ENVS):
+            data.qpos[:] = rec["qpos"][t, n]
+            mujoco.mj_forward(mjm, data)
+            np.testing.assert_allclose(data.xpos, rec["xpos_w"][t, n], atol=1e-4)
+
+
+def test_recorded_transitions_replay_in_classic_mujoco(played):
+    """(qpos_t, qvel_t, command_t) stepped by classic MuJoCo gives qpos_{t+1}:
+    the record is aligned, and the Warp physics agree with the C engine (in most
+    steps to float32 round-off; contact-rich steps differ more)."""
+    rec = np.load(played / "rollout.npz")
+    mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))
+    data = mujoco.MjData(mjm)
+    decimation = round(float(rec["control_dt"]) / mjm.opt.timestep)
+    errors = []
+    for t in range(STEPS - 1):
+        for n in np.flatnonzero(~rec["done"][t]):
+            mujoco.mj_resetData(mjm, data)
+            data.qpos[:], data.qvel[:], data.ctrl[:] = rec["qpos"][t, n], rec["qvel"][t, n], rec["command"][t, n]
+            for _ in range(decimation):
+                mujoco.mj_step(mjm, data)
+            errors.append(np.abs(data.qpos - rec["qpos"][t + 1, n]).max())
+    assert len(errors) > STEPS and np.median(errors) < 1e-5
+
+
+def test_classic_engine_is_driven_by_the_export(played):
+    summary = json.loads((played / "summary.json").read_text())
+    assert summary["task"] == TASK and summary["engine"] == "mujoco" and summary["steps"] == STEPS
+    for engine in ("warp", "mujoco"):
+        s = summary[engine]
+        for key in ("task_reward_per_step", "style_reward_per_step", "forward_speed_mean", "falls",
+                    "episode_lengths", "episode_length_mean_with_running"):
+            assert key in s, (engine, key)
+        assert 0.0 <= s["task_reward_per_step"] <= 1.0 and 0.0 <= s["style_reward_per_step"] <= 1.0
+    assert summary["export_check"]["onnx_max_abs_error"] <= 1e-5
+    rec = np.load(played / "rollout_mujoco.npz")
+    assert rec["qpos"].shape[:2] == (STEPS, 2) and "raw_action" not in rec.files
+    net = torch.jit.load(str(played / "policy.pt"))
+    np.testing.assert_allclose(net(torch.from_numpy(rec["obs"][5])).numpy(), rec["command"][5], atol=1e-6)
+    # Not a copy of the Warp rollout: its own physics, its own start states.
+    assert np.all(np.isfinite(rec["qpos"]))
+
+
+def _fails(argv, capsys, message):
+    play = _play_module()
+    with pytest.raises(LapWarpError, match=message):
+        play.main(argv)
+    with pytest.raises(SystemExit) as e:
+        from lap_warp.cli import run_main
+
+        run_main(lambda: play.main(argv))
+    assert e.value.code == 2 and "error:" in capsys.readouterr().err
+
+
+def test_checkpoint_of_another_task_is_refused(checkpoint, tmp_path, capsys):
+    state = torch.load(checkpoint, weights_only=False)
+    state["infos"]["task"] = "a1_flat"
+    foreign = tmp_path / "model_7.pt"
+    torch.save(state, foreign)
+    out = tmp_path / "out"
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(foreign), "--out", str(out)], capsys,
+           "is from task 'a1_flat'")
+    assert not out.exists()
+
+
+def test_missing_checkpoint_is_refused(tmp_path, capsys):
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(tmp_path / "nope.pt"), "--out", str(tmp_path / "o")],
+           capsys, "checkpoint not found")
+    _fails(["--task", TASK, "--device", "cpu", "--log_root", str(tmp_path), "--out", str(tmp_path / "o")],
+           capsys, "no runs with checkpoints")
+
+
+def test_output_folder_is_not_overwritten(checkpoint, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("keep me")
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(checkpoint), "--out", str(out)], capsys,
+           "not empty; pass --overwrite")
+    assert (out / "summary.json").read_text() == "keep me" and len(list(out.iterdir())) == 1
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(checkpoint), "--out", str(a_file)], capsys,
+           "is a file")
+
+
+def test_grid_frame():
+    from lap_warp.render import grid_frame
+
+    tiles = [np.full((4, 6, 3), i, dtype=np.uint8) for i in range(3)]
+    grid = grid_frame(tiles)
+    assert grid.shape == (8, 12, 3) and grid[4:, 6:].max() == 0 and grid[4:, :6].min() == 2
+
+
+def test_export_check_rejects_a_difference():
+    from lap_warp.export import _check
+
+    a = torch.zeros(3, 12)
+    assert _check("policy.pt", a, a) == 0.0
+    with pytest.raises(LapWarpError, match="differs from the torch pipeline"):
+        _check("policy.pt", a + 1e-3, a)
+    with pytest.raises(LapWarpError, match="differs"):
+        _check("policy.onnx", a * float("nan"), a)
+
+
+@pytest.mark.parametrize("action", ["torque", "latent"])
+def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
+    """Both action terms, a trained-looking normaliser; no simulation needed."""
+    from types import SimpleNamespace
+
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    from lap_warp.actions import LatentPriorAction, TorqueAction
+    from lap_warp.export import export_policy, load_onnx, load_torchscript
+    from lap_warp.prior import ActionAutoencoder
+
+    torch.manual_seed(0)
+    mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))
+    J, latent, obs_dim = mjm.nu, 6, 37
+    if action == "torque":
+        term = TorqueAction(J)
+    else:
+        term = LatentPriorAction(ActionAutoencoder(J, latent).decoder, latent, J, 0.3)
+    obs = TensorDict({"policy": torch.randn(3, obs_dim)}, batch_size=[3])
+    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", term.raw_dim, [16, 16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0})
+    policy.obs_normalizer._mean.uniform_(-1, 1)
+    policy.obs_normalizer._std.uniform_(0.1, 2)
+    policy.eval()
+    task = SimpleNamespace(sim=SimpleNamespace(mjm=mjm), action_term=term, device=torch.device("cpu"),
+                           get_observations=lambda: obs)
+    report = export_policy(policy, task, tmp_path)
+    assert report["torchscript_max_abs_error"] <= 1e-5 and report["onnx_max_abs_error"] <= 1e-5
+    x = torch.randn(50, obs_dim) * 3
+    with torch.no_grad():
+        want = term(policy(TensorDict({"policy": x}, batch_size=[50]))).clamp(-1, 1)
+    np.testing.assert_allclose(load_torchscript(tmp_path / "policy.pt")(x).numpy(), want.numpy(), atol=1e-5)
+    np.testing.assert_allclose(load_onnx(tmp_path / "policy.onnx")(x).numpy(), want.numpy(), atol=1e-5)
