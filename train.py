@@ -41,10 +41,10 @@ def parse_args(argv=None):
 
 def main(argv=None) -> Path:
     args = parse_args(argv)
-    ranks = rank_setup(0, args.device) if args.distributed else None  # fail before any work without torchrun
+    ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
     task_name, task_class, cfg, device = resolve_task_cfg(args)
-    ranks = rank_setup(cfg.env.seed, args.device) if args.distributed else single_process(device, cfg.env.seed)
-    device, cfg.env.seed = ranks.device, ranks.seed
+    ranks = ranks or single_process(device)
+    device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
     if args.max_iterations is not None:
         if args.max_iterations < 1:
             raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")

@@ -22,18 +22,21 @@ class RankSetup:
     local_rank: int
     world_size: int
     device: str
-    seed: int
 
     @property
     def is_main(self) -> bool:
         return self.rank == 0
 
+    def seed(self, base: int) -> int:
+        """This rank's seed: the ranks must not draw the same start states."""
+        return base + self.rank
 
-def single_process(device: str, seed: int) -> RankSetup:
-    return RankSetup(rank=0, local_rank=0, world_size=1, device=device, seed=seed)
+
+def single_process(device: str) -> RankSetup:
+    return RankSetup(rank=0, local_rank=0, world_size=1, device=device)
 
 
-def rank_setup(seed: int, device: str | None = None, environ=None) -> RankSetup:
+def rank_setup(device: str | None = None, environ=None) -> RankSetup:
     """This process's rank, GPU and seed, from torchrun's environment."""
     env = os.environ if environ is None else environ
     missing = [k for k in ("RANK", "LOCAL_RANK", "WORLD_SIZE") if k not in env]
@@ -51,4 +54,4 @@ def rank_setup(seed: int, device: str | None = None, environ=None) -> RankSetup:
     own = f"cuda:{local_rank}"
     if device is not None and device != own:
         raise LapWarpError(f"--distributed: rank {rank} runs on {own} (its LOCAL_RANK); drop --device or pass {own}")
-    return RankSetup(rank=rank, local_rank=local_rank, world_size=world_size, device=own, seed=seed + rank)
+    return RankSetup(rank=rank, local_rank=local_rank, world_size=world_size, device=own)

@@ -11,29 +11,29 @@ def env(rank, local_rank, world):
 
 
 def test_each_rank_has_its_gpu_and_seed():
-    setups = [rank_setup(seed=7, environ=env(r, r, 4)) for r in range(4)]
+    setups = [rank_setup(environ=env(r, r, 4)) for r in range(4)]
     assert [s.device for s in setups] == ["cuda:0", "cuda:1", "cuda:2", "cuda:3"]
-    assert [s.seed for s in setups] == [7, 8, 9, 10]
+    assert [s.seed(7) for s in setups] == [7, 8, 9, 10]
     assert [s.is_main for s in setups] == [True, False, False, False]
     assert all(s.world_size == 4 for s in setups)
 
 
 def test_needs_torchrun_environment():
     with pytest.raises(LapWarpError, match="torchrun"):
-        rank_setup(seed=0, environ={"RANK": "0"})
+        rank_setup(environ={"RANK": "0"})
 
 
 def test_device_must_match_local_rank():
-    assert rank_setup(seed=0, device="cuda:1", environ=env(1, 1, 2)).device == "cuda:1"
+    assert rank_setup(device="cuda:1", environ=env(1, 1, 2)).device == "cuda:1"
     with pytest.raises(LapWarpError, match="cuda:1"):
-        rank_setup(seed=0, device="cuda:0", environ=env(1, 1, 2))
+        rank_setup(device="cuda:0", environ=env(1, 1, 2))
 
 
 def test_bad_ranks_rejected():
     with pytest.raises(LapWarpError, match="outside"):
-        rank_setup(seed=0, environ=env(2, 0, 2))
+        rank_setup(environ=env(2, 0, 2))
     with pytest.raises(LapWarpError, match="integers"):
-        rank_setup(seed=0, environ={"RANK": "a", "LOCAL_RANK": "0", "WORLD_SIZE": "2"})
+        rank_setup(environ={"RANK": "a", "LOCAL_RANK": "0", "WORLD_SIZE": "2"})
 
 
 def test_train_refuses_distributed_without_torchrun(tmp_path):
