@@ -58,6 +58,10 @@ class RewardManager:
         # Unweighted sums over the running episode, and the last step's values.
         self.episode_sums = {name: torch.zeros(n, device=dev) for name in evaluated}
         self.last_values = {name: torch.zeros(n, device=dev) for name in evaluated}
+        # Sums of each term's mean over the worlds, step after step: the current
+        # policy's reward, not only that of the episodes that ended.
+        self.rollout_sums = {name: torch.zeros((), device=dev) for name in evaluated}
+        self.rollout_steps = 0
 
     def compute(self, valid: torch.Tensor) -> torch.Tensor:
         """The step's reward [num_envs]; worlds where ``valid`` is false (a
@@ -67,10 +71,23 @@ class RewardManager:
             value = torch.where(valid, fn(), 0.0)
             self.last_values[name] = value
             self.episode_sums[name] += value
+            self.rollout_sums[name] += value.mean()
             weight = self.weights.get(name, 0.0)
             if weight:
                 total += weight * value
+        self.rollout_steps += 1
         return total
+
+    def pop_rollout_means(self) -> dict[str, torch.Tensor]:
+        """Each term's mean over every world and step since the last call
+        (device tensors; empty if no step was taken), then start afresh."""
+        if not self.rollout_steps:
+            return {}
+        means = {name: total / self.rollout_steps for name, total in self.rollout_sums.items()}
+        for total in self.rollout_sums.values():
+            total.zero_()
+        self.rollout_steps = 0
+        return means
 
     def table(self) -> str:
         """The active terms and their weights, for the start-up printout."""

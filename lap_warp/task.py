@@ -75,10 +75,6 @@ class LeggedTask:
         if "style" in self.rewards.terms and self.demo is None:
             raise LapWarpError("the 'style' reward term needs style.demo (a demonstration file)")
         self._log_sums: dict[str, torch.Tensor] = {}
-        # Per-term sums over every world and step since the last log: the
-        # current policy's reward, not only that of the episodes that ended.
-        self._rollout_sums = {name: torch.zeros((), device=dev) for name in self.rewards.terms}
-        self._rollout_steps = 0
         self._steps = 0
 
         self.reset_all()
@@ -173,9 +169,6 @@ class LeggedTask:
         self.terminated = self.check_terminations() | self.nonfinite
         self.time_out = (self.episode_length_buf >= self.max_episode_length) & ~self.terminated
         reward = self.rewards.compute(valid=~self.nonfinite)
-        for name, value in self.rewards.last_values.items():
-            self._rollout_sums[name] += value.mean()
-        self._rollout_steps += 1
         done = self.terminated | self.time_out
         self._record_episodes(done)
         self._reset(done)
@@ -326,12 +319,7 @@ class LeggedTask:
         ``Rollout/<term>_per_step``, the mean of each term over every world and
         step; ``Episode*/...``, means over the episodes that ended (kept for
         the next call while none has ended, so no mean is of nothing)."""
-        log = {}
-        if self._rollout_steps:
-            for name, total in self._rollout_sums.items():
-                log[f"Rollout/{name}_per_step"] = total / self._rollout_steps
-                total.zero_()
-            self._rollout_steps = 0
+        log = {f"Rollout/{name}_per_step": mean for name, mean in self.rewards.pop_rollout_means().items()}
         if not self._log_sums:
             return log
         count = self._log_sums["Episode/count"]

@@ -110,6 +110,19 @@ def test_episode_log_means(fresh_a1, zero_action):
     assert 0.0 <= log["Episode_Metric/task_per_step"].item() <= 1.0
 
 
+def test_rollout_means_cover_every_world_and_step(fresh_a1, zero_action):
+    task = fresh_a1
+    task.pop_episode_log()
+    values = []
+    for _ in range(3):
+        task.step(zero_action)
+        values.append(task.rewards.last_values["task"].mean())
+    log = task.pop_episode_log()
+    torch.testing.assert_close(log["Rollout/task_per_step"], torch.stack(values).mean())
+    assert "Rollout/style_per_step" in log  # monitored, not rewarded
+    assert "Rollout/task_per_step" not in task.pop_episode_log()  # started afresh
+
+
 def test_episode_logger_means_of_ended_episodes():
     from lap_warp.rl import EpisodeLogger, runner_dict
     from lap_warp.task_cfg import RunnerCfg
