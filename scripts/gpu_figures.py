@@ -29,6 +29,9 @@ def stages(out: Path) -> dict[str, list]:
             (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--json", str(out / "bench_latent.json")]),
             (bench.main, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--train_iterations", "3",
                           "--json", str(out / "bench_flat.json")]),
+            # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
+            (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "--train_iterations", "3",
+                          "--set", "sim.nconmax=24", "sim.njmax=128", "--json", str(out / "bench_small_capacity.json")]),
         ],
         # The paper's budget: 2M env steps, few enough worlds for ~160 PPO updates.
         "2m": [(sweep.main, ["--tasks", *BASE, "--seeds", "0", "1", "2", "--num_envs", "512", "--env_steps", "2e6",
