@@ -162,8 +162,9 @@ def main(argv=None) -> None:
     for engine in ("warp", "mujoco"):
         if engine in summary:
             s = summary[engine]
-            print(f"[lap-warp] {engine:>6}: task reward/step {s['task_reward_per_step']}, style/step "
-                  f"{s['style_reward_per_step']}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}")
+            fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731  (no style term: None)
+            print(f"[lap-warp] {engine:>6}: task reward/step {fmt(s['task_reward_per_step'])}, style/step "
+                  f"{fmt(s['style_reward_per_step'])}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}")
     print(f"[lap-warp] done: {out}")
 
 
