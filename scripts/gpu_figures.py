@@ -26,10 +26,12 @@ TRANSFER = ["a1_flat_x2", "a1_flat_x2_latent", "a1_flat_x4", "a1_flat_x4_latent"
 def stages(out: Path) -> dict[str, list]:
     return {
         "bench": [
-            (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--json", str(out / "bench_latent.json")]),
-            (bench.main, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--train_iterations", "3",
-                          "--json", str(out / "bench_flat.json")]),
-            # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
+            (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200", "--json", str(out / "bench_latent.json")]),
+            (bench.main, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--steps", "200",
+                          "--train_iterations", "3", "--json", str(out / "bench_flat.json")]),
+        ],
+        # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
+        "capacity": [
             (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "--train_iterations", "3",
                           "--set", "sim.nconmax=24", "sim.njmax=128", "--json", str(out / "bench_small_capacity.json")]),
         ],
@@ -47,7 +49,7 @@ def stages(out: Path) -> dict[str, list]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
-    parser.add_argument("--stages", nargs="+", default=["bench", "2m", "4096", "transfer"])
+    parser.add_argument("--stages", nargs="+", default=["bench", "2m", "capacity", "4096", "transfer"])
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
