@@ -35,7 +35,8 @@ from lap_warp.errors import LapWarpError  # noqa: E402
 from lap_warp.export import export_policy, load_onnx, load_torchscript  # noqa: E402
 from lap_warp.render import render_video  # noqa: E402
 from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, runner_dict  # noqa: E402
-from lap_warp.rollout import atomic_path, prepare_out_dir, run_rollout, save_record, summarize, write_json  # noqa: E402
+from lap_warp.files import atomic_path, write_json  # noqa: E402
+from lap_warp.rollout import prepare_out_dir, run_rollout, save_record, summarize  # noqa: E402
 
 NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
 

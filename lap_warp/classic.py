@@ -48,7 +48,7 @@ class ClassicPhysics:
         sim.step = self.step  # this instance only: the task's step now runs classic MuJoCo
 
     def step(self) -> None:
-        sim, task = self.task.sim, self.task
+        sim = self.task.sim
         ctrl = sim.ctrl.detach().cpu().numpy().astype(np.float64)
         self._take_start_states()
         for k, (m, d) in enumerate(zip(self.models, self.datas)):

@@ -22,14 +22,13 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from lap_warp.errors import LapWarpError
+from lap_warp.files import atomic_path
 
 # Per-sample arrays and their trailing shape: "J" = number of joints,
 # "nq" / "nv" = model sizes (checked only when the caller gives them).
@@ -113,15 +112,8 @@ def save_demo(path, demo: Demonstration) -> None:
     arrays["rate_hz"] = np.float64(demo.rate_hz)
     arrays["joint_names"] = np.array(demo.joint_names, dtype=np.str_)
     arrays["metadata"] = np.array(json.dumps(demo.metadata, sort_keys=True))
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.chmod(tmp, 0o644)  # mkstemp makes owner-only files; a demo is shared data
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def load_demo(path, joint_names=None, nq: int | None = None, nv: int | None = None) -> Demonstration:

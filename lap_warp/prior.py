@@ -18,10 +18,8 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
 import shlex
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +29,7 @@ from torch import nn
 
 from lap_warp.demos import file_checksum, load_demo
 from lap_warp.errors import LapWarpError
+from lap_warp.files import atomic_path
 
 # Latent norm term: zero inside [-LATENT_FREE, LATENT_FREE], then a steep wall
 # exp((z / LATENT_SCALE) ** 10) - 1 that is ~1.7 at |z| = 1.2 and explodes beyond.
@@ -190,15 +189,8 @@ def save_prior(path, model: ActionAutoencoder, meta: dict) -> None:
         "joint_names": list(meta["joint_names"]),
         "decoder_state_dict": {k: v.detach().cpu().clone() for k, v in model.decoder.state_dict().items()},
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save(payload, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def load_decoder(path, action_dim: int, joint_names=None, device="cpu") -> tuple[nn.Module, dict]:

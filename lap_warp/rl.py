@@ -3,8 +3,6 @@ config, atomic checkpoints and resuming."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import torch
@@ -13,6 +11,7 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
 from lap_warp.errors import LapWarpError
+from lap_warp.files import atomic_path
 from lap_warp.task_cfg import RunnerCfg
 
 
@@ -88,20 +87,9 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
 
 
 def atomic_torch_save(obj, path: str | Path) -> None:
-    """Write to a temporary file in the same folder, then rename: a crash
-    leaves the previous checkpoint intact, never a truncated one."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """A crash leaves the previous checkpoint intact, never a truncated one."""
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
 
 
 class EpisodeLogger(Logger):

@@ -21,10 +21,7 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import mujoco
@@ -33,6 +30,7 @@ import torch
 
 from lap_warp.demos import model_checksum
 from lap_warp.errors import LapWarpError
+from lap_warp.files import atomic_path
 from lap_warp.paths import resolve_path
 
 OBS_GROUP = "policy"
@@ -48,27 +46,6 @@ def prepare_out_dir(path, overwrite: bool) -> Path:
         raise LapWarpError(f"output folder {out} exists and is not empty; pass --overwrite or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     return out
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path):
-    """Yield a temporary path beside ``path`` (same suffix); on success it
-    replaces ``path``, on any error it is removed and ``path`` is untouched."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_json(path: Path, data: dict) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=1) + "\n")
 
 
 def save_record(path: Path, record: dict) -> None:

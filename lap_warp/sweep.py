@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
 from lap_warp.cli import run_main
 from lap_warp.errors import LapWarpError
+from lap_warp.files import write_json
 from lap_warp.registry import get_task
 
 # TensorBoard tags kept in the curves (rsl-rl's own and the task's episode logs).
@@ -55,14 +53,6 @@ def read_curves(run_dir: Path) -> dict[str, list]:
             events = acc.Scalars(tag)
             curves[key] = [[int(e.step), float(e.value)] for e in events]
     return curves
-
-
-def write_json_atomic(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f)
-    os.replace(tmp, path)
 
 
 def main(argv=None) -> None:
@@ -111,7 +101,7 @@ def main(argv=None) -> None:
                 "steps_per_iteration": args.num_envs * steps_per_env, "wall_s": time.time() - started,
                 "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)),
             })
-            write_json_atomic(out, results)
+            write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one
             print(f"[sweep] {name} seed {seed} done in {time.time() - started:.0f} s", flush=True)
 

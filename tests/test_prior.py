@@ -92,7 +92,7 @@ def test_decoder_round_trip(tmp_path, actions, short_fit):
     with torch.no_grad():
         expected = model.decoder(z).float()
     torch.testing.assert_close(decoder(z.float()), expected, atol=1e-5, rtol=1e-5)
-    assert not list(tmp_path.glob("*.tmp"))  # the atomic write left no temp file
+    assert not list(tmp_path.glob("*.tmp*"))  # the atomic write left no temp file
 
 
 def test_decoder_mismatch_and_bad_files(tmp_path, short_fit):

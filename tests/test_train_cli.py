@@ -33,7 +33,7 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert "resumed from" in resumed.stdout and "at iteration 2" in resumed.stdout
     assert "Learning iteration 3/4" in resumed.stdout
     assert (run_dir / "model_3.pt").is_file()
-    assert not list(run_dir.glob("*.tmp"))
+    assert not list(run_dir.glob("*.tmp*"))
 
 
 def test_unknown_task_fails_clearly(tmp_path):

@@ -1,0 +1,40 @@
+"""Atomic file writes: a reader (or a crash) never sees half a file.
+
+Everything the project writes that someone may read while it is written, or
+that must survive a crash (checkpoints, demonstrations, priors, exports,
+results), goes through ``atomic_path``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; on success it is flushed to
+    disk and renamed onto ``path``, on any error it is removed and ``path``
+    is untouched. The temporary name (``.<stem>.<random>.tmp<suffix>``) keeps
+    the suffix, for writers that pick the format from it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes owner-only files; these are shared data
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path, data, indent: int | None = 1) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=indent) + "\n")
