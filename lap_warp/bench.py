@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -163,6 +166,19 @@ def replay_alone(task, reps: int) -> float:
     return sim.num_worlds * reps * sim.cfg.decimation / total
 
 
+def source_commit() -> str:
+    """The git commit of the code measured (with '+changes' if the tree differs), or 'unknown'."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+changes" if dirty else "")
+
+
 def fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
@@ -206,6 +222,7 @@ def main(argv=None) -> None:
     print_table(rows, task_name, device)
     if args.json:
         meta = {"task": task_name, "device": device, "gpu": torch.cuda.get_device_name() if device != "cpu" else "cpu",
+                "commit": source_commit(), "argv": sys.argv[1:] if argv is None else list(argv),
                 "steps": args.steps, "train_iterations": args.train_iterations, "date": time.strftime("%Y-%m-%d %H:%M")}
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "results": rows}, f, indent=2)

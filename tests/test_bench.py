@@ -25,6 +25,7 @@ def test_bench_prints_table_and_writes_json(tmp_path):
     assert "ms per control step" in r.stdout
     data = json.loads(out.read_text())
     assert data["meta"]["task"] == "a1_flat_latent" and len(data["results"]) == 2
+    assert data["meta"]["commit"] and "--num_envs" in data["meta"]["argv"]
     for result, n in zip(data["results"], (2, 3)):
         assert result["num_envs"] == n
         assert result["env_steps_per_s"] > 0 and result["train_steps_per_s"] > 0
