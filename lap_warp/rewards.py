@@ -92,4 +92,5 @@ class RewardManager:
     def table(self) -> str:
         """The active terms and their weights, for the start-up printout."""
         rows = [f"  {name:<28} {w:+.4f}" for name, w in self.weights.items()]
+        rows += [f"  {name:<28} (logged, not rewarded)" for name in self.terms if name not in self.weights]
         return "reward terms (weight per step):\n" + "\n".join(rows or ["  (none)"])
