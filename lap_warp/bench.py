@@ -23,6 +23,7 @@ import torch
 
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
+from lap_warp.files import write_json
 from lap_warp.rl import Runner, RslRlVecEnv, runner_dict
 
 
@@ -150,10 +151,11 @@ def replay_alone(task, reps: int) -> float:
     """Sub-steps/s of the physics graph alone, replayed from one snapshot of
     the rollout's states (restored before every replay, outside the timing)."""
     sim = task.sim
-    snapshot = [v.clone() for v in (sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart)]
+    views = (sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart)
+    snapshot = [v.clone() for v in views]
     total = 0.0
     for _ in range(reps):
-        for view, saved in zip((sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart), snapshot):
+        for view, saved in zip(views, snapshot):
             view.copy_(saved)
         start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
         start.record()
@@ -161,7 +163,7 @@ def replay_alone(task, reps: int) -> float:
         end.record()
         end.synchronize()
         total += start.elapsed_time(end) / 1e3
-    for view, saved in zip((sim.qpos, sim.qvel, sim.ctrl, sim.qacc_warmstart), snapshot):
+    for view, saved in zip(views, snapshot):
         view.copy_(saved)
     return sim.num_worlds * reps * sim.cfg.decimation / total
 
@@ -224,8 +226,7 @@ def main(argv=None) -> None:
         meta = {"task": task_name, "device": device, "gpu": torch.cuda.get_device_name() if device != "cpu" else "cpu",
                 "commit": source_commit(), "argv": sys.argv[1:] if argv is None else list(argv),
                 "steps": args.steps, "train_iterations": args.train_iterations, "date": time.strftime("%Y-%m-%d %H:%M")}
-        with open(args.json, "w") as f:
-            json.dump({"meta": meta, "results": rows}, f, indent=2)
+        write_json(args.json, {"meta": meta, "results": rows}, indent=2)
 
 
 if __name__ == "__main__":

@@ -34,7 +34,6 @@ class Reference:
             )
         as_tensor = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=device)  # noqa: E731
         self.length = demo.num_steps
-        self.joint_names = demo.joint_names
         self.root_qpos = root_qpos
         # [T, 4 + J]: height, roll, pitch, yaw, joint angles in the robot's joint order.
         self.pose = as_tensor(
@@ -42,7 +41,6 @@ class Reference:
         )
         self.qpos = as_tensor(demo.qpos)
         self.qvel = as_tensor(demo.qvel)
-        self.metadata = demo.metadata
 
     def target_pose(self, phase: torch.Tensor) -> torch.Tensor:
         """[N, 4 + J] reference pose of each world at its phase."""

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from lap_warp.cli import run_main
-from lap_warp.errors import LapWarpError
+from lap_warp.config import merge, parse_overrides
 from lap_warp.files import write_json
 from lap_warp.registry import get_task
 
@@ -70,8 +70,10 @@ def main(argv=None) -> None:
     parser.add_argument("--out", required=True, help="JSON file of all runs' curves")
     parser.add_argument("--set", nargs="*", default=[], help="config overrides for every run")
     args = parser.parse_args(argv)
-    for name in args.tasks:
-        get_task(name)  # fail before the first run, not after hours
+    # Each task's rollout length as its runs will see it; a bad task name or
+    # override fails here, before the first run, not after hours.
+    overrides = parse_overrides(args.set)
+    steps_per_env = {name: merge(get_task(name).make_cfg(), overrides).runner.num_steps_per_env for name in args.tasks}
 
     out = Path(args.out)
     results = {"meta": {"num_envs": args.num_envs, "env_steps": args.env_steps, "set": args.set,
@@ -79,11 +81,8 @@ def main(argv=None) -> None:
     # Seeds outermost: a grid cut short still has every task at its first seeds.
     for seed in args.seeds:
         for name in args.tasks:
-            steps_per_env = get_task(name).make_cfg().runner.num_steps_per_env
-            for o in args.set:
-                if o.startswith("runner.num_steps_per_env="):
-                    steps_per_env = int(o.split("=", 1)[1])
-            iterations = args.max_iterations or math.ceil(args.env_steps / (args.num_envs * steps_per_env))
+            steps_per_iteration = args.num_envs * steps_per_env[name]
+            iterations = args.max_iterations or math.ceil(args.env_steps / steps_per_iteration)
             run_name = f"sweep_s{seed}_n{args.num_envs}"
             train_args = ["--task", name, "--seed", str(seed), "--num_envs", str(args.num_envs),
                           "--max_iterations", str(iterations), "--run_name", run_name, "--log_root", args.log_root]
@@ -94,11 +93,9 @@ def main(argv=None) -> None:
             print(f"[sweep] {name} seed {seed}: {iterations} iterations x {args.num_envs} envs", flush=True)
             started = time.time()
             run_dir = train.main(train_args)
-            if run_dir is None:
-                raise LapWarpError("train.main returned no run folder")
             results["runs"].append({
                 "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
-                "steps_per_iteration": args.num_envs * steps_per_env, "wall_s": time.time() - started,
+                "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started,
                 "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)),
             })
             write_json(out, results, indent=None)
