@@ -55,6 +55,11 @@ class SimCfg:
     njmax: int | None = None  # constraint rows per world; None: sized from the model
     capacity_headroom: float = 1.25  # factor on the sizes derived from the model
     cuda_graph: bool = True  # capture the sub-steps as a CUDA graph (CUDA devices only)
+    # What a reset recomputes for the worlds it sets. "kinematics": body poses (cheap;
+    # contact-dependent quantities such as touch sensors refresh at the next physics
+    # step). "full": a whole forward pass, which costs about one more physics sub-step
+    # per control step, since at thousands of worlds some world resets at nearly every step.
+    reset_refresh: Literal["kinematics", "full"] = "kinematics"
 
 
 def plane_contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
@@ -226,12 +231,18 @@ class Sim:
         with wp.ScopedDevice(self.wp_device):
             mjw.forward(self.model, self.data)
 
+    def kinematics(self) -> None:
+        """Recompute body poses from qpos (all worlds): no collision, no solver."""
+        with wp.ScopedDevice(self.wp_device):
+            mjw.fwd_kinematics(self.model, self.data)
+
     def reset(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         """Set the worlds where ``mask`` [N] is true to (qpos [N, nq], qvel [N, nv]).
 
         Controls, actuator states, warm starts and time of those worlds are
         cleared; the other worlds are left as they are. Runs on the device
-        (no host sync), then a forward pass refreshes the derived quantities.
+        (no host sync), then ``sim.reset_refresh`` says what is recomputed:
+        body poses, or every derived quantity (a forward pass).
         """
         m = mask.view(-1, 1)
         self.qpos.copy_(torch.where(m, qpos, self.qpos))
@@ -241,7 +252,10 @@ class Sim:
         if self.act.shape[1]:
             self.act.masked_fill_(m, 0.0)
         self.time.masked_fill_(mask, 0.0)
-        self.forward()
+        if self.cfg.reset_refresh == "full":
+            self.forward()
+        else:
+            self.kinematics()
 
     def set_geom_friction(self, geom_ids: list[int], sliding: torch.Tensor) -> None:
         """Per-world sliding friction [N, len(geom_ids)] of the given geoms

@@ -212,7 +212,12 @@ class LeggedTask:
         policy = torch.cat(parts, dim=-1)
         critic = policy
         if self.cfg.observations.foot_contacts_in_critic and self.touch_ids.numel():
-            critic = torch.cat((policy, self.foot_forces / self.robot_weight), dim=-1)
+            forces = self.foot_forces / self.robot_weight
+            if self.cfg.sim.reset_refresh != "full":
+                # A world that starts its episode now gets its contact forces from its first
+                # physics step; until then they are the last episode's: read as none.
+                forces = forces * (self.episode_steps > 0).unsqueeze(-1)
+            critic = torch.cat((policy, forces), dim=-1)
         clip = self.cfg.observations.clip
         # A diverged world is reset before observation, so these are finite; the
         # clip guards the learner against a state that exploded without NaN.

@@ -81,6 +81,25 @@ def test_masked_reset_changes_only_masked_worlds(sims):
     assert abs(sim.xpos_w[1, 1, 2].item() - 0.5) < 0.05
 
 
+def test_reset_refresh_modes_agree_after_a_step(sims):
+    """A reset that recomputes only body poses leaves nothing stale that the
+    physics uses: one step later the state equals that of a full forward pass."""
+    kin, full = sims[0], Sim(MODEL_XML, 3, "cpu", SimCfg(decimation=5, reset_refresh="full"))
+    for s in (kin, full):
+        start(s)
+        for _ in range(2):
+            s.step()
+    q = kin.qpos.clone()
+    q[0, 2] = 0.45  # world 0 starts again, higher
+    mask = torch.tensor([True, False, False])
+    for s in (kin, full):
+        s.reset(mask, q, torch.zeros_like(kin.qvel))
+    torch.testing.assert_close(kin.xpos_w, full.xpos_w, rtol=0, atol=1e-6)  # body poses refreshed in both
+    for s in (kin, full):
+        s.step()
+    assert torch.equal(kin.qpos, full.qpos) and torch.equal(kin.qvel, full.qvel)
+
+
 def test_matches_classic_mujoco(sims):
     """The Warp worlds follow the C engine from the same state (a few steps)."""
     sim = sims[1]

@@ -16,6 +16,22 @@ def test_observations_finite_and_shaped(fresh_a1, zero_action):
     assert reward.shape == (fresh_a1.num_envs,) and "time_outs" in extras
 
 
+def test_critic_foot_forces_start_each_episode_at_zero(fresh_a1, zero_action):
+    """A world's contact forces come from its physics steps, never from the episode before."""
+    task = fresh_a1
+    for _ in range(20):  # settle on the feet
+        obs, *_ = task.step(zero_action)
+    standing = obs["critic"][:, -4:]
+    assert (standing.sum(-1) > 0.5).all()  # most of the weight on the feet
+    task.sim.qpos[0, 2] = 0.1  # world 0 falls and starts again
+    obs, *_ = task.step(zero_action)
+    assert task.episode_steps[0] == 0 and (task.episode_steps[1:] > 0).all()
+    assert torch.equal(obs["critic"][0, -4:], torch.zeros(4))
+    assert (obs["critic"][1:, -4:].sum(-1) > 0.5).all()
+    obs, *_ = task.step(zero_action)
+    assert obs["critic"][0, -4:].sum() > 0  # its first physics step brings them back
+
+
 def test_reward_weights_applied_and_zero_terms_skipped(fresh_a1, zero_action):
     task = fresh_a1
     manager = RewardManager(task, {"task": 0.5, "alive": 0.0, "torque_l2": -2.0})
