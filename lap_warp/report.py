@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lap_warp.errors import LapWarpError
+
 POINTS = (0.1, 0.25, 0.5, 1.0)  # fractions of the budget reported
 WINDOW = 0.05  # half-width of the averaging window, as a fraction of the budget
 METRICS = ("task_per_step", "style_per_step")
@@ -24,6 +26,22 @@ METRICS = ("task_per_step", "style_per_step")
 
 def load(path) -> dict:
     return json.loads(Path(path).read_text())
+
+
+def merge(datasets: list[dict], names: list[str]) -> dict:
+    """One grid from several files of the same budget (a grid run in parts)."""
+    runs, seen = [], {}
+    for data, name in zip(datasets, names):
+        for run in data["runs"]:
+            key = (run["task"], run["seed"])
+            if key in seen:
+                raise LapWarpError(f"{run['task']} seed {run['seed']} is in both {seen[key]} and {name}")
+            seen[key] = name
+            runs.append(run)
+    budgets = {(r["num_envs"], r["iterations"]) for r in runs}
+    if len(budgets) > 1:
+        raise LapWarpError(f"cannot merge runs of different budgets (num_envs, iterations): {sorted(budgets)}")
+    return {"meta": datasets[0]["meta"] | {"merged_from": names}, "runs": runs}
 
 
 def curve(run: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -117,9 +135,12 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sweeps", nargs="+", help="JSON files written by lap_warp.sweep")
     parser.add_argument("--plot", help="PNG of the curves (one file per sweep: _<i> added if several)")
+    parser.add_argument("--merge", action="store_true", help="report the files as one grid (same budget)")
     args = parser.parse_args(argv)
-    for i, path in enumerate(args.sweeps):
-        data = load(path)
+    loaded = [load(path) for path in args.sweeps]
+    if args.merge:
+        loaded, args.sweeps = [merge(loaded, args.sweeps)], [" + ".join(args.sweeps)]
+    for i, (path, data) in enumerate(zip(args.sweeps, loaded)):
         print(f"## {path}: {data['meta']['num_envs']} envs\n")
         for metric in METRICS:
             print(f"{metric} (per step, mean ± std over seeds):\n\n{table(data, metric)}\n")
@@ -133,4 +154,6 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from lap_warp.cli import run_main
+
+    run_main(main)
