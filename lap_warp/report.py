@@ -117,7 +117,7 @@ def plot(data: dict, path, title: str = "") -> None:
             width = max(1, n // 30)
             values = np.stack([smooth(c[1][:n], width) for c in curves])
             mean, std = values.mean(0), values.std(0)
-            ax.plot(steps / 1e6, mean, label=task)
+            ax.plot(steps / 1e6, mean, label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
             ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2)
         ax.set_xlabel("env steps (millions)")
         ax.set_ylabel(metric.replace("_", " "))

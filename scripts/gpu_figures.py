@@ -1,70 +1,122 @@
-"""The GPU figures of docs/benchmarks.md and docs/results.md, in one process
-(kernels compile once): the benchmark, then the training grids.
+"""The GPU figures of docs/benchmarks.md and docs/results.md: the benchmark,
+then the training grids.
 
-    python scripts/gpu_figures.py --out results/ [--stages bench 2m 4096 transfer]
+    python scripts/gpu_figures.py --out results/ [--stages bench 2m 4096 transfer] [--parallel]
 
-Each stage writes its JSON into --out as soon as it ends (the grids after
-every run), so a run cut short keeps what it finished.
+Every job writes its JSON into --out as soon as it ends (the grids after
+every run), so a run cut short keeps what it finished. By default the jobs
+run one after another in this process (kernels compile once). With
+--parallel each job of the grid stages runs as its own process, all at
+once, logging to <out>/<job>.log: a grid of 512 worlds leaves most of the
+GPU idle, so its tasks share one card at little cost to each (their
+wall-clock times are then not comparable; their learning curves are). The
+benchmark stages always run alone. Merge a grid's files for the report:
+
+    python -m lap_warp.report --merge results/sweep_2m_*.json --plot docs/img/sweep_2m.png
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import time
 import traceback
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 from lap_warp import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
-TRANSFER = ["a1_flat_x2", "a1_flat_x2_latent", "a1_flat_x4", "a1_flat_x4_latent", "a1_anydir", "a1_anydir_latent"]
+TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior
+BENCH_STAGES = {"bench", "capacity"}
+
+
+def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
+    argv = ["--tasks", *tasks, *args, "--log_root", "logs/sweeps", "--out", str(out / f"{name}.json")]
+    return name, sweep, argv
 
 
 def stages(out: Path) -> dict[str, list]:
+    """Stage -> jobs (name, module with main(argv), argv)."""
     return {
         "bench": [
-            (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200", "--json", str(out / "bench_latent.json")]),
-            (bench.main, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--steps", "200",
-                          "--train_iterations", "3", "--json", str(out / "bench_flat.json")]),
+            ("bench_latent", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
+                                     "--json", str(out / "bench_latent.json")]),
+            ("bench_flat", bench, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--steps", "200",
+                                   "--train_iterations", "3", "--json", str(out / "bench_flat.json")]),
         ],
         # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
         "capacity": [
-            (bench.main, ["--task", "a1_flat_latent", "--num_envs", "4096", "--train_iterations", "3",
-                          "--set", "sim.nconmax=24", "sim.njmax=128", "--json", str(out / "bench_small_capacity.json")]),
+            ("bench_small_capacity", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--train_iterations", "3",
+                                             "--set", "sim.nconmax=24", "sim.njmax=128",
+                                             "--json", str(out / "bench_small_capacity.json")]),
         ],
-        # The paper's budget: 2M env steps, few enough worlds for ~160 PPO updates.
-        "2m": [(sweep.main, ["--tasks", *BASE, "--seeds", "0", "1", "2", "--num_envs", "512", "--env_steps", "2e6",
-                             "--log_root", "logs/sweeps", "--out", str(out / "sweep_2m.json")])],
+        # The paper's budget: 2M env steps, few enough worlds for ~160 PPO updates; one job per method.
+        "2m": [grid(out, f"sweep_2m_{t}", [t], "--seeds", "0", "1", "2", "--num_envs", "512", "--env_steps", "2e6")
+               for t in BASE],
+        # The seeds the first 2M grid (2026-12-15) did not finish.
+        "2m_seed2": [grid(out, f"sweep_2m_seed2_{t}", [t], "--seeds", "2", "--num_envs", "512", "--env_steps", "2e6")
+                     for t in BASE[1:]],
         # What one GPU does in well under a minute per run at 4096 worlds.
-        "4096": [(sweep.main, ["--tasks", *BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50",
-                               "--log_root", "logs/sweeps", "--out", str(out / "sweep_4096.json")])],
-        "transfer": [(sweep.main, ["--tasks", *TRANSFER, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "40",
-                                   "--log_root", "logs/sweeps", "--out", str(out / "sweep_transfer.json")])],
+        "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50")],
+        # The 0.23 m/s prior and demo on faster and any-direction commands; one job per task pair.
+        "transfer": [grid(out, f"sweep_transfer_{t}", [t, f"{t}_latent"], "--seeds", "0", "--num_envs", "4096",
+                          "--max_iterations", "40") for t in TRANSFER],
     }
+
+
+def run_here(name: str, module, argv: list[str]) -> bool:
+    started = time.time()
+    print(f"[figures] {name}: {' '.join(argv)}", flush=True)
+    try:
+        module.main(argv)
+        ok = True
+    except Exception:  # the next job still runs
+        traceback.print_exc()
+        ok = False
+    print(f"[figures] {name} took {time.time() - started:.0f} s", flush=True)
+    return ok
+
+
+def run_parallel(jobs: list, out: Path) -> int:
+    procs = []
+    for name, module, argv in jobs:
+        log = open(out / f"{name}.log", "w")
+        cmd = [sys.executable, "-m", module.__name__, *argv]
+        print(f"[figures] {name} (parallel): {' '.join(argv)}", flush=True)
+        procs.append((name, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log, time.time()))
+    failed = 0
+    for name, proc, log, started in procs:
+        code = proc.wait()
+        log.close()
+        failed += code != 0
+        print(f"[figures] {name} exit {code} after {time.time() - started:.0f} s", flush=True)
+    return failed
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
-    parser.add_argument("--stages", nargs="+", default=["bench", "2m", "capacity", "4096", "transfer"])
+    parser.add_argument("--stages", nargs="+", default=["bench", "capacity", "2m", "4096", "transfer"])
+    parser.add_argument("--parallel", action="store_true", help="run the grid stages' jobs as processes, all at once")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plan = stages(out)
+    unknown = [s for s in args.stages if s not in plan]
+    if unknown:
+        parser.error(f"unknown stage(s) {unknown}; known: {sorted(plan)}")
     failed = 0
-    for name in args.stages:
-        for fn, argv in plan[name]:
-            started = time.time()
-            print(f"[figures] {name}: {' '.join(argv)}", flush=True)
-            try:
-                fn(argv)
-            except Exception:  # the next stage still runs
-                failed += 1
-                traceback.print_exc()
-            print(f"[figures] {name} took {time.time() - started:.0f} s", flush=True)
+    for name in (s for s in args.stages if s in BENCH_STAGES):
+        failed += sum(not run_here(*job) for job in plan[name])
+    grids = [job for s in args.stages if s not in BENCH_STAGES for job in plan[s]]
+    if args.parallel and grids:
+        failed += run_parallel(grids, out)
+    else:
+        failed += sum(not run_here(*job) for job in grids)
     return 1 if failed else 0
 
 
