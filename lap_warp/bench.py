@@ -19,10 +19,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
+from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
 from lap_warp.rl import Runner, RslRlVecEnv, runner_dict
 
@@ -206,22 +208,56 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
               f"{t['policy_and_storage']:8.3f} | {t['ppo_update']:8.3f}")
 
 
+SPREAD_KEYS = ("env_steps_per_s", "train_steps_per_s", "physics_share", "train_over_env")
+
+
+def spread(rows: list[dict]) -> dict[int, dict[str, tuple[float, float, float, float]]]:
+    """Per size, for each headline figure over the repeats: (mean, std, min, max)."""
+    out: dict[int, dict] = {}
+    for n in dict.fromkeys(r["num_envs"] for r in rows):
+        mine = [r for r in rows if r["num_envs"] == n]
+        out[n] = {}
+        for key in SPREAD_KEYS:
+            values = np.array([r[key] for r in mine if r[key] is not None], dtype=float)
+            if len(values):
+                out[n][key] = (float(values.mean()), float(values.std()), float(values.min()), float(values.max()))
+    return out
+
+
+def print_spread(rows: list[dict]) -> None:
+    print("\nrun-to-run spread over the repeats: mean ± std (min – max)")
+    for n, figures in spread(rows).items():
+        cells = []
+        for key, (m, s, lo, hi) in figures.items():
+            spec = ",.0f" if key.endswith("per_s") else ".3f"
+            cells.append(f"{key} {m:{spec}} ± {s:{spec}} ({lo:{spec}} – {hi:{spec}})")
+        print(f"{n:>7}  " + "; ".join(cells))
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_task_args(parser, several_sizes=True)
     parser.add_argument("--steps", type=int, default=300, help="env steps timed per size")
     parser.add_argument("--train_iterations", type=int, default=5, help="PPO iterations timed per size")
     parser.add_argument("--warmup_steps", type=int, default=50, help="untimed env steps after start-up, per size")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="measure each size this many times (a fresh task each time): the run-to-run spread")
     parser.add_argument("--json", help="write the results to this file")
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        raise LapWarpError(f"--repeats must be >= 1, got {args.repeats}")
     task_name, task_class, cfg, device = resolve_task_cfg(args)
     sizes = args.num_envs or [cfg.env.num_envs]
     rows = []
-    for n in sizes:
-        cfg.env.num_envs = n
-        rows.append(bench_size(task_class, cfg, device, args.steps, args.train_iterations, args.warmup_steps))
-        print(json.dumps(rows[-1]), flush=True)
+    for repeat in range(args.repeats):
+        for n in sizes:
+            cfg.env.num_envs = n
+            row = bench_size(task_class, cfg, device, args.steps, args.train_iterations, args.warmup_steps)
+            rows.append(row | {"repeat": repeat})
+            print(json.dumps(rows[-1]), flush=True)
     print_table(rows, task_name, device)
+    if args.repeats > 1:
+        print_spread(rows)
     if args.json:
         meta = {"task": task_name, "device": device, "gpu": torch.cuda.get_device_name() if device != "cpu" else "cpu",
                 "commit": source_commit(), "argv": sys.argv[1:] if argv is None else list(argv),

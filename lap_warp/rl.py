@@ -70,7 +70,7 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
         | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
         "critic": dict(model),
         "algorithm": {
-            "class_name": "rsl_rl.algorithms.PPO",
+            "class_name": "lap_warp.ppo:SyncFreePPO" if cfg.sync_free_update else "rsl_rl.algorithms.PPO",
             "learning_rate": cfg.learning_rate,
             "schedule": cfg.schedule,
             "desired_kl": cfg.desired_kl,

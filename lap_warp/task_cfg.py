@@ -112,6 +112,9 @@ class RunnerCfg:
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
     init_at_random_ep_len: bool = True
+    # rsl-rl's PPO update reads the device four times a minibatch; lap_warp.ppo's
+    # update, the same algorithm, reads it once an update.
+    sync_free_update: bool = False
 
 
 @dataclass

@@ -31,7 +31,7 @@ from lap_warp import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
 TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior
-BENCH_STAGES = {"bench", "capacity"}
+BENCH_STAGES = {"bench", "spread", "ppo", "solver", "capacity"}
 
 
 def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
@@ -47,6 +47,22 @@ def stages(out: Path) -> dict[str, list]:
                                      "--json", str(out / "bench_latent.json")]),
             ("bench_flat", bench, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--steps", "200",
                                    "--train_iterations", "3", "--json", str(out / "bench_flat.json")]),
+        ],
+        # The run-to-run spread of the same version, and the update without host reads against rsl-rl's.
+        "spread": [
+            ("bench_latent_repeats", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+                                             "--repeats", "3", "--json", str(out / "bench_latent_repeats.json")]),
+        ],
+        "ppo": [
+            ("bench_sync_free_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
+                                            "--repeats", "2", "--set", "runner.sync_free_update=true",
+                                            "--json", str(out / "bench_sync_free_ppo.json")]),
+        ],
+        # Fewer solver iterations: what the physics saves (learning to be checked before adopting).
+        "solver": [
+            ("bench_solver_5_10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+                                          "--set", "sim.iterations=5", "sim.ls_iterations=10",
+                                          "--json", str(out / "bench_solver_5_10.json")]),
         ],
         # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
         "capacity": [
