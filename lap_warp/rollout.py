@@ -15,6 +15,7 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   torque [T, N, J]            the joint torque in N m: clip(command, ctrlrange) * gear
   reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
   done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
+  nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
   command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir)
   joint_names [J], body_names [nbody], reward_terms, model_sha256, metadata (JSON)
 """
@@ -37,14 +38,23 @@ OBS_GROUP = "policy"
 
 
 # ------------------------------------------------------------------ outputs
+# Every file play.py writes into --out.
+OUTPUT_FILES = ("policy.pt", "policy.onnx", "rollout.npz", "rollout.mp4", "rollout_mujoco.npz", "summary.json")
+
+
 def prepare_out_dir(path, overwrite: bool) -> Path:
-    """Check the output folder before anything is computed; create it if absent."""
+    """Check the output folder before anything is computed; create it if absent.
+    With ``overwrite``, the files of an earlier export are removed first, so
+    none of them is left to pass for this one's (other files are kept)."""
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise LapWarpError(f"--out {out} is a file, not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise LapWarpError(f"output folder {out} exists and is not empty; pass --overwrite or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
+    if overwrite:
+        for name in OUTPUT_FILES:
+            (out / name).unlink(missing_ok=True)
     return out
 
 
@@ -110,6 +120,7 @@ class Recorder:
         self._add("time_out", t.time_out)
         self._add("terminated", t.terminated)
         self._add("nonfinite", t.nonfinite)
+        self._add("capacity_overflow", t.capacity_overflow)
 
     def arrays(self, metadata: dict) -> dict:
         """The record as numpy arrays (one host transfer), with names and metadata."""
@@ -149,7 +160,7 @@ def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
             raw = act(obs)
             obs, reward, done, _ = task.step(raw)
             recorder.after_step(raw, reward, done)
-    task.sim.check_capacity()
+    task.sim.check_capacity(worlds=False)
     return recorder
 
 
@@ -157,7 +168,8 @@ def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
 def summarize(record: dict, style_term: str = "style") -> dict:
     """Per-step means and episode statistics of one record (numpy arrays)."""
     done, time_out = record["done"], record["time_out"]
-    falls = record["terminated"] & ~record["nonfinite"]
+    not_falls = record["nonfinite"] | record.get("capacity_overflow", np.zeros_like(record["nonfinite"]))
+    falls = record["terminated"] & ~not_falls
     lengths = (record["episode_step"][done] + 1).astype(int)
     steps, worlds = done.shape
     summary = {
@@ -178,6 +190,7 @@ def summarize(record: dict, style_term: str = "style") -> dict:
         "falls": int(falls.sum()),
         "time_outs": int(time_out.sum()),
         "diverged": int(record["nonfinite"].sum()),
+        "capacity_resets": int(record["capacity_overflow"].sum()) if "capacity_overflow" in record else 0,
         "falls_per_world_episode": float(falls.sum() / (done.sum() + (~done[-1]).sum())),
     }
     return summary

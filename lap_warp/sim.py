@@ -22,13 +22,19 @@ import warp as wp
 
 from lap_warp.errors import LapWarpError
 
-# Overflow bits that mean a capacity set at start-up was too small.
+# Overflow bits that mean a capacity set at start-up was too small. mujoco_warp
+# sets the constraint bits in the world that overflowed (its rows are per world),
+# the contact bits in every world (contacts come from one pool shared by all).
 _CAPACITY_BITS = {
     int(mjw.OverflowType.NEFC): "constraint rows per world (sim.njmax)",
     int(mjw.OverflowType.NJMAX_NNZ): "constraint Jacobian non-zeros (sim.njmax)",
     int(mjw.OverflowType.BROADPHASE): "contact candidates (sim.nconmax)",
     int(mjw.OverflowType.NARROWPHASE): "contacts (sim.nconmax)",
 }
+WORLD_CAPACITY_BITS = int(mjw.OverflowType.NEFC) | int(mjw.OverflowType.NJMAX_NNZ)
+POOL_CAPACITY_BITS = int(mjw.OverflowType.BROADPHASE) | int(mjw.OverflowType.NARROWPHASE)
+# The solver stopped at sim.iterations / sim.ls_iterations before converging (not an error).
+SOLVER_LIMIT_BITS = int(mjw.OverflowType.ITERATIONS) | int(mjw.OverflowType.LS_ITERATIONS)
 
 # Most contacts one geom of each type makes with a plane (generous: mujoco's
 # plane-box and plane-cylinder routines return at most 4 each).
@@ -252,6 +258,8 @@ class Sim:
         if self.act.shape[1]:
             self.act.masked_fill_(m, 0.0)
         self.time.masked_fill_(mask, 0.0)
+        # A world's overflow flags describe it since its reset; a pool overflow stays for check_capacity.
+        self.overflow.copy_(torch.where(mask, self.overflow & POOL_CAPACITY_BITS, self.overflow))
         if self.cfg.reset_refresh == "full":
             self.forward()
         else:
@@ -265,10 +273,18 @@ class Sim:
         self.geom_friction[:, geom_ids, 0] = sliding
 
     # ---------------------------------------------------------------- checks
-    def check_capacity(self) -> None:
-        """Raise if any world overflowed a contact or constraint capacity
-        since start-up (reads one small array from the device)."""
+    def world_overflow(self) -> torch.Tensor:
+        """[N] bool: the world ran out of constraint rows (sim.njmax) since its
+        reset, so its last steps dropped constraints (on the device, no sync)."""
+        return (self.overflow & WORLD_CAPACITY_BITS) != 0
+
+    def check_capacity(self, worlds: bool = True) -> None:
+        """Raise if the contact pool overflowed, or (``worlds``) any world its
+        constraint rows, since start-up or that world's reset (reads one small
+        array from the device). A task that resets the worlds of
+        ``world_overflow`` passes ``worlds=False``."""
         flags = int(np.bitwise_or.reduce(self.overflow.cpu().numpy())) if self.num_worlds else 0
+        flags &= POOL_CAPACITY_BITS | (WORLD_CAPACITY_BITS if worlds else 0)
         hit = [what for bit, what in _CAPACITY_BITS.items() if flags & bit]
         if hit:
             raise LapWarpError(
@@ -282,6 +298,8 @@ class Sim:
         """Contacts and constraint rows now, against the capacities (host sync)."""
         nefc = self.nefc.float()
         return {
+            # Worlds whose solver hit its iteration limits since their reset.
+            "solver_limit_share": float(((self.overflow & SOLVER_LIMIT_BITS) != 0).float().mean().item()),
             "contacts_per_world": float(self.nacon[0].item()) / self.num_worlds,
             "nconmax": self.nconmax,
             "rows_per_world_mean": float(nefc.mean().item()),

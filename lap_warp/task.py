@@ -69,6 +69,7 @@ class LeggedTask:
         self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
         self.time_out = torch.zeros(n, dtype=torch.bool, device=dev)
         self.nonfinite = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.capacity_overflow = torch.zeros(n, dtype=torch.bool, device=dev)
         self._friction_scale = torch.ones(n, device=dev)
 
         self.rewards = RewardManager(self, cfg.rewards, cfg.monitor)
@@ -166,9 +167,12 @@ class LeggedTask:
         self.phase = (self.phase + 1) % self.cycle_length
         self._read_state()
         self.nonfinite = ~(torch.isfinite(self.sim.qpos).all(1) & torch.isfinite(self.sim.qvel).all(1))
-        self.terminated = self.check_terminations() | self.nonfinite
+        # A world that ran out of constraint rows has dropped some: its state is not to be trusted.
+        self.capacity_overflow = self.sim.world_overflow()
+        invalid = self.nonfinite | self.capacity_overflow
+        self.terminated = self.check_terminations() | invalid
         self.time_out = (self.episode_length_buf >= self.max_episode_length) & ~self.terminated
-        reward = self.rewards.compute(valid=~self.nonfinite)
+        reward = self.rewards.compute(valid=~invalid)
         done = self.terminated | self.time_out
         self._record_episodes(done)
         self._reset(done)
@@ -176,7 +180,7 @@ class LeggedTask:
 
         self._steps += 1
         if self._steps % self.cfg.env.capacity_check_interval == 0:
-            self.sim.check_capacity()
+            self.sim.check_capacity(worlds=False)  # overflowed worlds are reset above
         return obs, reward, done, {"time_outs": self.time_out}
 
     def check_terminations(self) -> torch.Tensor:
@@ -308,9 +312,10 @@ class LeggedTask:
         stats = {
             "Episode/count": d.sum(),
             "Episode/length": (d * self.episode_steps.float()).sum(),
-            "Episode/fall": (self.terminated & ~self.nonfinite).float().sum(),
+            "Episode/fall": (self.terminated & ~self.nonfinite & ~self.capacity_overflow).float().sum(),
             "Episode/time_out": self.time_out.float().sum(),
             "Episode/nonfinite_reset": self.nonfinite.float().sum(),
+            "Episode/capacity_reset": self.capacity_overflow.float().sum(),
         }
         for name, sums in self.rewards.episode_sums.items():
             weight = self.rewards.weights.get(name, 0.0)
@@ -332,6 +337,6 @@ class LeggedTask:
             return log
         for key, total in self._log_sums.items():
             # Counts stay totals; the rest (falls and time-outs as fractions) are per episode.
-            log[key] = total if key in ("Episode/count", "Episode/nonfinite_reset") else total / count
+            log[key] = total if key in ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_reset") else total / count
         self._log_sums = {}
         return log

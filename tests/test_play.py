@@ -61,9 +61,22 @@ def _play_module():
 
 
 def test_every_file_written(played):
-    for name in ("policy.pt", "policy.onnx", "rollout.npz", "rollout.mp4", "summary.json", "rollout_mujoco.npz"):
-        assert (played / name).is_file() and (played / name).stat().st_size > 0, name
-    assert not list(played.glob(".*")), "temporary files left behind"
+    from lap_warp.rollout import OUTPUT_FILES
+
+    assert sorted(p.name for p in played.iterdir()) == sorted(OUTPUT_FILES)  # and no temporary file left
+    for name in OUTPUT_FILES:
+        assert (played / name).stat().st_size > 0, name
+
+
+def test_overwrite_removes_the_earlier_export_only(tmp_path):
+    from lap_warp.rollout import prepare_out_dir
+
+    out = tmp_path / "export"
+    out.mkdir()
+    (out / "rollout_mujoco.npz").write_text("from an earlier --engine mujoco run")
+    (out / "notes.txt").write_text("the user's")
+    prepare_out_dir(out, overwrite=True)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 
 def test_record_keys_and_shapes(played):

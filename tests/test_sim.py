@@ -131,3 +131,19 @@ def test_capacities_sized_from_model(sims):
     stats = sim.stats()
     assert 0 < stats["rows_per_world_max"] <= sim.njmax
     assert 0 < stats["contacts_per_world"] <= sim.nconmax
+
+
+def test_solver_iteration_limit_share(sims):
+    """A world lying on the floor makes the solver stop at sim.iterations; the
+    share is reported per world and cleared by the world's reset."""
+    sim = sims[0]
+    start(sim)
+    sim.step()
+    assert sim.stats()["solver_limit_share"] == 0.0  # standing: converges
+    q = sim.qpos.clone()
+    q[1, 2] = 0.1
+    sim.reset(torch.tensor([False, True, False]), q, torch.zeros_like(sim.qvel))
+    sim.step()
+    assert sim.stats()["solver_limit_share"] == pytest.approx(1 / 3)
+    start(sim)
+    assert sim.stats()["solver_limit_share"] == 0.0

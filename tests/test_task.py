@@ -116,6 +116,32 @@ def test_nonfinite_worlds_reset_others_run_on(fresh_a1, zero_action):
     assert torch.isfinite(task.sim.qpos).all()
 
 
+def test_world_out_of_constraint_rows_is_reset_and_counted():
+    """njmax too small for one world: that world starts again (its physics
+    dropped constraints), the others run on, and training does not stop."""
+    from tests.conftest import make_task
+
+    task = make_task("a1_flat", num_envs=3, sim={"njmax": 60}, env={"capacity_check_interval": 1})
+    zero = torch.zeros(3, task.num_actions)
+    task.step(zero)
+    assert not task.capacity_overflow.any()  # standing: about 36 rows each
+    task.pop_episode_log()
+    task.sim.qpos[1, 2] = 0.1  # lying on the floor: about 96 rows
+    steps_before = task.episode_steps.clone()
+    _, reward, done, extras = task.step(zero)  # the capacity check runs in this step too
+    assert task.capacity_overflow.tolist() == [False, True, False]
+    assert done[1] and task.terminated[1] and not extras["time_outs"][1] and reward[1] == 0.0
+    assert task.episode_steps[1] == 0 and (task.sim.overflow[1] & 1) == 0  # flags cleared by its reset
+    assert not done[0] and task.episode_steps[0] == steps_before[0] + 1
+    log = task.pop_episode_log()
+    assert log["Episode/capacity_reset"].item() == 1 and log["Episode/fall"].item() == 0.0
+    task.sim.qpos[2, 2] = 0.1
+    task.sim.step()  # the physics alone, no task to reset the world
+    task.sim.check_capacity(worlds=False)  # the shared contact pool is fine
+    with pytest.raises(LapWarpError, match="sim.njmax"):
+        task.sim.check_capacity()  # a caller that does not reset the world is told
+
+
 def test_episode_log_means(fresh_a1, zero_action):
     task = fresh_a1
     task.pop_episode_log()
