@@ -107,7 +107,7 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
         result["physics_share"] = phys_s / env_s
         result["physics_substeps_per_s_in_step"] = n * steps * cfg.sim.decimation / phys_s
         result["physics_alone_substeps_per_s"] = replay_alone(task, reps=min(steps, 100))
-    task.sim.check_capacity()
+    task.sim.check_capacity(worlds=False)  # the task resets a world that ran out of rows
 
     env = RslRlVecEnv(task, to_dict(cfg))
     runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
@@ -190,7 +190,7 @@ def fmt(value, spec: str) -> str:
 def print_table(rows: list[dict], task_name: str, device: str) -> None:
     print(f"\nlap-warp benchmark: task {task_name} on {device}")
     header = f"{'envs':>7} {'env steps/s':>12} {'physics %':>9} {'phys sub/s':>11} {'alone sub/s':>11} " \
-             f"{'train st/s':>11} {'train/env':>9} {'learn %':>7} {'contacts':>8} {'rows max':>11} {'slv lim %':>9} " \
+             f"{'train st/s':>11} {'train/env':>9} {'learn %':>7} {'contacts':>8} {'rows max':>11} {'slv lim %':>9} {'slv it':>8} " \
              f"{'mem GiB':>7} {'start s':>7}"
     print(header)
     print("-" * len(header))
@@ -200,7 +200,7 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
             f"{fmt(r['physics_substeps_per_s_in_step'], '11,.0f')} {fmt(r.get('physics_alone_substeps_per_s'), '11,.0f')} "
             f"{r['train_steps_per_s']:>11,.0f} {r['train_over_env']:>9.2f} {100 * r['train_learn_share']:>7.1f} "
             f"{r['contacts_per_world']:>4.1f}/{r['nconmax']:<3} {r['rows_per_world_max']:>5}/{r['njmax']:<5} "
-            f"{100 * r['solver_limit_share']:>9.1f} "
+            f"{100 * r['solver_limit_share']:>9.1f} {r['solver_iterations_mean']:>4.1f}/{r['solver_iterations_max']:<3} "
             f"{fmt(r.get('device_memory_used_gib'), '7.1f')} {r['startup_s']:>7.1f}"
         )
     print("\nms per control step of all worlds: physics | task (rest of the env step) | policy + storage | PPO update")

@@ -57,6 +57,7 @@ class SimCfg:
     impratio: float = 100.0
     iterations: int = 10  # solver iterations
     ls_iterations: int = 20  # line-search iterations
+    tolerance: float = 1e-8  # solver convergence tolerance (MuJoCo's default)
     nconmax: int | None = None  # contacts per world; None: sized from the model
     njmax: int | None = None  # constraint rows per world; None: sized from the model
     capacity_headroom: float = 1.25  # factor on the sizes derived from the model
@@ -171,6 +172,7 @@ class Sim:
         mjm.opt.impratio = cfg.impratio
         mjm.opt.iterations = cfg.iterations
         mjm.opt.ls_iterations = cfg.ls_iterations
+        mjm.opt.tolerance = cfg.tolerance
 
     def _make_views(self) -> None:
         d = self.data
@@ -189,6 +191,7 @@ class Sim:
         self.nefc = t(d.nefc)
         self.nacon = t(d.nacon)
         self.overflow = t(d.overflow)
+        self.solver_niter = t(d.solver_niter)  # [N] solver iterations of the last sub-step
 
     # ------------------------------------------------------------------ names
     def body_id(self, name: str) -> int:
@@ -300,6 +303,9 @@ class Sim:
         return {
             # Worlds whose solver hit its iteration limits since their reset.
             "solver_limit_share": float(((self.overflow & SOLVER_LIMIT_BITS) != 0).float().mean().item()),
+            # On a GPU the solver loop runs until the last world converges: the max sets the cost.
+            "solver_iterations_mean": float(self.solver_niter.float().mean().item()),
+            "solver_iterations_max": int(self.solver_niter.max().item()),
             "contacts_per_world": float(self.nacon[0].item()) / self.num_worlds,
             "nconmax": self.nconmax,
             "rows_per_world_mean": float(nefc.mean().item()),

@@ -58,11 +58,14 @@ def stages(out: Path) -> dict[str, list]:
                                             "--repeats", "2", "--set", "runner.sync_free_update=true",
                                             "--json", str(out / "bench_sync_free_ppo.json")]),
         ],
-        # Fewer solver iterations: what the physics saves (learning to be checked before adopting).
+        # Fewer solver iterations or a looser tolerance: what the physics saves (on a GPU the solver
+        # loops until the last world converges). Learning is to be checked before adopting one.
         "solver": [
-            ("bench_solver_5_10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
-                                          "--set", "sim.iterations=5", "sim.ls_iterations=10",
-                                          "--json", str(out / "bench_solver_5_10.json")]),
+            (f"bench_solver_{name}", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+                                             "--set", *settings, "--json", str(out / f"bench_solver_{name}.json")])
+            for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
+                                   ("it3_ls6", ["sim.iterations=3", "sim.ls_iterations=6"]),
+                                   ("tol1e-6", ["sim.tolerance=1e-6"]))
         ],
         # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
         "capacity": [

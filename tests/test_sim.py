@@ -144,6 +144,8 @@ def test_solver_iteration_limit_share(sims):
     q[1, 2] = 0.1
     sim.reset(torch.tensor([False, True, False]), q, torch.zeros_like(sim.qvel))
     sim.step()
-    assert sim.stats()["solver_limit_share"] == pytest.approx(1 / 3)
+    stats = sim.stats()
+    assert stats["solver_limit_share"] == pytest.approx(1 / 3)
+    assert 1 <= stats["solver_iterations_mean"] < stats["solver_iterations_max"] <= sim.cfg.iterations
     start(sim)
     assert sim.stats()["solver_limit_share"] == 0.0
