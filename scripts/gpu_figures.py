@@ -79,6 +79,10 @@ def stages(out: Path) -> dict[str, list]:
         # The seeds the first 2M grid (2026-12-15) did not finish.
         "2m_seed2": [grid(out, f"sweep_2m_seed2_{t}", [t], "--seeds", "2", "--num_envs", "512", "--env_steps", "2e6")
                      for t in BASE[1:]],
+        # Does a cheaper solver learn as well? Against the 2M grid's a1_flat_latent (same seeds and budget).
+        "solver_learning": [grid(out, f"sweep_2m_latent_it5_ls10_s{seed}", ["a1_flat_latent"], "--seeds", str(seed),
+                                 "--num_envs", "512", "--env_steps", "2e6", "--set", "sim.iterations=5",
+                                 "sim.ls_iterations=10") for seed in (0, 1, 2)],
         # What one GPU does in well under a minute per run at 4096 worlds.
         "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50")],
         # The 0.23 m/s prior and demo on faster and any-direction commands; one job per task pair.
