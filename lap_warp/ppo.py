@@ -82,8 +82,8 @@ class SyncFreePPO(PPO):
                 entropy = self.actor.output_entropy
                 if adaptive:
                     with torch.no_grad():
-                        params = tuple(p.detach() for p in self.actor.output_distribution_params)
-                        self._adapt_learning_rate(self.actor.get_kl_divergence(batch.old_distribution_params, params).mean())
+                        kl = self.actor.get_kl_divergence(batch.old_distribution_params, self.actor.output_distribution_params)
+                        self._adapt_learning_rate(kl.mean())
 
                 advantages = torch.squeeze(batch.advantages)
                 ratio = torch.exp(log_prob - torch.squeeze(batch.old_actions_log_prob))

@@ -168,8 +168,7 @@ def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
 def summarize(record: dict, style_term: str = "style") -> dict:
     """Per-step means and episode statistics of one record (numpy arrays)."""
     done, time_out = record["done"], record["time_out"]
-    not_falls = record["nonfinite"] | record.get("capacity_overflow", np.zeros_like(record["nonfinite"]))
-    falls = record["terminated"] & ~not_falls
+    falls = record["terminated"] & ~record["nonfinite"] & ~record["capacity_overflow"]
     lengths = (record["episode_step"][done] + 1).astype(int)
     steps, worlds = done.shape
     summary = {
@@ -190,7 +189,7 @@ def summarize(record: dict, style_term: str = "style") -> dict:
         "falls": int(falls.sum()),
         "time_outs": int(time_out.sum()),
         "diverged": int(record["nonfinite"].sum()),
-        "capacity_resets": int(record["capacity_overflow"].sum()) if "capacity_overflow" in record else 0,
+        "capacity_resets": int(record["capacity_overflow"].sum()),
         "falls_per_world_episode": float(falls.sum() / (done.sum() + (~done[-1]).sum())),
     }
     return summary
