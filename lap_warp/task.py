@@ -31,6 +31,10 @@ from lap_warp.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
 
 
+# Episode statistics logged as totals (the others as means per ended episode).
+_COUNT_KEYS = ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_reset")
+
+
 class LeggedTask:
     """Batched episodes of one legged robot on flat ground."""
 
@@ -337,6 +341,6 @@ class LeggedTask:
             return log
         for key, total in self._log_sums.items():
             # Counts stay totals; the rest (falls and time-outs as fractions) are per episode.
-            log[key] = total if key in ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_reset") else total / count
+            log[key] = total if key in _COUNT_KEYS else total / count
         self._log_sums = {}
         return log
