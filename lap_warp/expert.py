@@ -119,13 +119,16 @@ def _robot(name: str):
     return a1
 
 
-def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0) -> dict:
+def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0, cfg: SimCfg | None = None) -> dict:
     """Run one world per parameter set: settle, then record ``record_cycles``
     gait cycles at 100 Hz. Returns numpy arrays [N, T, ...] and fall flags.
 
     All worlds share the longest cycle's sample count, so a batch should use
-    one frequency (the search does)."""
-    cfg = SimCfg(decimation=1)  # the PD law runs at the physics rate, 500 Hz
+    one frequency (the search does). ``cfg``: other physics settings (its
+    decimation must stay 1)."""
+    cfg = cfg or SimCfg(decimation=1)  # the PD law runs at the physics rate, 500 Hz
+    if cfg.decimation != 1:
+        raise LapWarpError("the expert's PD law runs at every physics step: sim decimation must be 1")
     sub = round(1.0 / (RECORD_RATE_HZ * cfg.timestep))  # physics steps per 100 Hz sample
     n = len(params)
     sim = Sim(robot.MODEL_XML, n, "cpu", cfg)
