@@ -8,20 +8,24 @@ one process for the whole grid compiles the kernels once. After every run
 the curves (per iteration: the per-step task and style rewards over the
 rollout and over the episodes that ended, falls, episode length, throughput) are read back
 from its TensorBoard file and the JSON is rewritten, so a grid cut short
-keeps every run it finished. ``python -m lap_warp.report`` turns the JSON
-into tables and plots.
+keeps every run it finished; ``--resume`` runs only what such a file lacks
+(an existing file is never overwritten without ``--resume`` or
+``--overwrite``). ``python -m lap_warp.report`` turns the JSON into tables
+and plots.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import json
 import math
 import time
 from pathlib import Path
 
 from lap_warp.cli import run_main
 from lap_warp.config import merge, parse_overrides
+from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
 from lap_warp.registry import get_task
 
@@ -55,6 +59,25 @@ def read_curves(run_dir: Path) -> dict[str, list]:
     return curves
 
 
+def previous_runs(out: Path, meta: dict, resume: bool, overwrite: bool) -> list[dict]:
+    """The runs of an earlier grid in ``out`` to keep (``resume``), after
+    checking that it is the same grid; none if ``out`` is new or ``overwrite``."""
+    if not out.exists() or overwrite:
+        return []
+    if not resume:
+        raise LapWarpError(f"{out} exists: pass --resume to run only what it lacks, or --overwrite to start afresh")
+    try:
+        earlier = json.loads(out.read_text())
+        runs, earlier_meta = earlier["runs"], earlier["meta"]
+    except (ValueError, KeyError, TypeError) as e:
+        raise LapWarpError(f"cannot resume from {out}: not a grid file ({e})") from None
+    for key in ("num_envs", "env_steps", "max_iterations", "set"):
+        if earlier_meta.get(key) != meta[key]:
+            raise LapWarpError(f"cannot resume from {out}: its {key} is {earlier_meta.get(key)!r}, "
+                               f"this grid's is {meta[key]!r}")
+    return runs
+
+
 def main(argv=None) -> None:
     import train  # the project's train.py: every run of the grid is a real train.py run
 
@@ -69,6 +92,9 @@ def main(argv=None) -> None:
     parser.add_argument("--log_root", default="logs/sweeps")
     parser.add_argument("--out", required=True, help="JSON file of all runs' curves")
     parser.add_argument("--set", nargs="*", default=[], help="config overrides for every run")
+    existing = parser.add_mutually_exclusive_group()
+    existing.add_argument("--resume", action="store_true", help="keep the runs already in --out, run the rest")
+    existing.add_argument("--overwrite", action="store_true", help="start --out afresh")
     args = parser.parse_args(argv)
     # Each task's rollout length as its runs will see it; a bad task name or
     # override fails here, before the first run, not after hours.
@@ -76,11 +102,16 @@ def main(argv=None) -> None:
     steps_per_env = {name: merge(get_task(name).make_cfg(), overrides).runner.num_steps_per_env for name in args.tasks}
 
     out = Path(args.out)
-    results = {"meta": {"num_envs": args.num_envs, "env_steps": args.env_steps, "set": args.set,
-                        "date": time.strftime("%Y-%m-%d %H:%M")}, "runs": []}
+    meta = {"num_envs": args.num_envs, "env_steps": args.env_steps, "max_iterations": args.max_iterations,
+            "set": args.set, "date": time.strftime("%Y-%m-%d %H:%M")}
+    results = {"meta": meta, "runs": previous_runs(out, meta, args.resume, args.overwrite)}
+    done = {(r["task"], r["seed"]) for r in results["runs"]}
     # Seeds outermost: a grid cut short still has every task at its first seeds.
     for seed in args.seeds:
         for name in args.tasks:
+            if (name, seed) in done:
+                print(f"[sweep] {name} seed {seed}: in {out} already", flush=True)
+                continue
             steps_per_iteration = args.num_envs * steps_per_env[name]
             iterations = args.max_iterations or math.ceil(args.env_steps / steps_per_iteration)
             run_name = f"sweep_s{seed}_n{args.num_envs}"

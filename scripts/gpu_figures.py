@@ -4,7 +4,8 @@ then the training grids.
     python scripts/gpu_figures.py --out results/ [--stages bench 2m 4096 transfer] [--parallel]
 
 Every job writes its JSON into --out as soon as it ends (the grids after
-every run), so a run cut short keeps what it finished. By default the jobs
+every run), so a run cut short keeps what it finished, and the same
+command into the same --out runs only what is missing. By default the jobs
 run one after another in this process (kernels compile once). With
 --parallel each job of the grid stages runs as its own process, all at
 once, logging to <out>/<job>.log: a grid of 512 worlds leaves most of the
@@ -35,7 +36,7 @@ BENCH_STAGES = {"bench", "spread", "ppo", "solver", "capacity"}
 
 
 def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
-    argv = ["--tasks", *tasks, *args, "--log_root", "logs/sweeps", "--out", str(out / f"{name}.json")]
+    argv = ["--tasks", *tasks, *args, "--log_root", "logs/sweeps", "--out", str(out / f"{name}.json"), "--resume"]
     return name, sweep, argv
 
 

@@ -52,12 +52,16 @@ def test_merge_joins_parts_and_rejects_mismatches():
         report.merge([one, other], ["a.json", "c.json"])
 
 
+def sweep(tmp_path, out, *args):
+    cmd = [sys.executable, "-m", "lap_warp.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--device", "cpu",
+           "--log_root", str(tmp_path / "logs"), "--out", str(out), *args,
+           "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+
 def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
     out = tmp_path / "grid.json"
-    cmd = [sys.executable, "-m", "lap_warp.sweep", "--tasks", "a1_flat", "--seeds", "0", "--num_envs", "4",
-           "--max_iterations", "2", "--device", "cpu", "--log_root", str(tmp_path / "logs"), "--out", str(out),
-           "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    done = sweep(tmp_path, out, "--seeds", "0", "--max_iterations", "2")
     assert done.returncode == 0, done.stderr[-3000:]
     data = json.loads(out.read_text())
     (run,) = data["runs"]
@@ -71,6 +75,18 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
                            capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert shown.returncode == 0, shown.stderr[-3000:]
     assert "| a1_flat | 1 |" in shown.stdout and png.stat().st_size > 10_000
+
+    # A grid file is never overwritten by accident; --resume runs only what it lacks.
+    again = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "2")
+    assert again.returncode == 2 and "--resume" in again.stderr
+    other = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "3", "--resume")
+    assert other.returncode == 2 and "max_iterations is 2" in other.stderr
+    resumed = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "a1_flat seed 0: in" in resumed.stdout and resumed.stdout.count("iterations x 4 envs") == 1
+    runs = json.loads(out.read_text())["runs"]
+    assert [(r["task"], r["seed"]) for r in runs] == [("a1_flat", 0), ("a1_flat", 1)]
+    assert runs[0] == run  # the earlier run is kept as it was
 
 
 def test_sweep_rejects_a_bad_override_before_running(tmp_path):
