@@ -122,12 +122,12 @@ class EpisodeLogger(Logger):
 
     def flush_ended(self) -> None:
         """Move the iteration's ended-episode means into rsl-rl's buffers."""
-        count = float(self._ended)
+        count, total_return, total_length = torch.stack((self._ended, self._ended_return, self._ended_length)).tolist()
         if count > 0:  # otherwise the previous iteration's means stand
             self.rewbuffer.clear()
             self.lenbuffer.clear()
-            self.rewbuffer.append(float(self._ended_return) / count)
-            self.lenbuffer.append(float(self._ended_length) / count)
+            self.rewbuffer.append(total_return / count)
+            self.lenbuffer.append(total_length / count)
             for total in (self._ended, self._ended_return, self._ended_length):
                 total.zero_()
 
