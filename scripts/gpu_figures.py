@@ -32,7 +32,7 @@ from lap_warp import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
 TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior
-BENCH_STAGES = {"bench", "spread", "ppo", "solver", "capacity"}
+BENCH_STAGES = {"bench", "spread", "ppo", "solver", "candidate", "capacity"}
 
 
 def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
@@ -66,6 +66,15 @@ def stages(out: Path) -> dict[str, list]:
                                              "--set", *settings, "--json", str(out / f"bench_solver_{name}.json")])
             for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
                                    ("it3_ls6", ["sim.iterations=3", "sim.ls_iterations=6"]),
+                                   ("tol1e-6", ["sim.tolerance=1e-6"]))
+        ],
+        # The levers together: the update without host reads with a cheaper solver (fewer iterations,
+        # or the same iterations with a looser tolerance), as training would run them.
+        "candidate": [
+            (f"bench_candidate_{name}", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
+                                                "--repeats", "2", "--set", "runner.sync_free_update=true", *settings,
+                                                "--json", str(out / f"bench_candidate_{name}.json")])
+            for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
                                    ("tol1e-6", ["sim.tolerance=1e-6"]))
         ],
         # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
