@@ -19,6 +19,7 @@ benchmark stages always run alone. Merge a grid's files for the report:
 from __future__ import annotations
 
 import argparse
+import signal
 import subprocess
 import sys
 import time
@@ -122,15 +123,23 @@ def run_parallel(jobs: list, out: Path) -> int:
         print(f"[figures] {name} (parallel): {' '.join(argv)}", flush=True)
         procs.append((name, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log, time.time()))
     failed = 0
-    for name, proc, log, started in procs:
-        code = proc.wait()
-        log.close()
-        failed += code != 0
-        print(f"[figures] {name} exit {code} after {time.time() - started:.0f} s", flush=True)
+    try:
+        for name, proc, log, started in procs:
+            code = proc.wait()
+            log.close()
+            failed += code != 0
+            print(f"[figures] {name} exit {code} after {time.time() - started:.0f} s", flush=True)
+    finally:  # stopped (e.g. by `timeout`): stop the jobs too; each grid file keeps its finished runs
+        for name, proc, log, started in procs:
+            if proc.poll() is None:
+                proc.terminate()
+                print(f"[figures] {name} stopped after {time.time() - started:.0f} s", flush=True)
     return failed
 
 
 def main() -> int:
+    # SIGTERM (as `timeout` sends) unwinds like Ctrl-C, so the parallel jobs are stopped with this process.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
     parser.add_argument("--stages", nargs="+", default=["bench", "capacity", "2m", "4096", "transfer"])
