@@ -57,7 +57,7 @@ def stages(out: Path) -> dict[str, list]:
         ],
         "ppo": [
             ("bench_sync_free_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                            "--repeats", "2", "--set", "runner.sync_free_update=true",
+                                            "--set", "runner.sync_free_update=true",
                                             "--json", str(out / "bench_sync_free_ppo.json")]),
         ],
         # Fewer solver iterations or a looser tolerance: what the physics saves (on a GPU the solver
@@ -73,7 +73,7 @@ def stages(out: Path) -> dict[str, list]:
         # or the same iterations with a looser tolerance), as training would run them.
         "candidate": [
             (f"bench_candidate_{name}", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                                "--repeats", "2", "--set", "runner.sync_free_update=true", *settings,
+                                                "--set", "runner.sync_free_update=true", *settings,
                                                 "--json", str(out / f"bench_candidate_{name}.json")])
             for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
                                    ("tol1e-6", ["sim.tolerance=1e-6"]))
