@@ -1,17 +1,20 @@
 """The GPU figures of docs/benchmarks.md and docs/results.md: the benchmark,
 then the training grids.
 
-    python scripts/gpu_figures.py --out results/ [--stages bench 2m 4096 transfer] [--parallel]
+    python scripts/gpu_figures.py --out results/ [--stages bench 2m+transfer] [--parallel] [--time_limit S]
 
 Every job writes its JSON into --out as soon as it ends (the grids after
 every run), so a run cut short keeps what it finished, and the same
 command into the same --out runs only what is missing. By default the jobs
-run one after another in this process (kernels compile once). With
---parallel each job of the grid stages runs as its own process, all at
-once, logging to <out>/<job>.log: a grid of 512 worlds leaves most of the
-GPU idle, so its tasks share one card at little cost to each (their
-wall-clock times are then not comparable; their learning curves are). The
-benchmark stages always run alone. Merge a grid's files for the report:
+run one after another in this process (kernels compile once), stages in
+the order given. With --parallel each job of a grid stage runs as its own
+process, all at once (and those of 'a+b' together), logging to
+<out>/<job>.log: a grid of 512 worlds leaves most of the GPU idle, so its
+tasks share one card at little cost to each (their wall-clock times are
+then not comparable; their learning curves are). The benchmark stages
+always run alone. --time_limit bounds the whole run, so a call on a
+time-boxed machine returns with what finished. Merge a grid's files for
+the report:
 
     python -m lap_warp.report --merge results/sweep_2m_*.json --plot docs/img/sweep_2m.png
 """
@@ -102,20 +105,48 @@ def stages(out: Path) -> dict[str, list]:
     }
 
 
-def run_here(name: str, module, argv: list[str]) -> bool:
+class TimeLimit(BaseException):
+    """The run's --time_limit was reached during an in-process job (not an
+    Exception, so a job's own error handling does not swallow it)."""
+
+
+def _alarm(*_):
+    raise TimeLimit
+
+
+def remaining(deadline: float | None) -> float:
+    return float("inf") if deadline is None else deadline - time.time()
+
+
+def run_here(name: str, module, argv: list[str], deadline: float | None = None) -> bool:
+    left = remaining(deadline)
+    if left <= 1:
+        print(f"[figures] {name} skipped: time limit", flush=True)
+        return False
     started = time.time()
     print(f"[figures] {name}: {' '.join(argv)}", flush=True)
+    if deadline is not None:
+        signal.signal(signal.SIGALRM, _alarm)
+        signal.alarm(int(left))
     try:
         module.main(argv)
         ok = True
-    except Exception:  # the next job still runs
+    except (Exception, TimeLimit):  # the next job still runs (or is skipped, past the limit)
         traceback.print_exc()
         ok = False
+    finally:
+        signal.alarm(0)
     print(f"[figures] {name} took {time.time() - started:.0f} s", flush=True)
     return ok
 
 
-def run_parallel(jobs: list, out: Path) -> int:
+def run_parallel(jobs: list, out: Path, deadline: float | None = None) -> int:
+    """Every job as its own process, all at once; those still running at the
+    deadline are stopped (a grid file keeps its finished runs). Returns the
+    number of jobs that failed or were stopped."""
+    if remaining(deadline) <= 1:
+        print(f"[figures] {', '.join(j[0] for j in jobs)} skipped: time limit", flush=True)
+        return len(jobs)
     procs = []
     for name, module, argv in jobs:
         log = open(out / f"{name}.log", "w")
@@ -125,42 +156,55 @@ def run_parallel(jobs: list, out: Path) -> int:
     failed = 0
     try:
         for name, proc, log, started in procs:
-            code = proc.wait()
-            log.close()
+            try:
+                code = proc.wait(timeout=None if deadline is None else max(remaining(deadline), 0.01))
+            except subprocess.TimeoutExpired:
+                continue  # stopped below
             failed += code != 0
             print(f"[figures] {name} exit {code} after {time.time() - started:.0f} s", flush=True)
-    finally:  # stopped (e.g. by `timeout`): stop the jobs too; each grid file keeps its finished runs
+    finally:  # past the deadline, or this process stopped (e.g. by `timeout`): stop the jobs too
         for name, proc, log, started in procs:
             if proc.poll() is None:
                 proc.terminate()
+                proc.wait()
+                failed += 1
                 print(f"[figures] {name} stopped after {time.time() - started:.0f} s", flush=True)
+            log.close()
     return failed
 
 
-def main() -> int:
-    # SIGTERM (as `timeout` sends) unwinds like Ctrl-C, so the parallel jobs are stopped with this process.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
-    parser.add_argument("--stages", nargs="+", default=["bench", "capacity", "2m", "4096", "transfer"])
-    parser.add_argument("--parallel", action="store_true", help="run the grid stages' jobs as processes, all at once")
-    args = parser.parse_args()
+    parser.add_argument("--stages", nargs="+", default=["bench", "capacity", "2m+4096+transfer"],
+                        help="run in this order; with --parallel, 'a+b' runs the jobs of grid stages a and b at once")
+    parser.add_argument("--parallel", action="store_true", help="run each grid stage's jobs as processes, all at once")
+    parser.add_argument("--time_limit", type=float, default=None,
+                        help="seconds: no job starts after this, and those running then are stopped (for a "
+                             "time-boxed machine: the finished files are kept, and the same command resumes)")
+    args = parser.parse_args(argv)
+    deadline = None if args.time_limit is None else time.time() + args.time_limit
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plan = stages(out)
-    unknown = [s for s in args.stages if s not in plan]
+    groups = [group.split("+") for group in args.stages]
+    unknown = [s for group in groups for s in group if s not in plan]
     if unknown:
         parser.error(f"unknown stage(s) {unknown}; known: {sorted(plan)}")
+    benches_joined = [g for g in groups if len(g) > 1 and any(s in BENCH_STAGES for s in g)]
+    if benches_joined:
+        parser.error(f"benchmark stages run alone, not joined with '+': {['+'.join(g) for g in benches_joined]}")
     failed = 0
-    for name in (s for s in args.stages if s in BENCH_STAGES):
-        failed += sum(not run_here(*job) for job in plan[name])
-    grids = [job for s in args.stages if s not in BENCH_STAGES for job in plan[s]]
-    if args.parallel and grids:
-        failed += run_parallel(grids, out)
-    else:
-        failed += sum(not run_here(*job) for job in grids)
+    for group in groups:
+        jobs = [job for s in group for job in plan[s]]
+        if args.parallel and group[0] not in BENCH_STAGES:
+            failed += run_parallel(jobs, out, deadline)
+        else:
+            failed += sum(not run_here(*job, deadline=deadline) for job in jobs)
     return 1 if failed else 0
 
 
 if __name__ == "__main__":
+    # SIGTERM (as `timeout` sends) unwinds like Ctrl-C, so the parallel jobs are stopped with this process.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     raise SystemExit(main())
