@@ -166,7 +166,11 @@ def run_parallel(jobs: list, out: Path, deadline: float | None = None) -> int:
         for name, proc, log, started in procs:
             if proc.poll() is None:
                 proc.terminate()
-                proc.wait()
+                try:
+                    proc.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
                 failed += 1
                 print(f"[figures] {name} stopped after {time.time() - started:.0f} s", flush=True)
             log.close()
