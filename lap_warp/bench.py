@@ -14,10 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -26,6 +24,7 @@ from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
+from lap_warp.paths import source_commit
 from lap_warp.rl import Runner, RslRlVecEnv, runner_dict
 
 
@@ -168,19 +167,6 @@ def replay_alone(task, reps: int) -> float:
     for view, saved in zip(views, snapshot):
         view.copy_(saved)
     return sim.num_worlds * reps * sim.cfg.decimation / total
-
-
-def source_commit() -> str:
-    """The git commit of the code measured (with '+changes' if the tree differs), or 'unknown'."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return commit + ("+changes" if dirty else "")
 
 
 def fmt(value, spec: str) -> str:

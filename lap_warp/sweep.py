@@ -27,6 +27,7 @@ from lap_warp.cli import run_main
 from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
+from lap_warp.paths import source_commit
 from lap_warp.registry import get_task
 
 # TensorBoard tags kept in the curves (rsl-rl's own and the task's episode logs).
@@ -106,6 +107,7 @@ def main(argv=None) -> None:
             "set": args.set, "date": time.strftime("%Y-%m-%d %H:%M")}
     results = {"meta": meta, "runs": previous_runs(out, meta, args.resume, args.overwrite)}
     done = {(r["task"], r["seed"]) for r in results["runs"]}
+    commit = source_commit()  # per run: a resumed grid may hold runs of several versions
     # Seeds outermost: a grid cut short still has every task at its first seeds.
     for seed in args.seeds:
         for name in args.tasks:
@@ -126,7 +128,7 @@ def main(argv=None) -> None:
             run_dir = train.main(train_args)
             results["runs"].append({
                 "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
-                "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started,
+                "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,
                 "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)),
             })
             write_json(out, results, indent=None)

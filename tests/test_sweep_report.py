@@ -66,6 +66,7 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
     data = json.loads(out.read_text())
     (run,) = data["runs"]
     assert run["iterations"] == 2 and run["steps_per_iteration"] == 16
+    assert run["commit"] not in ("", "unknown")  # which code made the curve
     task = run["curves"]["task_per_step"]
     assert [i for i, _ in task] == [0, 1] and all(0.0 < v <= 1.0 for _, v in task)
     assert Path(run["run_dir"], "model_1.pt").is_file()
