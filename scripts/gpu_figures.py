@@ -99,6 +99,9 @@ def stages(out: Path) -> dict[str, list]:
                                  "sim.ls_iterations=10") for seed in (0, 1, 2)],
         # What one GPU does in well under a minute per run at 4096 worlds.
         "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50")],
+        # The seeds the first 4096 grid (2026-12-15) did not run; one job per method.
+        "4096_seeds12": [grid(out, f"sweep_4096_seeds12_{t}", [t], "--seeds", "1", "2", "--num_envs", "4096",
+                              "--max_iterations", "50") for t in BASE],
         # The 0.23 m/s prior and demo on faster and any-direction commands; one job per task pair.
         "transfer": [grid(out, f"sweep_transfer_{t}", [t, f"{t}_latent"], "--seeds", "0", "--num_envs", "4096",
                           "--max_iterations", "40") for t in TRANSFER],
