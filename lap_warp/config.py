@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import re
 import types
 import typing
 from pathlib import Path
@@ -13,6 +14,8 @@ from typing import Any
 import yaml
 
 from lap_warp.errors import LapWarpError
+
+_SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def to_dict(cfg: Any) -> dict:
@@ -77,6 +80,9 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
         raise LapWarpError(f"{path}: expected true or false, got {value!r}")
     if tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        # PyYAML follows YAML 1.1, which reads 1e-6 (no dot, or no exponent sign) as a string.
+        if isinstance(value, str) and _SCIENTIFIC.fullmatch(value.strip()):
             return float(value)
         raise LapWarpError(f"{path}: expected a number, got {value!r}")
     if tp is int:

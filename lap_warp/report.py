@@ -78,7 +78,8 @@ def table(data: dict, metric: str) -> str:
         cells = []
         for p in POINTS:
             v = np.array([value_at(r, metric, p) for r in runs])
-            cells.append(f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}")
+            # One seed has no spread to show: a "± 0.000" would read as a measured one.
+            cells.append(f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if len(v) > 1 else f"{v[0]:.3f}")
         rows.append(f"| {task} | {len(runs)} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 

@@ -15,6 +15,14 @@ def test_overrides_parse_and_apply():
     assert c.runner.hidden_dims == (64, 64)
 
 
+def test_scientific_notation_is_a_number():
+    # YAML 1.1 reads "1e-6" as a string; a float field takes it as the number it means.
+    c = merge(cfg(), parse_overrides(["sim.tolerance=1e-6", "runner.learning_rate=3E-4"]))
+    assert c.sim.tolerance == 1e-6 and c.runner.learning_rate == 3e-4
+    with pytest.raises(LapWarpError, match="expected a number"):
+        merge(cfg(), parse_overrides(["sim.tolerance=1e-"]))
+
+
 def test_unknown_key_lists_valid_keys():
     with pytest.raises(LapWarpError, match=r"unknown config key 'env.num_env'.*num_envs"):
         merge(cfg(), parse_overrides(["env.num_env=3"]))

@@ -38,6 +38,10 @@ def test_table_is_mean_and_std_over_seeds_in_the_window():
     assert cells[0] == "t" and cells[1] == "2"
     assert cells[4] == f"{np.mean(per_seed):.3f} ± {np.std(per_seed):.3f}"
     assert cells[5] == f"{np.mean([a[-2:].mean(), (a + 0.2)[-2:].mean()]):.3f} ± 0.100"
+    # One seed: its value, with no spread claimed.
+    single = report.table({"meta": {"num_envs": 8}, "runs": [fake_run("t", 0, a)]}, "task_per_step")
+    cells = [c.strip() for c in single.splitlines()[2].split("|")[1:-1]]
+    assert cells[1] == "1" and cells[4] == f"{a[inside].mean():.3f}" and "±" not in single.splitlines()[2]
 
 
 def test_merge_joins_parts_and_rejects_mismatches():
