@@ -120,7 +120,7 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
         return out
 
     runner.alg.update = timed_update
-    runner.learn(1)  # warm-up iteration
+    runner.learn(2)  # warm-up: the graphed update captures its step in the second
     learn_s[0] = 0.0
     t0 = clock.now()
     runner.learn(train_iterations)
@@ -130,6 +130,7 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
     result["train_collection_steps_per_s"] = collected / (total - learn_s[0])
     result["train_learn_share"] = learn_s[0] / total
     result["train_over_env"] = result["train_steps_per_s"] / result["env_steps_per_s"]
+    result["update"] = type(runner.alg).__name__ + (" (step captured)" if getattr(runner.alg, "graph_captured", False) else "")
     # Where the time of one training step goes (ms per control step of all worlds).
     env_step_ms = 1e3 * env_s / steps
     collect_step_ms = 1e3 * (total - learn_s[0]) / (cfg.runner.num_steps_per_env * train_iterations)
@@ -193,7 +194,7 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
     for r in rows:
         t = r["ms_per_step"]
         print(f"{r['num_envs']:>7}  {fmt(t['physics'], '8.3f')} | {fmt(t['task'], '8.3f')} | "
-              f"{t['policy_and_storage']:8.3f} | {t['ppo_update']:8.3f}")
+              f"{t['policy_and_storage']:8.3f} | {t['ppo_update']:8.3f}   ({r.get('update', '?')})")
 
 
 SPREAD_KEYS = ("env_steps_per_s", "train_steps_per_s", "physics_share", "train_over_env")

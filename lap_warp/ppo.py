@@ -17,10 +17,14 @@ other than Adam) run rsl-rl's own update.
 
 from __future__ import annotations
 
+import warnings
+from contextlib import contextmanager
 from itertools import chain
 
 import torch
 from rsl_rl.algorithms import PPO
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
 from torch import nn
 
 
@@ -67,43 +71,49 @@ class SyncFreePPO(PPO):
     def update(self) -> dict[str, float]:
         if not self.device_update:
             return super().update()
-        adaptive = self.desired_kl is not None and self.schedule == "adaptive"
         sums = torch.zeros(3, device=self.device)  # value loss, surrogate loss, entropy
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
-            if self.normalize_advantage_per_mini_batch:
+            self._minibatch_step(batch, sums)
+        return self._finish_update(sums)
+
+    def _minibatch_step(self, batch, sums: torch.Tensor) -> None:
+        """rsl-rl's PPO step on one minibatch, every value left on the device (losses added to ``sums``)."""
+        adaptive = self.desired_kl is not None and self.schedule == "adaptive"
+        if self.normalize_advantage_per_mini_batch:
+            with torch.no_grad():
+                batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
+        with torch.amp.autocast(
+            device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
+        ):
+            self.actor(batch.observations, stochastic_output=True)
+            log_prob = self.actor.get_output_log_prob(batch.actions)
+            values = self.critic(batch.observations)
+            entropy = self.actor.output_entropy
+            if adaptive:
                 with torch.no_grad():
-                    batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
-            with torch.amp.autocast(
-                device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
-            ):
-                self.actor(batch.observations, stochastic_output=True)
-                log_prob = self.actor.get_output_log_prob(batch.actions)
-                values = self.critic(batch.observations)
-                entropy = self.actor.output_entropy
-                if adaptive:
-                    with torch.no_grad():
-                        kl = self.actor.get_kl_divergence(batch.old_distribution_params, self.actor.output_distribution_params)
-                        self._adapt_learning_rate(kl.mean())
+                    kl = self.actor.get_kl_divergence(batch.old_distribution_params, self.actor.output_distribution_params)
+                    self._adapt_learning_rate(kl.mean())
 
-                advantages = torch.squeeze(batch.advantages)
-                ratio = torch.exp(log_prob - torch.squeeze(batch.old_actions_log_prob))
-                clipped = torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param)
-                surrogate_loss = torch.max(-advantages * ratio, -advantages * clipped).mean()
-                if self.use_clipped_value_loss:
-                    value_clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
-                    value_loss = torch.max((values - batch.returns).pow(2), (value_clipped - batch.returns).pow(2)).mean()
-                else:
-                    value_loss = (batch.returns - values).pow(2).mean()
-                entropy_mean = entropy.mean()
-                loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy_mean
+            advantages = torch.squeeze(batch.advantages)
+            ratio = torch.exp(log_prob - torch.squeeze(batch.old_actions_log_prob))
+            clipped = torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param)
+            surrogate_loss = torch.max(-advantages * ratio, -advantages * clipped).mean()
+            if self.use_clipped_value_loss:
+                value_clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
+                value_loss = torch.max((values - batch.returns).pow(2), (value_clipped - batch.returns).pow(2)).mean()
+            else:
+                value_loss = (batch.returns - values).pow(2).mean()
+            entropy_mean = entropy.mean()
+            loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy_mean
 
-            self.optimizer.zero_grad()
-            loss.backward()
-            nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
-            nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
-            self.optimizer.step()
-            sums += torch.stack((value_loss, surrogate_loss, entropy_mean)).detach().float()
+        self.optimizer.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+        nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
+        self.optimizer.step()
+        sums += torch.stack((value_loss, surrogate_loss, entropy_mean)).detach().float()
 
+    def _finish_update(self, sums: torch.Tensor) -> dict[str, float]:
         obs = self.storage.observations.flatten(0, 1)
         self.actor.update_normalization(obs)
         self.critic.update_normalization(obs)
@@ -114,3 +124,126 @@ class SyncFreePPO(PPO):
         value, surrogate, entropy, lr = torch.cat((sums / num_updates, self.lr_tensor.view(1))).tolist()
         self.learning_rate = lr
         return {"value": value, "surrogate": surrogate, "entropy": entropy}
+
+
+class GraphedPPO(SyncFreePPO):
+    """``SyncFreePPO`` whose minibatch step is one CUDA graph, replayed.
+
+    Without host reads the update is still bound by the host: a minibatch
+    step is about 200 kernel launches of a few microseconds of GPU work each,
+    and Python takes longer to issue them than the GPU to run them (at 4096
+    worlds on an H100, 29 ms of GPU work in a 160 ms update,
+    docs/benchmarks.md). Captured once, the step is one launch.
+
+    The graph reads fixed buffers, so each update first copies the rollout
+    into flat buffers of its own (rsl-rl replaces some storage tensors, such
+    as the advantages, every update), and a minibatch is chosen by copying
+    its indices into a fixed index buffer. The first update runs eagerly
+    (the warm-up a capture needs: the optimiser's state and the autograd
+    buffers exist after it); the second captures the step. Loading a
+    checkpoint replaces the optimiser's state, so the step is captured
+    again after it. On the CPU, with mixed precision, or when a capture
+    fails (a warning says why), the step runs eagerly: the same arithmetic.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.graphs = self.device_update and torch.device(self.device).type == "cuda" and not self.use_mixed_precision
+        if self.graphs:
+            # A captured Adam step must keep its step count on the device.
+            params = chain(self.actor.parameters(), self.critic.parameters())
+            self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), fused=True, capturable=True)
+            self._own_learning_rate()
+        self._flat: dict | None = None
+        self._graph: torch.cuda.CUDAGraph | None = None
+        self._eager_updates = 0
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        result = super().load(loaded_dict, load_cfg, strict)
+        self._graph, self._eager_updates = None, 0  # new optimiser state and learning-rate tensor
+        return result
+
+    @property
+    def graph_captured(self) -> bool:
+        return self._graph is not None
+
+    def update(self) -> dict[str, float]:
+        if not self.device_update:
+            return super().update()
+        flat = self._load_rollout()
+        # rsl-rl's minibatch order: one permutation, the same in every epoch.
+        mini_batch_size = flat["index"].shape[0]
+        order = torch.randperm(self.num_mini_batches * mini_batch_size, device=self.device)
+        flat["sums"].zero_()
+        if self.graphs and self._graph is None and self._eager_updates > 0:
+            self._capture()
+        for _ in range(self.num_learning_epochs):
+            for i in range(self.num_mini_batches):
+                flat["index"].copy_(order[i * mini_batch_size:(i + 1) * mini_batch_size])
+                if self._graph is not None:
+                    self._graph.replay()
+                else:
+                    self._step_on_index()
+        self._eager_updates += self._graph is None
+        with _fixed_buffers(self.actor, self.critic):  # the graph reads the normaliser's buffers where they are
+            return self._finish_update(flat["sums"].clone())
+
+    def _load_rollout(self) -> dict:
+        """The rollout in this update's fixed flat buffers (made on the first update)."""
+        st = self.storage
+        source = {
+            "observations": st.observations.flatten(0, 1), "actions": st.actions.flatten(0, 1),
+            "values": st.values.flatten(0, 1), "returns": st.returns.flatten(0, 1),
+            "advantages": st.advantages.flatten(0, 1), "old_actions_log_prob": st.actions_log_prob.flatten(0, 1),
+        }
+        params = [p.flatten(0, 1) for p in st.distribution_params]
+        if self._flat is None:
+            batch_size = st.num_envs * st.num_transitions_per_env
+            self._flat = {key: value.clone() for key, value in source.items()}
+            self._flat["params"] = [p.clone() for p in params]
+            self._flat["index"] = torch.zeros(batch_size // self.num_mini_batches, dtype=torch.long, device=self.device)
+            self._flat["sums"] = torch.zeros(3, device=self.device)
+        else:
+            for key, value in source.items():
+                self._flat[key].copy_(value)
+            for mine, theirs in zip(self._flat["params"], params):
+                mine.copy_(theirs)
+        return self._flat
+
+    def _step_on_index(self) -> None:
+        flat, index = self._flat, self._flat["index"]
+        observations = flat["observations"]
+        batch = RolloutStorage.Batch(
+            observations=TensorDict({k: v[index] for k, v in observations.items()}, batch_size=[index.shape[0]],
+                                    device=observations.device),
+            actions=flat["actions"][index], values=flat["values"][index], advantages=flat["advantages"][index],
+            returns=flat["returns"][index], old_actions_log_prob=flat["old_actions_log_prob"][index],
+            old_distribution_params=tuple(p[index] for p in flat["params"]),
+        )
+        self._minibatch_step(batch, flat["sums"])
+
+    def _capture(self) -> None:
+        graph = torch.cuda.CUDAGraph()
+        try:
+            with torch.cuda.graph(graph):
+                self._step_on_index()
+        except RuntimeError as error:  # run eagerly rather than stop training
+            warnings.warn(f"the PPO minibatch step could not be captured as a CUDA graph ({error}); it runs eagerly")
+            self.graphs = False
+            self.optimizer.zero_grad()
+            return
+        self._graph = graph
+
+
+@contextmanager
+def _fixed_buffers(*modules: nn.Module):
+    """Buffers that the block replaces (rsl-rl's normaliser assigns a new
+    ``_std``) are copied back into the tensors that were there, so that a
+    captured graph keeps reading the current values."""
+    before = [(m, name, b) for module in modules for m in module.modules() for name, b in m.named_buffers(recurse=False)]
+    yield
+    for m, name, old in before:
+        new = getattr(m, name)
+        if new is not old:
+            old.copy_(new)
+            setattr(m, name, old)

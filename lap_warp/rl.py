@@ -70,7 +70,7 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
         | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
         "critic": dict(model),
         "algorithm": {
-            "class_name": "lap_warp.ppo:SyncFreePPO" if cfg.sync_free_update else "rsl_rl.algorithms.PPO",
+            "class_name": _algorithm_class(cfg),
             "learning_rate": cfg.learning_rate,
             "schedule": cfg.schedule,
             "desired_kl": cfg.desired_kl,
@@ -84,6 +84,12 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
             "max_grad_norm": cfg.max_grad_norm,
         },
     }
+
+
+def _algorithm_class(cfg: RunnerCfg) -> str:
+    if cfg.graph_update:
+        return "lap_warp.ppo:GraphedPPO"
+    return "lap_warp.ppo:SyncFreePPO" if cfg.sync_free_update else "rsl_rl.algorithms.PPO"
 
 
 def atomic_torch_save(obj, path: str | Path) -> None:

@@ -36,7 +36,7 @@ from lap_warp import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
 TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior
-BENCH_STAGES = {"bench", "spread", "ppo", "solver", "candidate", "capacity"}
+BENCH_STAGES = {"bench", "spread", "ppo", "graphed", "solver", "candidate", "capacity"}
 
 
 def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
@@ -62,6 +62,15 @@ def stages(out: Path) -> dict[str, list]:
             ("bench_sync_free_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
                                             "--set", "runner.sync_free_update=true",
                                             "--json", str(out / "bench_sync_free_ppo.json")]),
+        ],
+        # Each minibatch step of the update one CUDA graph, with the default and the cheaper solver.
+        "graphed": [
+            ("bench_graphed_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
+                                          "--set", "runner.graph_update=true",
+                                          "--json", str(out / "bench_graphed_ppo.json")]),
+            ("bench_graphed_it5_ls10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+                                               "--set", "runner.graph_update=true", "sim.iterations=5",
+                                               "sim.ls_iterations=10", "--json", str(out / "bench_graphed_it5_ls10.json")]),
         ],
         # Fewer solver iterations or a looser tolerance: what the physics saves (on a GPU the solver
         # loops until the last world converges). Learning is to be checked before adopting one.

@@ -1,14 +1,17 @@
 """lap_warp.ppo's update is rsl-rl's PPO update, computed without host reads."""
 
 import copy
+import types
 
 import pytest
 import torch
 from rsl_rl.algorithms import PPO
+from tensordict import TensorDict
 
 from lap_warp.config import to_dict
-from lap_warp.ppo import SyncFreePPO
+from lap_warp.ppo import GraphedPPO, SyncFreePPO
 from lap_warp.rl import RslRlVecEnv, Runner, runner_dict
+from lap_warp.task_cfg import RunnerCfg
 from tests.conftest import make_task
 
 
@@ -18,9 +21,9 @@ def env():
     return RslRlVecEnv(task, to_dict(task.cfg))
 
 
-def make_runner(env, sync_free: bool, **algorithm):
+def make_runner(env, sync_free: bool, graphed: bool = False, **algorithm):
     cfg = copy.deepcopy(env.task.cfg.runner)
-    cfg.hidden_dims, cfg.num_steps_per_env, cfg.sync_free_update = (32, 32), 8, sync_free
+    cfg.hidden_dims, cfg.num_steps_per_env, cfg.sync_free_update, cfg.graph_update = (32, 32), 8, sync_free, graphed
     train_cfg = runner_dict(cfg)
     train_cfg["algorithm"] |= algorithm
     torch.manual_seed(0)  # the same initial networks for both
@@ -83,3 +86,83 @@ def test_checkpoint_keeps_the_device_learning_rate(env, tmp_path):
         collect(resumed)
         resumed.alg.update()  # the schedule still drives the optimiser after loading
         assert resumed.alg.optimizer.param_groups[0]["lr"].item() == pytest.approx(resumed.alg.learning_rate)
+
+
+def normaliser_buffers(alg):
+    return [b for model in (alg.actor, alg.critic) for b in model.obs_normalizer.buffers()]
+
+
+def test_graphed_update_equals_rsl_rl_over_updates(env):
+    """The graphed update's own path (the rollout copied into fixed buffers,
+    minibatches chosen through a fixed index buffer, the normaliser's buffers
+    kept in place), run eagerly as on the CPU, against rsl-rl's over three
+    updates, so that the buffers are refilled from later rollouts."""
+    theirs, ours = make_runner(env, False), make_runner(env, True, graphed=True)
+    assert type(ours.alg) is GraphedPPO and ours.alg.device_update and not ours.alg.graphs
+    buffers = normaliser_buffers(ours.alg)
+    before = [b.clone() for b in buffers]
+    for k in range(3):
+        collect(theirs)
+        ours.alg.storage = copy.deepcopy(theirs.alg.storage)
+        torch.manual_seed(10 + k)
+        their_losses = theirs.alg.update()
+        torch.manual_seed(10 + k)
+        our_losses = ours.alg.update()
+        torch.testing.assert_close(params(ours.alg), params(theirs.alg), rtol=1e-4, atol=1e-5)
+        for key, value in their_losses.items():
+            assert our_losses[key] == pytest.approx(value, rel=1e-4, abs=1e-6), key
+        assert ours.alg.learning_rate == pytest.approx(theirs.alg.learning_rate, rel=1e-5)
+    # The normaliser learnt (its values changed) in the tensors a graph would read.
+    now = normaliser_buffers(ours.alg)
+    assert all(a is b for a, b in zip(now, buffers))
+    assert not all(torch.equal(a, b) for a, b in zip(now, before))
+    for theirs_b, ours_b in zip(normaliser_buffers(theirs.alg), now):
+        torch.testing.assert_close(ours_b, theirs_b)
+
+
+def synthetic_algorithm(cls_name: str, device: str, num_envs: int = 1024, steps: int = 8):
+    """PPO on a filled rollout storage without a simulation: for the GPU check
+    of the captured step against the eager one."""
+    cfg = RunnerCfg(num_steps_per_env=steps, hidden_dims=(64, 64))
+    train_cfg = runner_dict(cfg) | {"multi_gpu": None}
+    train_cfg["algorithm"]["class_name"] = cls_name
+    obs = TensorDict({"policy": torch.zeros(num_envs, 37), "critic": torch.zeros(num_envs, 41)},
+                     batch_size=[num_envs], device=device)
+    fake_env = types.SimpleNamespace(num_envs=num_envs, num_actions=18)
+    torch.manual_seed(0)
+    alg = PPO.construct_algorithm(obs, fake_env, train_cfg, device)
+    return alg
+
+
+def fill(storage, seed: int):
+    g = torch.Generator().manual_seed(seed)
+    T, N = storage.num_transitions_per_env, storage.num_envs
+
+    def rand(*shape):
+        return torch.randn(*shape, generator=g).to(storage.device)
+
+    for key in storage.observations.keys():
+        storage.observations[key].copy_(rand(*storage.observations[key].shape))
+    storage.actions.copy_(rand(T, N, 18))
+    storage.values.copy_(rand(T, N, 1))
+    storage.returns.copy_(rand(T, N, 1))
+    storage.advantages = rand(T, N, 1)  # a new tensor each update, as rsl-rl's compute_returns makes
+    storage.actions_log_prob.copy_(rand(T, N, 1) - 20.0)
+    storage.distribution_params = (rand(T, N, 18) * 0.1, torch.ones(T, N, 18, device=storage.device))
+    storage.step = T
+
+
+@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(
+    not torch.cuda.is_available(), reason="the captured step needs a GPU"))])
+def test_captured_step_equals_the_eager_one(device):
+    eager = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", device)
+    graphed = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
+    assert torch.equal(params(eager), params(graphed))
+    for k in range(4):  # eager warm-up, capture, two replays
+        for alg in (eager, graphed):
+            fill(alg.storage, seed=k)
+            torch.manual_seed(100 + k)
+            alg.update()
+        torch.testing.assert_close(params(graphed), params(eager), rtol=1e-4, atol=1e-5)
+        assert graphed.learning_rate == pytest.approx(eager.learning_rate, rel=1e-5)
+    assert graphed.graph_captured == (device == "cuda")
