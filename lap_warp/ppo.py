@@ -17,7 +17,6 @@ other than Adam) run rsl-rl's own update.
 
 from __future__ import annotations
 
-import warnings
 from contextlib import contextmanager
 from itertools import chain
 
@@ -26,6 +25,8 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 from torch import nn
+
+from lap_warp.errors import LapWarpError
 
 
 class SyncFreePPO(PPO):
@@ -85,7 +86,9 @@ class SyncFreePPO(PPO):
         with torch.amp.autocast(
             device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
         ):
-            self.actor(batch.observations, stochastic_output=True)
+            # rsl-rl also draws a sample here, unused: torch.normal checks its scale on the host
+            # (a sync, and not allowed in a CUDA graph). The distribution is the same without it.
+            self.actor.distribution.update(self.actor.mlp(self.actor.get_latent(batch.observations)))
             log_prob = self.actor.get_output_log_prob(batch.actions)
             values = self.critic(batch.observations)
             entropy = self.actor.output_entropy
@@ -142,8 +145,9 @@ class GraphedPPO(SyncFreePPO):
     (the warm-up a capture needs: the optimiser's state and the autograd
     buffers exist after it); the second captures the step. Loading a
     checkpoint replaces the optimiser's state, so the step is captured
-    again after it. On the CPU, with mixed precision, or when a capture
-    fails (a warning says why), the step runs eagerly: the same arithmetic.
+    again after it. On the CPU or with mixed precision the step runs
+    eagerly: the same arithmetic. A capture that fails is an error that
+    names the setting to turn off.
     """
 
     def __init__(self, *args, **kwargs):
@@ -214,8 +218,8 @@ class GraphedPPO(SyncFreePPO):
         flat, index = self._flat, self._flat["index"]
         observations = flat["observations"]
         batch = RolloutStorage.Batch(
-            observations=TensorDict({k: v[index] for k, v in observations.items()}, batch_size=[index.shape[0]],
-                                    device=observations.device),
+            # No device given: TensorDict would then move (and synchronise) what is already there.
+            observations=TensorDict({k: v[index] for k, v in observations.items()}, batch_size=[index.shape[0]]),
             actions=flat["actions"][index], values=flat["values"][index], advantages=flat["advantages"][index],
             returns=flat["returns"][index], old_actions_log_prob=flat["old_actions_log_prob"][index],
             old_distribution_params=tuple(p[index] for p in flat["params"]),
@@ -227,11 +231,13 @@ class GraphedPPO(SyncFreePPO):
         try:
             with torch.cuda.graph(graph):
                 self._step_on_index()
-        except RuntimeError as error:  # run eagerly rather than stop training
-            warnings.warn(f"the PPO minibatch step could not be captured as a CUDA graph ({error}); it runs eagerly")
-            self.graphs = False
-            self.optimizer.zero_grad()
-            return
+        except RuntimeError as error:
+            # Not carried on eagerly: a failed capture can leave torch's CUDA random generator
+            # in capture mode, and the next random draw fails.
+            raise LapWarpError(
+                f"the PPO minibatch step could not be captured as a CUDA graph: {error}\n"
+                "train without it: --set runner.graph_update=false"
+            ) from error
         self._graph = graph
 
 

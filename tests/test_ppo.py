@@ -9,6 +9,7 @@ from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
 from lap_warp.config import to_dict
+from lap_warp.errors import LapWarpError
 from lap_warp.ppo import GraphedPPO, SyncFreePPO
 from lap_warp.rl import RslRlVecEnv, Runner, runner_dict
 from lap_warp.task_cfg import RunnerCfg
@@ -96,8 +97,11 @@ def test_graphed_update_equals_rsl_rl_over_updates(env):
     """The graphed update's own path (the rollout copied into fixed buffers,
     minibatches chosen through a fixed index buffer, the normaliser's buffers
     kept in place), run eagerly as on the CPU, against rsl-rl's over three
-    updates, so that the buffers are refilled from later rollouts."""
-    theirs, ours = make_runner(env, False), make_runner(env, True, graphed=True)
+    updates, so that the buffers are refilled from later rollouts. A fixed
+    learning rate: over several updates the adaptive schedule's thresholds
+    amplify float rounding (a float on the host, a float32 on the device)
+    into different branches; one update of it is checked above."""
+    theirs, ours = make_runner(env, False, schedule="fixed"), make_runner(env, True, graphed=True, schedule="fixed")
     assert type(ours.alg) is GraphedPPO and ours.alg.device_update and not ours.alg.graphs
     buffers = normaliser_buffers(ours.alg)
     before = [b.clone() for b in buffers]
@@ -158,6 +162,17 @@ def test_captured_step_equals_the_eager_one(device):
     eager = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", device)
     graphed = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
     assert torch.equal(params(eager), params(graphed))
+    if device == "cuda":  # a step that synchronises cannot be captured: say where, eagerly, first
+        probe = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
+        fill(probe.storage, seed=0)
+        probe._load_rollout()["index"].copy_(torch.arange(probe._flat["index"].shape[0], device=device))
+        probe._step_on_index()
+        torch.cuda.synchronize()
+        torch.cuda.set_sync_debug_mode("error")
+        try:
+            probe._step_on_index()
+        finally:
+            torch.cuda.set_sync_debug_mode(0)
     for k in range(4):  # eager warm-up, capture, two replays
         for alg in (eager, graphed):
             fill(alg.storage, seed=k)
@@ -166,3 +181,23 @@ def test_captured_step_equals_the_eager_one(device):
         torch.testing.assert_close(params(graphed), params(eager), rtol=1e-4, atol=1e-5)
         assert graphed.learning_rate == pytest.approx(eager.learning_rate, rel=1e-5)
     assert graphed.graph_captured == (device == "cuda")
+
+
+def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
+    alg = synthetic_algorithm("lap_warp.ppo:GraphedPPO", "cpu", num_envs=64)
+
+    class FailingCapture:
+        def __init__(self, graph):
+            pass
+
+        def __enter__(self):
+            raise RuntimeError("operation not permitted when stream is capturing")
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(torch.cuda, "CUDAGraph", lambda: object())
+    monkeypatch.setattr(torch.cuda, "graph", FailingCapture)
+    with pytest.raises(LapWarpError, match="runner.graph_update=false"):
+        alg._capture()
+    assert not alg.graph_captured
