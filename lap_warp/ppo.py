@@ -22,6 +22,7 @@ from itertools import chain
 
 import torch
 from rsl_rl.algorithms import PPO
+from rsl_rl.modules import GaussianDistribution
 from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 from torch import nn
@@ -45,6 +46,26 @@ class SyncFreePPO(PPO):
             params = chain(self.actor.parameters(), self.critic.parameters())
             self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), fused=True)
             self._own_learning_rate()
+
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        """rsl-rl's ``act`` with the Gaussian sample drawn as mean + std * N(0, 1).
+
+        ``torch.normal`` checks on the host that its scale is not negative: a
+        device read at every collection step, which stops the host from
+        queueing the next step while the GPU runs this one. The actions have
+        the same distribution; the rest of the transition is rsl-rl's."""
+        if not (self.device_update and isinstance(self.actor.distribution, GaussianDistribution)):
+            return super().act(obs)
+        t = self.transition
+        t.hidden_states = (self.actor.get_hidden_state(), self.critic.get_hidden_state())
+        distribution = self.actor.distribution
+        distribution.update(self.actor.mlp(self.actor.get_latent(obs)))
+        t.actions = (distribution.mean + distribution.std * torch.randn_like(distribution.mean)).detach()
+        t.values = self.critic(obs).detach()
+        t.actions_log_prob = self.actor.get_output_log_prob(t.actions).detach()
+        t.distribution_params = tuple(p.detach() for p in self.actor.output_distribution_params)
+        t.observations = obs
+        return t.actions
 
     def _own_learning_rate(self) -> None:
         """One device tensor as every parameter group's learning rate (again

@@ -167,10 +167,14 @@ def test_captured_step_equals_the_eager_one(device):
         fill(probe.storage, seed=0)
         probe._load_rollout()["index"].copy_(torch.arange(probe._flat["index"].shape[0], device=device))
         probe._step_on_index()
+        obs = TensorDict({"policy": torch.randn(1024, 37, device=device),
+                          "critic": torch.randn(1024, 41, device=device)}, batch_size=[1024])
         torch.cuda.synchronize()
         torch.cuda.set_sync_debug_mode("error")
         try:
             probe._step_on_index()
+            with torch.inference_mode():
+                probe.act(obs)  # the collection step's policy, too
         finally:
             torch.cuda.set_sync_debug_mode(0)
     for k in range(4):  # eager warm-up, capture, two replays
@@ -201,3 +205,29 @@ def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
     with pytest.raises(LapWarpError, match="runner.graph_update=false"):
         alg._capture()
     assert not alg.graph_captured
+
+
+def test_the_sample_of_act_is_rsl_rls_distribution_without_a_host_check():
+    """SyncFreePPO.act draws mean + std * N(0, 1) instead of torch.normal (which
+    reads the device to check its scale); everything else is rsl-rl's act."""
+    theirs = synthetic_algorithm("rsl_rl.algorithms.PPO", "cpu")
+    ours = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", "cpu")
+    g = torch.Generator().manual_seed(3)
+    obs = TensorDict({"policy": torch.randn(1024, 37, generator=g), "critic": torch.randn(1024, 41, generator=g)},
+                     batch_size=[1024])
+    with torch.inference_mode():
+        their_actions, our_actions = theirs.act(obs), ours.act(obs)
+    t, o = theirs.transition, ours.transition
+    torch.testing.assert_close(o.values, t.values)
+    for mine, theirs_p in zip(o.distribution_params, t.distribution_params):
+        torch.testing.assert_close(mine, theirs_p)
+    mean, std = o.distribution_params
+    assert torch.all(std > 0)
+    expected_log_prob = torch.distributions.Normal(mean, std).log_prob(our_actions).sum(-1)
+    torch.testing.assert_close(o.actions_log_prob, expected_log_prob)
+    assert o.observations is obs and torch.equal(o.actions, our_actions)
+    z = (our_actions - mean) / std  # standard normal, if the sample is right
+    assert abs(z.mean().item()) < 0.03 and abs(z.std().item() - 1.0) < 0.03
+    assert abs(z.pow(3).mean().item()) < 0.1 and not torch.allclose(our_actions, mean)
+    zt = (their_actions - mean) / std
+    assert abs(zt.std().item() - z.std().item()) < 0.05
