@@ -106,6 +106,9 @@ def stages(out: Path) -> dict[str, list]:
         "solver_learning": [grid(out, f"sweep_2m_latent_it5_ls10_s{seed}", ["a1_flat_latent"], "--seeds", str(seed),
                                  "--num_envs", "512", "--env_steps", "2e6", "--set", "sim.iterations=5",
                                  "sim.ls_iterations=10") for seed in (0, 1, 2)],
+        # Does the graphed update learn as rsl-rl's does? Against the 4096 grid's a1_flat_latent (same seeds).
+        "graphed_learning": [grid(out, "sweep_4096_latent_graphed", ["a1_flat_latent"], "--seeds", "0", "1", "2",
+                                  "--num_envs", "4096", "--max_iterations", "50", "--set", "runner.graph_update=true")],
         # What one GPU does in well under a minute per run at 4096 worlds.
         "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50")],
         # The seeds the first 4096 grid (2026-12-15) did not run; one job per method.
