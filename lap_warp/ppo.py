@@ -42,24 +42,35 @@ class SyncFreePPO(PPO):
         )
         if self.device_update:
             # A tensor learning rate, so the adaptive schedule runs on the device; fused
-            # Adam reads it there (the for-each and loop versions need a float).
+            # Adam reads it there (the for-each and loop versions need a float). A step
+            # captured in a CUDA graph also needs Adam's step count on the device.
             params = chain(self.actor.parameters(), self.critic.parameters())
-            self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), fused=True)
+            self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), fused=True,
+                                              capturable=self._captures_step())
             self._own_learning_rate()
 
-    def act(self, obs: TensorDict) -> torch.Tensor:
-        """rsl-rl's ``act`` with the Gaussian sample drawn as mean + std * N(0, 1).
+    def _captures_step(self) -> bool:
+        """Whether the minibatch step is replayed as a CUDA graph (``GraphedPPO``)."""
+        return False
 
-        ``torch.normal`` checks on the host that its scale is not negative: a
-        device read at every collection step, which stops the host from
-        queueing the next step while the GPU runs this one. The actions have
-        the same distribution; the rest of the transition is rsl-rl's."""
+    def _update_distribution(self, obs: TensorDict) -> None:
+        """The actor's forward pass into its distribution, without rsl-rl's sample:
+        ``torch.normal`` checks on the host that its scale is not negative (a
+        device read, and not allowed in a CUDA graph)."""
+        self.actor.distribution.update(self.actor.mlp(self.actor.get_latent(obs)))
+
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        """rsl-rl's ``act`` with the Gaussian sample drawn as mean + std * N(0, 1),
+        not by ``torch.normal``, whose host check would read the device at every
+        collection step and stop the host from queueing the next step while the
+        GPU runs this one. The actions have the same distribution; the rest of
+        the transition is rsl-rl's."""
         if not (self.device_update and isinstance(self.actor.distribution, GaussianDistribution)):
             return super().act(obs)
         t = self.transition
         t.hidden_states = (self.actor.get_hidden_state(), self.critic.get_hidden_state())
+        self._update_distribution(obs)
         distribution = self.actor.distribution
-        distribution.update(self.actor.mlp(self.actor.get_latent(obs)))
         t.actions = (distribution.mean + distribution.std * torch.randn_like(distribution.mean)).detach()
         t.values = self.critic(obs).detach()
         t.actions_log_prob = self.actor.get_output_log_prob(t.actions).detach()
@@ -107,9 +118,7 @@ class SyncFreePPO(PPO):
         with torch.amp.autocast(
             device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
         ):
-            # rsl-rl also draws a sample here, unused: torch.normal checks its scale on the host
-            # (a sync, and not allowed in a CUDA graph). The distribution is the same without it.
-            self.actor.distribution.update(self.actor.mlp(self.actor.get_latent(batch.observations)))
+            self._update_distribution(batch.observations)  # rsl-rl also draws a sample here, unused
             log_prob = self.actor.get_output_log_prob(batch.actions)
             values = self.critic(batch.observations)
             entropy = self.actor.output_entropy
@@ -173,19 +182,17 @@ class GraphedPPO(SyncFreePPO):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self.graphs = self.device_update and torch.device(self.device).type == "cuda" and not self.use_mixed_precision
-        if self.graphs:
-            # A captured Adam step must keep its step count on the device.
-            params = chain(self.actor.parameters(), self.critic.parameters())
-            self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), fused=True, capturable=True)
-            self._own_learning_rate()
+        self.graphs = self._captures_step()
         self._flat: dict | None = None
         self._graph: torch.cuda.CUDAGraph | None = None
-        self._eager_updates = 0
+        self._warmed_up = False  # an eager update has run since the optimiser's state was made
+
+    def _captures_step(self) -> bool:
+        return self.device_update and torch.device(self.device).type == "cuda" and not self.use_mixed_precision
 
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
         result = super().load(loaded_dict, load_cfg, strict)
-        self._graph, self._eager_updates = None, 0  # new optimiser state and learning-rate tensor
+        self._graph, self._warmed_up = None, False  # new optimiser state and learning-rate tensor
         return result
 
     @property
@@ -200,7 +207,7 @@ class GraphedPPO(SyncFreePPO):
         mini_batch_size = flat["index"].shape[0]
         order = torch.randperm(self.num_mini_batches * mini_batch_size, device=self.device)
         flat["sums"].zero_()
-        if self.graphs and self._graph is None and self._eager_updates > 0:
+        if self.graphs and self._graph is None and self._warmed_up:
             self._capture()
         for _ in range(self.num_learning_epochs):
             for i in range(self.num_mini_batches):
@@ -209,7 +216,7 @@ class GraphedPPO(SyncFreePPO):
                     self._graph.replay()
                 else:
                     self._step_on_index()
-        self._eager_updates += self._graph is None
+        self._warmed_up = True
         with _fixed_buffers(self.actor, self.critic):  # the graph reads the normaliser's buffers where they are
             return self._finish_update(flat["sums"].clone())
 

@@ -33,14 +33,15 @@ def main(argv=None) -> None:
     runner = Runner(RslRlVecEnv(task, to_dict(cfg)), runner_dict(cfg.runner), log_dir=None, device=device)
     runner.learn(2)
     update, profiled = runner.alg.update, {}
-    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if torch.device(device).type == "cuda" else [])
+    cuda = torch.device(device).type == "cuda"
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
 
     def profiled_update():
-        if activities[-1] == ProfilerActivity.CUDA:
+        if cuda:
             torch.cuda.synchronize()
         with profile(activities=activities) as prof:
             out = update()
-            if activities[-1] == ProfilerActivity.CUDA:
+            if cuda:
                 torch.cuda.synchronize()
         profiled["prof"] = prof
         return out
@@ -48,7 +49,7 @@ def main(argv=None) -> None:
     runner.alg.update = profiled_update
     runner.learn(1)
     events = profiled["prof"].key_averages()
-    sort = "cuda_time_total" if activities[-1] == ProfilerActivity.CUDA else "cpu_time_total"
+    sort = "cuda_time_total" if cuda else "cpu_time_total"
     print(events.table(sort_by=sort, row_limit=args.rows))
     launches = sum(e.count for e in events if e.key in ("cudaLaunchKernel", "cudaLaunchKernelExC", "cudaGraphLaunch"))
     print(f"update of {type(runner.alg).__name__} at {task.num_envs} worlds: "
