@@ -130,7 +130,9 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
     result["train_collection_steps_per_s"] = collected / (total - learn_s[0])
     result["train_learn_share"] = learn_s[0] / total
     result["train_over_env"] = result["train_steps_per_s"] / result["env_steps_per_s"]
-    result["update"] = type(runner.alg).__name__ + (" (step captured)" if getattr(runner.alg, "graph_captured", False) else "")
+    captured = [what for what, flag in (("step", "graph_captured"), ("act", "act_graph_captured"))
+                if getattr(runner.alg, flag, False)]
+    result["update"] = type(runner.alg).__name__ + (f" ({' and '.join(captured)} captured)" if captured else "")
     # Where the time of one training step goes (ms per control step of all worlds).
     env_step_ms = 1e3 * env_s / steps
     collect_step_ms = 1e3 * (total - learn_s[0]) / (cfg.runner.num_steps_per_env * train_iterations)

@@ -17,6 +17,7 @@ other than Adam) run rsl-rl's own update.
 
 from __future__ import annotations
 
+import types
 from contextlib import contextmanager
 from itertools import chain
 
@@ -178,6 +179,11 @@ class GraphedPPO(SyncFreePPO):
     again after it. On the CPU or with mixed precision the step runs
     eagerly: the same arithmetic. A capture that fails is an error that
     names the setting to turn off.
+
+    The collection step's ``act`` (the two networks' forward passes, the
+    sample and its log-probability: some 50 launches, more host time than
+    GPU time) is captured the same way, on its second call: each step
+    copies the observations into the graph's input and replays it.
     """
 
     def __init__(self, *args, **kwargs):
@@ -186,6 +192,8 @@ class GraphedPPO(SyncFreePPO):
         self._flat: dict | None = None
         self._graph: torch.cuda.CUDAGraph | None = None
         self._warmed_up = False  # an eager update has run since the optimiser's state was made
+        self._act_graph: dict | None = None  # the graph, its input and output tensors
+        self._act_warmed_up = False
 
     def _captures_step(self) -> bool:
         return self.device_update and torch.device(self.device).type == "cuda" and not self.use_mixed_precision
@@ -193,6 +201,7 @@ class GraphedPPO(SyncFreePPO):
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
         result = super().load(loaded_dict, load_cfg, strict)
         self._graph, self._warmed_up = None, False  # new optimiser state and learning-rate tensor
+        self._act_graph, self._act_warmed_up = None, False
         return result
 
     @property
@@ -255,18 +264,63 @@ class GraphedPPO(SyncFreePPO):
         self._minibatch_step(batch, flat["sums"])
 
     def _capture(self) -> None:
-        graph = torch.cuda.CUDAGraph()
-        try:
-            with torch.cuda.graph(graph):
-                self._step_on_index()
-        except RuntimeError as error:
-            # Not carried on eagerly: a failed capture can leave torch's CUDA random generator
-            # in capture mode, and the next random draw fails.
-            raise LapWarpError(
-                f"the PPO minibatch step could not be captured as a CUDA graph: {error}\n"
-                "train without it: --set runner.graph_update=false"
-            ) from error
-        self._graph = graph
+        self._graph = _captured("the PPO minibatch step", self._step_on_index)
+
+    @property
+    def act_graph_captured(self) -> bool:
+        return self._act_graph is not None
+
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        if not (self.graphs and isinstance(self.actor.distribution, GaussianDistribution)):
+            return super().act(obs)
+        if self._act_graph is None:
+            if not self._act_warmed_up:
+                self._act_warmed_up = True
+                return super().act(obs)
+            self._capture_act(obs)
+        g = self._act_graph
+        for key, static in g["obs"].items():
+            static.copy_(obs[key])
+        g["graph"].replay()
+        t = self.transition
+        t.hidden_states = (None, None)  # feed-forward networks only: the update's condition
+        # The actions are cloned: the task keeps the step's action, and the next replay overwrites
+        # the graph's output. The rest is copied into the storage before the next step.
+        t.actions = g["out"].actions.clone()
+        t.values, t.actions_log_prob = g["out"].values, g["out"].actions_log_prob
+        t.distribution_params, t.observations = g["out"].distribution_params, obs
+        return t.actions
+
+    def _capture_act(self, obs: TensorDict) -> None:
+        static_obs = {key: obs[key].clone() for key in obs.keys()}
+        static_td = TensorDict(static_obs, batch_size=obs.batch_size)
+        out = types.SimpleNamespace()
+
+        def sample() -> None:
+            SyncFreePPO.act(self, static_td)
+            t = self.transition
+            out.actions, out.values, out.actions_log_prob = t.actions, t.values, t.actions_log_prob
+            out.distribution_params = t.distribution_params
+
+        graph = _captured("the policy's act", sample)
+        self.transition.clear()
+        self._act_graph = {"graph": graph, "obs": static_obs, "out": out}
+
+
+def _captured(what: str, step) -> torch.cuda.CUDAGraph:
+    """``step`` captured as a CUDA graph, or an error naming the setting that turns graphs off."""
+    graph = torch.cuda.CUDAGraph()
+    try:
+        with torch.cuda.graph(graph):
+            step()
+    except RuntimeError as error:
+        # Not carried on eagerly: a failed capture can leave torch's CUDA random generator
+        # in capture mode, and the next random draw fails.
+        raise LapWarpError(
+            f"{what} could not be captured as a CUDA graph: {error}\n"
+            "train without it: --set runner.graph_update=false"
+        ) from error
+    return graph
 
 
 @contextmanager

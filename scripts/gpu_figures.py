@@ -109,6 +109,10 @@ def stages(out: Path) -> dict[str, list]:
         # Does the graphed update learn as rsl-rl's does? Against the 4096 grid's a1_flat_latent (same seeds).
         "graphed_learning": [grid(out, "sweep_4096_latent_graphed", ["a1_flat_latent"], "--seeds", "0", "1", "2",
                                   "--num_envs", "4096", "--max_iterations", "50", "--set", "runner.graph_update=true")],
+        # The fastest candidate as training runs it: the graphed update with the cheaper solver.
+        "graphed_it5_learning": [grid(out, "sweep_4096_latent_graphed_it5_ls10", ["a1_flat_latent"],
+                                      "--seeds", "0", "1", "2", "--num_envs", "4096", "--max_iterations", "50",
+                                      "--set", "runner.graph_update=true", "sim.iterations=5", "sim.ls_iterations=10")],
         # What one GPU does in well under a minute per run at 4096 worlds.
         "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50")],
         # The seeds the first 4096 grid (2026-12-15) did not run; one job per method.

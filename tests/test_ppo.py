@@ -9,6 +9,7 @@ from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
 from lap_warp.config import to_dict
+from lap_warp import ppo as ppo_module
 from lap_warp.errors import LapWarpError
 from lap_warp.ppo import GraphedPPO, SyncFreePPO
 from lap_warp.rl import RslRlVecEnv, Runner, runner_dict
@@ -156,35 +157,86 @@ def fill(storage, seed: int):
     storage.step = T
 
 
-@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(
-    not torch.cuda.is_available(), reason="the captured step needs a GPU"))])
-def test_captured_step_equals_the_eager_one(device):
+class StandInGraph:
+    """A CUDA graph's contract, on the CPU: capturing records the step without
+    running it, each replay runs it on the same (captured) inputs."""
+
+    def __init__(self, step):
+        self.step = step
+
+    def replay(self):
+        self.step()
+
+
+def random_obs(seed: int, device: str, num_envs: int = 1024) -> TensorDict:
+    g = torch.Generator().manual_seed(seed)
+    return TensorDict({"policy": torch.randn(num_envs, 37, generator=g).to(device),
+                       "critic": torch.randn(num_envs, 41, generator=g).to(device)}, batch_size=[num_envs])
+
+
+@pytest.mark.parametrize("device", ["cpu", "cpu-stand-in", pytest.param("cuda", marks=pytest.mark.skipif(
+    not torch.cuda.is_available(), reason="the captured steps need a GPU"))])
+def test_captured_steps_equal_the_eager_ones(device, monkeypatch):
+    """GraphedPPO's act and update against SyncFreePPO's. On the CPU the
+    steps run eagerly; with a stand-in for the graph, the capture and replay
+    plumbing (fixed inputs, outputs read after the replay, warm-up before
+    capture) runs too; on a GPU, real graphs."""
+    stand_in = device == "cpu-stand-in"
+    if stand_in:
+        device = "cpu"
+        monkeypatch.setattr(ppo_module, "_captured", lambda what, step: StandInGraph(step))
     eager = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", device)
     graphed = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
+    graphed.graphs = graphed.graphs or stand_in
     assert torch.equal(params(eager), params(graphed))
     if device == "cuda":  # a step that synchronises cannot be captured: say where, eagerly, first
         probe = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
         fill(probe.storage, seed=0)
         probe._load_rollout()["index"].copy_(torch.arange(probe._flat["index"].shape[0], device=device))
         probe._step_on_index()
-        obs = TensorDict({"policy": torch.randn(1024, 37, device=device),
-                          "critic": torch.randn(1024, 41, device=device)}, batch_size=[1024])
+        obs = random_obs(0, device)
         torch.cuda.synchronize()
         torch.cuda.set_sync_debug_mode("error")
         try:
             probe._step_on_index()
             with torch.inference_mode():
-                probe.act(obs)  # the collection step's policy, too
+                probe.act(obs)  # the collection step's policy, eagerly (its first call)
         finally:
             torch.cuda.set_sync_debug_mode(0)
-    for k in range(4):  # eager warm-up, capture, two replays
+
+    # act: eager warm-up, capture and replay, replays; each on new observations.
+    sampled = []
+    for k in range(4):
+        obs = random_obs(10 + k, device)
+        steps = []
+        for alg in (eager, graphed):
+            torch.manual_seed(200 + k)
+            with torch.inference_mode():
+                actions = alg.act(obs)
+            t = alg.transition
+            steps.append((actions, t.values, t.actions_log_prob, t.distribution_params, t.observations))
+            alg.transition.clear()
+        (a_e, v_e, lp_e, dp_e, o_e), (a_g, v_g, lp_g, dp_g, o_g) = steps
+        torch.testing.assert_close(v_g, v_e)
+        for mine, theirs in zip(dp_g, dp_e):
+            torch.testing.assert_close(mine, theirs)
+        assert o_g is obs
+        mean, std = dp_g
+        torch.testing.assert_close(lp_g, torch.distributions.Normal(mean, std).log_prob(a_g).sum(-1))
+        if device == "cpu":  # the same draws in the same order (a GPU graph draws its own)
+            torch.testing.assert_close(a_g, a_e)
+        sampled.append(a_g)
+    assert not torch.equal(sampled[-1], sampled[-2])  # a replay draws a new sample
+    assert graphed.act_graph_captured == (device == "cuda" or stand_in)
+
+    for k in range(4):  # update: eager warm-up, capture and replay, two replays
         for alg in (eager, graphed):
             fill(alg.storage, seed=k)
             torch.manual_seed(100 + k)
             alg.update()
         torch.testing.assert_close(params(graphed), params(eager), rtol=1e-4, atol=1e-5)
         assert graphed.learning_rate == pytest.approx(eager.learning_rate, rel=1e-5)
-    assert graphed.graph_captured == (device == "cuda")
+    assert graphed.graph_captured == (device == "cuda" or stand_in)
 
 
 def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
@@ -202,9 +254,13 @@ def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
 
     monkeypatch.setattr(torch.cuda, "CUDAGraph", lambda: object())
     monkeypatch.setattr(torch.cuda, "graph", FailingCapture)
-    with pytest.raises(LapWarpError, match="runner.graph_update=false"):
+    with pytest.raises(LapWarpError, match="minibatch step.*\n.*runner.graph_update=false"):
         alg._capture()
     assert not alg.graph_captured
+    with pytest.raises(LapWarpError, match="act.*\n.*runner.graph_update=false"):
+        with torch.inference_mode():
+            alg._capture_act(random_obs(0, "cpu", num_envs=64))
+    assert not alg.act_graph_captured
 
 
 def test_the_sample_of_act_is_rsl_rls_distribution_without_a_host_check():
