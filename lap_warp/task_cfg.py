@@ -115,8 +115,9 @@ class RunnerCfg:
     # rsl-rl's PPO update reads the device four times a minibatch; lap_warp.ppo's
     # update, the same algorithm, reads it once an update.
     sync_free_update: bool = False
-    # lap_warp.ppo's update with each minibatch step one CUDA graph (implies the
-    # sync-free update; on the CPU it runs the same step eagerly).
+    # lap_warp.ppo's update with each minibatch step one CUDA graph, and the
+    # collection step's policy one too (implies the sync-free update; on the
+    # CPU the same steps run eagerly).
     graph_update: bool = False
 
 

@@ -63,14 +63,17 @@ def stages(out: Path) -> dict[str, list]:
                                             "--set", "runner.sync_free_update=true",
                                             "--json", str(out / "bench_sync_free_ppo.json")]),
         ],
-        # Each minibatch step of the update one CUDA graph, with the default and the cheaper solver.
+        # The graphed update and policy, with the default and the cheaper solver, and the defaults
+        # again in the same process (the baseline on the same card and version).
         "graphed": [
-            ("bench_graphed_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
+            ("bench_graphed_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
                                           "--set", "runner.graph_update=true",
                                           "--json", str(out / "bench_graphed_ppo.json")]),
-            ("bench_graphed_it5_ls10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+            ("bench_graphed_it5_ls10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
                                                "--set", "runner.graph_update=true", "sim.iterations=5",
                                                "sim.ls_iterations=10", "--json", str(out / "bench_graphed_it5_ls10.json")]),
+            ("bench_baseline", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+                                       "--json", str(out / "bench_baseline.json")]),
         ],
         # Fewer solver iterations or a looser tolerance: what the physics saves (on a GPU the solver
         # loops until the last world converges). Learning is to be checked before adopting one.
