@@ -161,7 +161,7 @@ class SyncFreePPO(PPO):
 
 
 class GraphedPPO(SyncFreePPO):
-    """``SyncFreePPO`` whose minibatch step is one CUDA graph, replayed.
+    """``SyncFreePPO`` whose minibatch step and collection-step ``act`` are CUDA graphs, replayed.
 
     Without host reads the update is still bound by the host: a minibatch
     step is about 200 kernel launches of a few microseconds of GPU work each,
@@ -192,7 +192,7 @@ class GraphedPPO(SyncFreePPO):
         self._flat: dict | None = None
         self._graph: torch.cuda.CUDAGraph | None = None
         self._warmed_up = False  # an eager update has run since the optimiser's state was made
-        self._act_graph: dict | None = None  # the graph, its input and output tensors
+        self._act_graph: types.SimpleNamespace | None = None  # the graph, its input and output tensors
         self._act_warmed_up = False
 
     def _captures_step(self) -> bool:
@@ -279,32 +279,31 @@ class GraphedPPO(SyncFreePPO):
                 return super().act(obs)
             self._capture_act(obs)
         g = self._act_graph
-        for key, static in g["obs"].items():
+        for key, static in g.obs.items():
             static.copy_(obs[key])
-        g["graph"].replay()
+        g.graph.replay()
         t = self.transition
         t.hidden_states = (None, None)  # feed-forward networks only: the update's condition
         # The actions are cloned: the task keeps the step's action, and the next replay overwrites
         # the graph's output. The rest is copied into the storage before the next step.
-        t.actions = g["out"].actions.clone()
-        t.values, t.actions_log_prob = g["out"].values, g["out"].actions_log_prob
-        t.distribution_params, t.observations = g["out"].distribution_params, obs
+        t.actions = g.actions.clone()
+        t.values, t.actions_log_prob, t.distribution_params = g.values, g.actions_log_prob, g.distribution_params
+        t.observations = obs
         return t.actions
 
     def _capture_act(self, obs: TensorDict) -> None:
-        static_obs = {key: obs[key].clone() for key in obs.keys()}
-        static_td = TensorDict(static_obs, batch_size=obs.batch_size)
-        out = types.SimpleNamespace()
+        g = types.SimpleNamespace(obs={key: obs[key].clone() for key in obs.keys()})
+        static_td = TensorDict(g.obs, batch_size=obs.batch_size)
 
         def sample() -> None:
             SyncFreePPO.act(self, static_td)
             t = self.transition
-            out.actions, out.values, out.actions_log_prob = t.actions, t.values, t.actions_log_prob
-            out.distribution_params = t.distribution_params
+            g.actions, g.values, g.actions_log_prob = t.actions, t.values, t.actions_log_prob
+            g.distribution_params = t.distribution_params
 
-        graph = _captured("the policy's act", sample)
+        g.graph = _captured("the policy's act", sample)
         self.transition.clear()
-        self._act_graph = {"graph": graph, "obs": static_obs, "out": out}
+        self._act_graph = g
 
 
 def _captured(what: str, step) -> torch.cuda.CUDAGraph:
