@@ -185,6 +185,16 @@ def test_captured_steps_equal_the_eager_ones(device, monkeypatch):
     if stand_in:
         device = "cpu"
         monkeypatch.setattr(ppo_module, "_captured", lambda what, step: StandInGraph(step))
+    if device == "cuda":
+        # Torch on a stream of its own, as training runs it (lap_warp.streams): the eager
+        # warm-up's autograd nodes on the legacy default stream would break the capture.
+        with torch.cuda.stream(torch.cuda.Stream()):
+            check_captured_steps(device, stand_in)
+    else:
+        check_captured_steps(device, stand_in)
+
+
+def check_captured_steps(device: str, stand_in: bool) -> None:
     eager = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", device)
     graphed = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
     graphed.graphs = graphed.graphs or stand_in
