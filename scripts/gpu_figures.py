@@ -36,7 +36,7 @@ from lap_warp import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
 TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior
-BENCH_STAGES = {"bench", "spread", "ppo", "graphed", "solver", "candidate", "capacity"}
+BENCH_STAGES = {"bench", "spread", "ppo", "graphed", "graphed_spread", "solver", "candidate", "capacity"}
 
 
 def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
@@ -74,6 +74,17 @@ def stages(out: Path) -> dict[str, list]:
                                                "sim.ls_iterations=10", "--json", str(out / "bench_graphed_it5_ls10.json")]),
             ("bench_baseline", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
                                        "--json", str(out / "bench_baseline.json")]),
+        ],
+        # The run-to-run spread of the graphed runs, with both solvers.
+        "graphed_spread": [
+            ("bench_graphed_repeats", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
+                                              "--repeats", "3", "--set", "runner.graph_update=true",
+                                              "--json", str(out / "bench_graphed_repeats.json")]),
+            ("bench_graphed_it5_ls10_repeats", bench, ["--task", "a1_flat_latent", "--num_envs", "4096",
+                                                       "--steps", "200", "--repeats", "3",
+                                                       "--set", "runner.graph_update=true", "sim.iterations=5",
+                                                       "sim.ls_iterations=10",
+                                                       "--json", str(out / "bench_graphed_it5_ls10_repeats.json")]),
         ],
         # Fewer solver iterations or a looser tolerance: what the physics saves (on a GPU the solver
         # loops until the last world converges). Learning is to be checked before adopting one.
