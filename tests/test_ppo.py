@@ -262,6 +262,8 @@ def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
         def __exit__(self, *exc):
             return False
 
+    monkeypatch.setattr(torch.cuda, "current_stream", lambda *a: "a stream of its own")
+    monkeypatch.setattr(torch.cuda, "default_stream", lambda *a: "the legacy default stream")
     monkeypatch.setattr(torch.cuda, "CUDAGraph", lambda: object())
     monkeypatch.setattr(torch.cuda, "graph", FailingCapture)
     with pytest.raises(LapWarpError, match="minibatch step.*\n.*runner.graph_update=false"):
@@ -271,6 +273,20 @@ def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
         with torch.inference_mode():
             alg._capture_act(random_obs(0, "cpu", num_envs=64))
     assert not alg.act_graph_captured
+
+
+def test_a_capture_on_the_legacy_default_stream_is_refused_before_it_starts(monkeypatch):
+    """Torch's legacy default stream (where torch runs unless a task moved it
+    onto Warp's stream) cannot take part in a capture: a clear error, and no
+    capture begun."""
+    alg = synthetic_algorithm("lap_warp.ppo:GraphedPPO", "cpu", num_envs=64)
+    legacy = object()
+    monkeypatch.setattr(torch.cuda, "current_stream", lambda *a: legacy)
+    monkeypatch.setattr(torch.cuda, "default_stream", lambda *a: legacy)
+    monkeypatch.setattr(torch.cuda, "graph", lambda graph: pytest.fail("a capture was begun"))
+    with pytest.raises(LapWarpError, match="legacy default stream.*use_warp_stream.*\n.*runner.graph_update=false"):
+        alg._capture()
+    assert not alg.graph_captured
 
 
 def test_the_sample_of_act_is_rsl_rls_distribution_without_a_host_check():
