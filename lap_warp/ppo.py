@@ -310,7 +310,8 @@ def _captured(what: str, step) -> torch.cuda.CUDAGraph:
     """``step`` captured as a CUDA graph, or an error naming the setting that turns graphs off."""
     if torch.cuda.current_stream() == torch.cuda.default_stream():
         # The eager warm-up's autograd nodes then belong to the legacy stream, and the capture
-        # (on a side stream) fails making that stream wait on it. A task puts torch on Warp's stream.
+        # (on a side stream) fails: it would make the legacy stream wait on the capturing one.
+        # A task puts torch on Warp's stream.
         raise LapWarpError(
             f"{what} cannot be captured with torch on CUDA's legacy default stream: run torch on a stream "
             "of its own (lap_warp.streams.use_warp_stream(device), as every task does)\n"

@@ -1,5 +1,6 @@
 """lap_warp.ppo's update is rsl-rl's PPO update, computed without host reads."""
 
+import contextlib
 import copy
 import types
 
@@ -185,12 +186,9 @@ def test_captured_steps_equal_the_eager_ones(device, monkeypatch):
     if stand_in:
         device = "cpu"
         monkeypatch.setattr(ppo_module, "_captured", lambda what, step: StandInGraph(step))
-    if device == "cuda":
-        # Torch on a stream of its own, as training runs it (lap_warp.streams): the eager
-        # warm-up's autograd nodes on the legacy default stream would break the capture.
-        with torch.cuda.stream(torch.cuda.Stream()):
-            check_captured_steps(device, stand_in)
-    else:
+    # On a GPU, torch on a stream of its own, as training runs it (lap_warp.streams):
+    # GraphedPPO refuses to capture on the legacy default stream.
+    with torch.cuda.stream(torch.cuda.Stream()) if device == "cuda" else contextlib.nullcontext():
         check_captured_steps(device, stand_in)
 
 
