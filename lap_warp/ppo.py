@@ -181,8 +181,8 @@ class GraphedPPO(SyncFreePPO):
     names the setting to turn off.
 
     The collection step's ``act`` (the two networks' forward passes, the
-    sample and its log-probability: some 50 launches, more host time than
-    GPU time) is captured the same way, on its second call: each step
+    sample and its log-probability: many small launches, bound by the host
+    as the update was) is captured the same way, on its second call: each step
     copies the observations into the graph's input and replays it.
     """
 

@@ -292,9 +292,7 @@ def test_the_sample_of_act_is_rsl_rls_distribution_without_a_host_check():
     reads the device to check its scale); everything else is rsl-rl's act."""
     theirs = synthetic_algorithm("rsl_rl.algorithms.PPO", "cpu")
     ours = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", "cpu")
-    g = torch.Generator().manual_seed(3)
-    obs = TensorDict({"policy": torch.randn(1024, 37, generator=g), "critic": torch.randn(1024, 41, generator=g)},
-                     batch_size=[1024])
+    obs = random_obs(3, "cpu")
     with torch.inference_mode():
         their_actions, our_actions = theirs.act(obs), ours.act(obs)
     t, o = theirs.transition, ours.transition
