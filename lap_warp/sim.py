@@ -55,8 +55,8 @@ class SimCfg:
     decimation: int = 5  # sub-steps per control step: 0.002 x 5 = 100 Hz control
     cone: Literal["elliptic", "pyramidal"] = "elliptic"
     impratio: float = 100.0
-    iterations: int = 10  # solver iterations
-    ls_iterations: int = 20  # line-search iterations
+    iterations: int = 5  # solver iterations
+    ls_iterations: int = 10  # line-search iterations
     tolerance: float = 1e-8  # solver convergence tolerance (MuJoCo's default)
     nconmax: int | None = None  # contacts per world; None: sized from the model
     njmax: int | None = None  # constraint rows per world; None: sized from the model

@@ -118,7 +118,7 @@ class RunnerCfg:
     # lap_warp.ppo's update with each minibatch step one CUDA graph, and the
     # collection step's policy one too (implies the sync-free update; on the
     # CPU the same steps run eagerly).
-    graph_update: bool = False
+    graph_update: bool = True
 
 
 @dataclass

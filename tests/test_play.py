@@ -48,7 +48,10 @@ def played(log_root, tmp_path_factory):
     out = tmp_path_factory.mktemp("play") / "out"
     r = _run("play.py", "--task", TASK, "--device", "cpu", "--checkpoint", "latest", "--log_root", str(log_root),
              "--num_envs", str(ENVS), "--steps", str(STEPS), "--out", str(out), "--engine", "mujoco",
-             "--video_fps", str(FPS), "--video_worlds", str(VIDEO_WORLDS), "--video_size", str(W), str(H), cwd=ROOT)
+             "--video_fps", str(FPS), "--video_worlds", str(VIDEO_WORLDS), "--video_size", str(W), str(H),
+             # A converged solver, so that the two engines' steps can be compared (below): with fewer
+             # iterations each engine stops at its own unconverged answer.
+             "--set", "sim.iterations=10", "sim.ls_iterations=20", cwd=ROOT)
     assert r.returncode == 0, r.stderr[-3000:]
     return out
 
