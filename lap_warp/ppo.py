@@ -309,9 +309,9 @@ class GraphedPPO(SyncFreePPO):
 def _captured(what: str, step) -> torch.cuda.CUDAGraph:
     """``step`` captured as a CUDA graph, or an error naming the setting that turns graphs off."""
     if torch.cuda.current_stream() == torch.cuda.default_stream():
-        # The eager warm-up's autograd nodes then belong to the legacy stream, and the capture
-        # (on a side stream) fails: it would make the legacy stream wait on the capturing one.
-        # A task puts torch on Warp's stream.
+        # CUDA cannot capture on the legacy stream, and the eager warm-up's autograd nodes
+        # belong to it: a capture on any other stream would make the legacy stream wait on the
+        # capturing one, and fail. A task puts torch on Warp's stream.
         raise LapWarpError(
             f"{what} cannot be captured with torch on CUDA's legacy default stream: run torch on a stream "
             "of its own (lap_warp.streams.use_warp_stream(device), as every task does)\n"
@@ -319,7 +319,10 @@ def _captured(what: str, step) -> torch.cuda.CUDAGraph:
         )
     graph = torch.cuda.CUDAGraph()
     try:
-        with torch.cuda.graph(graph):
+        # On torch's current stream, where the eager warm-up ran: capturing on a side stream
+        # leaves the parameters' AccumulateGrad nodes on the warm-up's stream, and autograd
+        # warns of a stream mismatch.
+        with torch.cuda.graph(graph, stream=torch.cuda.current_stream()):
             step()
     except RuntimeError as error:
         # Not carried on eagerly: a failed capture can leave torch's CUDA random generator

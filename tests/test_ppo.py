@@ -251,7 +251,7 @@ def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
     alg = synthetic_algorithm("lap_warp.ppo:GraphedPPO", "cpu", num_envs=64)
 
     class FailingCapture:
-        def __init__(self, graph):
+        def __init__(self, graph, stream=None):
             pass
 
         def __enter__(self):
