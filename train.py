@@ -24,7 +24,7 @@ from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
 from lap_warp.distributed import rank_setup, single_process
 from lap_warp.errors import LapWarpError
-from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, runner_dict
+from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, new_run_dir, runner_dict
 
 
 def parse_args(argv=None):
@@ -55,9 +55,9 @@ def main(argv=None) -> Path:
         log_dir = checkpoint.parent  # a resumed run goes on writing in its own folder
     else:
         stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-        log_dir = log_root / task_name / (f"{stamp}_{args.run_name}" if args.run_name else stamp)
-    if ranks.is_main:
-        log_dir.mkdir(parents=True, exist_ok=True)
+        name = f"{stamp}_{args.run_name}" if args.run_name else stamp
+        # Only the main rank writes; the others never use their folder's name.
+        log_dir = new_run_dir(log_root / task_name, name) if ranks.is_main else log_root / task_name / name
     ranks_note = f" (rank {ranks.rank} of {ranks.world_size})" if ranks.world_size > 1 else ""
     print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}{ranks_note}; run folder {log_dir}")
     started = time.time()

@@ -193,6 +193,22 @@ def latest_checkpoint(run_dir: Path) -> Path:
     return ckpts[-1]
 
 
+def new_run_dir(parent: Path, name: str) -> Path:
+    """A folder made for this run alone: ``name``, or ``name_2``, ``name_3``...
+    when another run (started in the same second, as a sweep's parallel jobs
+    are) already has it. Made with one exclusive mkdir, so two processes
+    cannot both take the same one and mix their logs and checkpoints."""
+    parent.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 1000):
+        path = parent / (name if n == 1 else f"{name}_{n}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise LapWarpError(f"no free run folder for {name} under {parent} (999 taken)")
+
+
 def find_checkpoint(spec: str, log_root: Path, task_name: str) -> Path:
     """A checkpoint from a file, a run folder, or ``latest`` (newest run of the task)."""
     if spec == "latest":

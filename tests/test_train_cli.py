@@ -79,3 +79,16 @@ def test_user_module_registers_a_task(tmp_path):
     r = train("--import", str(module), "--task", "a1_still", "--max_iterations", "1", *FAST, log_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "still" in r.stdout
+
+
+def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from lap_warp.rl import new_run_dir
+
+    # A sweep's parallel jobs start together and stamp the same second: each must log apart.
+    with ThreadPoolExecutor(8) as pool:
+        dirs = list(pool.map(lambda _: new_run_dir(tmp_path / "a1_flat", "2026-12-15_15-35-40_s0"), range(16)))
+    assert len(set(dirs)) == 16 and all(d.is_dir() for d in dirs)
+    assert sorted(d.name for d in dirs)[:2] == ["2026-12-15_15-35-40_s0", "2026-12-15_15-35-40_s0_10"]
+    assert new_run_dir(tmp_path / "a1_flat", "other").name == "other"
