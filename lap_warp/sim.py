@@ -55,6 +55,10 @@ class SimCfg:
     decimation: int = 5  # sub-steps per control step: 0.002 x 5 = 100 Hz control
     cone: Literal["elliptic", "pyramidal"] = "elliptic"
     impratio: float = 100.0
+    # Five solver iterations and ten line-search ones: on a GPU every world waits for the slowest
+    # world's solver, and these cost 25 % less physics time than 10 / 20 with learning inside the
+    # seed spread (docs/benchmarks.md). A step then stops short of convergence (qpos about 1e-3
+    # from classic MuJoCo's after one step); iterations=10 ls_iterations=20 converge.
     iterations: int = 5  # solver iterations
     ls_iterations: int = 10  # line-search iterations
     tolerance: float = 1e-8  # solver convergence tolerance (MuJoCo's default)

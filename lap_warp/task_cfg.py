@@ -117,7 +117,9 @@ class RunnerCfg:
     sync_free_update: bool = False
     # lap_warp.ppo's update with each minibatch step one CUDA graph, and the
     # collection step's policy one too (implies the sync-free update; on the
-    # CPU the same steps run eagerly).
+    # CPU the same steps run eagerly). Kernel launches, not arithmetic, bound
+    # rsl-rl's update and policy on a GPU: graphed, training runs at about 0.86
+    # of the env-step rate instead of 0.62 (docs/benchmarks.md). False: rsl-rl's own.
     graph_update: bool = True
 
 
