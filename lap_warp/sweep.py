@@ -92,7 +92,8 @@ def main(argv=None) -> None:
     parser.add_argument("--device")
     parser.add_argument("--log_root", default="logs/sweeps")
     parser.add_argument("--out", required=True, help="JSON file of all runs' curves")
-    parser.add_argument("--set", nargs="*", default=[], help="config overrides for every run")
+    parser.add_argument("--set", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                        help="config overrides for every run (may be given more than once)")
     existing = parser.add_mutually_exclusive_group()
     existing.add_argument("--resume", action="store_true", help="keep the runs already in --out, run the rest")
     existing.add_argument("--overwrite", action="store_true", help="start --out afresh")

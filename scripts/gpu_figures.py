@@ -36,7 +36,13 @@ from lap_warp import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
 TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior
-BENCH_STAGES = {"bench", "spread", "ppo", "graphed", "graphed_spread", "solver", "candidate", "capacity"}
+BENCH_STAGES = {"bench", "spread", "ppo", "graphed", "graphed_spread", "solver", "candidate", "capacity", "defaults"}
+# The defaults before the graphed update and 5 / 10 iterations (2026-12-15): rsl-rl's own update and a
+# converged solver. The stages that made the figures of those days pin them, so that they reproduce.
+OLD = ["--set", "runner.graph_update=false", "sim.iterations=10", "sim.ls_iterations=20"]
+EAGER = ["--set", "runner.graph_update=false"]  # rsl-rl's update (or the sync-free one); solver settings beside
+GRAPHED_IT10 = ["--set", "runner.graph_update=true", "sim.iterations=10", "sim.ls_iterations=20"]
+GRAPHED_IT5 = ["--set", "runner.graph_update=true", "sim.iterations=5", "sim.ls_iterations=10"]
 
 
 def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, object, list[str]]:
@@ -46,95 +52,92 @@ def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, objec
 
 def stages(out: Path) -> dict[str, list]:
     """Stage -> jobs (name, module with main(argv), argv)."""
+    def latent_bench(name: str, *args: str) -> tuple:
+        return name, bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200", *args,
+                             "--json", str(out / f"{name}.json")]
+
     return {
+        # The defaults as they are: the headline of docs/benchmarks.md, with its spread and larger sizes.
+        "defaults": [
+            latent_bench("bench_defaults_repeats", "--repeats", "3"),
+            ("bench_defaults_sizes", bench, ["--task", "a1_flat_latent", "--num_envs", "8192", "16384",
+                                             "--steps", "200", "--json", str(out / "bench_defaults_sizes.json")]),
+        ],
         "bench": [
             ("bench_latent", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                     "--json", str(out / "bench_latent.json")]),
+                                     *OLD, "--json", str(out / "bench_latent.json")]),
             ("bench_flat", bench, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--steps", "200",
-                                   "--train_iterations", "3", "--json", str(out / "bench_flat.json")]),
+                                   "--train_iterations", "3", *OLD, "--json", str(out / "bench_flat.json")]),
         ],
         # The run-to-run spread of the same version, and the update without host reads against rsl-rl's.
-        "spread": [
-            ("bench_latent_repeats", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
-                                             "--repeats", "3", "--json", str(out / "bench_latent_repeats.json")]),
-        ],
+        "spread": [latent_bench("bench_latent_repeats", "--repeats", "3", *OLD)],
         "ppo": [
             ("bench_sync_free_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                            "--set", "runner.sync_free_update=true",
+                                            *OLD, "--set", "runner.sync_free_update=true",
                                             "--json", str(out / "bench_sync_free_ppo.json")]),
         ],
-        # The graphed update and policy, with the default and the cheaper solver, and the defaults
-        # again in the same process (the baseline on the same card and version).
+        # The graphed update and policy, with the converged and the cheaper solver, and the old
+        # defaults last in the same process (the baseline on the same card and version).
         "graphed": [
-            ("bench_graphed_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
-                                          "--set", "runner.graph_update=true",
-                                          "--json", str(out / "bench_graphed_ppo.json")]),
+            latent_bench("bench_graphed_ppo", *GRAPHED_IT10),
             ("bench_graphed_it5_ls10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                               "--set", "runner.graph_update=true", "sim.iterations=5",
-                                               "sim.ls_iterations=10", "--json", str(out / "bench_graphed_it5_ls10.json")]),
-            ("bench_baseline", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
-                                       "--json", str(out / "bench_baseline.json")]),
+                                               *GRAPHED_IT5, "--json", str(out / "bench_graphed_it5_ls10.json")]),
+            latent_bench("bench_baseline", *OLD),
         ],
         # The run-to-run spread of the graphed runs, with both solvers.
         "graphed_spread": [
-            ("bench_graphed_repeats", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
-                                              "--repeats", "3", "--set", "runner.graph_update=true",
-                                              "--json", str(out / "bench_graphed_repeats.json")]),
-            ("bench_graphed_it5_ls10_repeats", bench, ["--task", "a1_flat_latent", "--num_envs", "4096",
-                                                       "--steps", "200", "--repeats", "3",
-                                                       "--set", "runner.graph_update=true", "sim.iterations=5",
-                                                       "sim.ls_iterations=10",
-                                                       "--json", str(out / "bench_graphed_it5_ls10_repeats.json")]),
+            latent_bench("bench_graphed_repeats", "--repeats", "3", *GRAPHED_IT10),
+            latent_bench("bench_graphed_it5_ls10_repeats", "--repeats", "3", *GRAPHED_IT5),
         ],
-        # Fewer solver iterations or a looser tolerance: what the physics saves (on a GPU the solver
-        # loops until the last world converges). Learning is to be checked before adopting one.
+        # Fewer solver iterations or a looser tolerance, with rsl-rl's update: what the physics saves
+        # (on a GPU the solver loops until the last world converges).
         "solver": [
-            (f"bench_solver_{name}", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200",
-                                             "--set", *settings, "--json", str(out / f"bench_solver_{name}.json")])
+            latent_bench(f"bench_solver_{name}", *EAGER, *settings)
             for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
                                    ("it3_ls6", ["sim.iterations=3", "sim.ls_iterations=6"]),
-                                   ("tol1e-6", ["sim.tolerance=1e-6"]))
+                                   ("tol1e-6", ["sim.iterations=10", "sim.ls_iterations=20", "sim.tolerance=1e-6"]))
         ],
-        # The levers together: the update without host reads with a cheaper solver (fewer iterations,
-        # or the same iterations with a looser tolerance), as training would run them.
+        # The levers of the sync-free update: it with a cheaper solver (fewer iterations, or the same
+        # iterations with a looser tolerance).
         "candidate": [
-            (f"bench_candidate_{name}", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                                "--set", "runner.sync_free_update=true", *settings,
+            ("bench_candidate_" + name, bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
+                                                *EAGER, "runner.sync_free_update=true", *settings,
                                                 "--json", str(out / f"bench_candidate_{name}.json")])
             for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
-                                   ("tol1e-6", ["sim.tolerance=1e-6"]))
+                                   ("tol1e-6", ["sim.iterations=10", "sim.ls_iterations=20", "sim.tolerance=1e-6"]))
         ],
         # Capacities near what the rollout uses, against the model-derived bound: does the size cost time?
-        "capacity": [
-            ("bench_small_capacity", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--train_iterations", "3",
-                                             "--set", "sim.nconmax=24", "sim.njmax=128",
-                                             "--json", str(out / "bench_small_capacity.json")]),
-        ],
+        "capacity": [latent_bench("bench_small_capacity", "--train_iterations", "3",
+                                  "--set", "sim.nconmax=24", "sim.njmax=128")],
         # The paper's budget: 2M env steps, few enough worlds for ~160 PPO updates; one job per method.
-        "2m": [grid(out, f"sweep_2m_{t}", [t], "--seeds", "0", "1", "2", "--num_envs", "512", "--env_steps", "2e6")
+        "2m": [grid(out, f"sweep_2m_{t}", [t], "--seeds", "0", "1", "2", "--num_envs", "512", "--env_steps", "2e6", *OLD)
                for t in BASE],
         # The seeds the first 2M grid (2026-12-15) did not finish.
-        "2m_seed2": [grid(out, f"sweep_2m_seed2_{t}", [t], "--seeds", "2", "--num_envs", "512", "--env_steps", "2e6")
+        "2m_seed2": [grid(out, f"sweep_2m_seed2_{t}", [t], "--seeds", "2", "--num_envs", "512", "--env_steps", "2e6", *OLD)
                      for t in BASE[1:]],
         # Does a cheaper solver learn as well? Against the 2M grid's a1_flat_latent (same seeds and budget).
         "solver_learning": [grid(out, f"sweep_2m_latent_it5_ls10_s{seed}", ["a1_flat_latent"], "--seeds", str(seed),
-                                 "--num_envs", "512", "--env_steps", "2e6", "--set", "sim.iterations=5",
+                                 "--num_envs", "512", "--env_steps", "2e6", *EAGER, "sim.iterations=5",
                                  "sim.ls_iterations=10") for seed in (0, 1, 2)],
         # Does the graphed update learn as rsl-rl's does? Against the 4096 grid's a1_flat_latent (same seeds).
         "graphed_learning": [grid(out, "sweep_4096_latent_graphed", ["a1_flat_latent"], "--seeds", "0", "1", "2",
-                                  "--num_envs", "4096", "--max_iterations", "50", "--set", "runner.graph_update=true")],
+                                  "--num_envs", "4096", "--max_iterations", "50", *GRAPHED_IT10)],
         # The fastest candidate as training runs it: the graphed update with the cheaper solver.
         "graphed_it5_learning": [grid(out, "sweep_4096_latent_graphed_it5_ls10", ["a1_flat_latent"],
                                       "--seeds", "0", "1", "2", "--num_envs", "4096", "--max_iterations", "50",
-                                      "--set", "runner.graph_update=true", "sim.iterations=5", "sim.ls_iterations=10")],
+                                      *GRAPHED_IT5)],
+        # The defaults against the old ones, five seeds each, in one call (run the two with --parallel).
+        "defaults_learning": [grid(out, f"sweep_4096_latent_{name}", ["a1_flat_latent"], "--seeds", "0", "1", "2", "3",
+                                   "4", "--num_envs", "4096", "--max_iterations", "50", *settings)
+                              for name, settings in (("defaults", []), ("old_defaults", OLD))],
         # What one GPU does in well under a minute per run at 4096 worlds.
-        "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50")],
+        "4096": [grid(out, "sweep_4096", BASE, "--seeds", "0", "--num_envs", "4096", "--max_iterations", "50", *OLD)],
         # The seeds the first 4096 grid (2026-12-15) did not run; one job per method.
         "4096_seeds12": [grid(out, f"sweep_4096_seeds12_{t}", [t], "--seeds", "1", "2", "--num_envs", "4096",
-                              "--max_iterations", "50") for t in BASE],
+                              "--max_iterations", "50", *OLD) for t in BASE],
         # The 0.23 m/s prior and demo on faster and any-direction commands; one job per task pair.
         "transfer": [grid(out, f"sweep_transfer_{t}", [t, f"{t}_latent"], "--seeds", "0", "--num_envs", "4096",
-                          "--max_iterations", "40") for t in TRANSFER],
+                          "--max_iterations", "40", *OLD) for t in TRANSFER],
     }
 
 
@@ -213,7 +216,7 @@ def run_parallel(jobs: list, out: Path, deadline: float | None = None) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
-    parser.add_argument("--stages", nargs="+", default=["bench", "capacity", "2m+4096+transfer"],
+    parser.add_argument("--stages", nargs="+", default=["defaults", "bench", "capacity", "2m+4096+transfer"],
                         help="run in this order; with --parallel, 'a+b' runs the jobs of grid stages a and b at once")
     parser.add_argument("--parallel", action="store_true", help="run each grid stage's jobs as processes, all at once")
     parser.add_argument("--time_limit", type=float, default=None,
