@@ -52,36 +52,29 @@ def grid(out: Path, name: str, tasks: list[str], *args: str) -> tuple[str, objec
 
 def stages(out: Path) -> dict[str, list]:
     """Stage -> jobs (name, module with main(argv), argv)."""
-    def latent_bench(name: str, *args: str) -> tuple:
-        return name, bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "--steps", "200", *args,
+    def latent_bench(name: str, *args: str, sizes: tuple[str, ...] = ("4096",)) -> tuple:
+        return name, bench, ["--task", "a1_flat_latent", "--num_envs", *sizes, "--steps", "200", *args,
                              "--json", str(out / f"{name}.json")]
 
     return {
         # The defaults as they are: the headline of docs/benchmarks.md, with its spread and larger sizes.
         "defaults": [
             latent_bench("bench_defaults_repeats", "--repeats", "3"),
-            ("bench_defaults_sizes", bench, ["--task", "a1_flat_latent", "--num_envs", "8192", "16384",
-                                             "--steps", "200", "--json", str(out / "bench_defaults_sizes.json")]),
+            latent_bench("bench_defaults_sizes", sizes=("8192", "16384")),
         ],
         "bench": [
-            ("bench_latent", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                     *OLD, "--json", str(out / "bench_latent.json")]),
+            latent_bench("bench_latent", *OLD, sizes=("4096", "8192")),
             ("bench_flat", bench, ["--task", "a1_flat", "--num_envs", "4096", "8192", "--steps", "200",
                                    "--train_iterations", "3", *OLD, "--json", str(out / "bench_flat.json")]),
         ],
         # The run-to-run spread of the same version, and the update without host reads against rsl-rl's.
         "spread": [latent_bench("bench_latent_repeats", "--repeats", "3", *OLD)],
-        "ppo": [
-            ("bench_sync_free_ppo", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                            *OLD, "--set", "runner.sync_free_update=true",
-                                            "--json", str(out / "bench_sync_free_ppo.json")]),
-        ],
+        "ppo": [latent_bench("bench_sync_free_ppo", *OLD, "runner.sync_free_update=true", sizes=("4096", "8192"))],
         # The graphed update and policy, with the converged and the cheaper solver, and the old
         # defaults last in the same process (the baseline on the same card and version).
         "graphed": [
             latent_bench("bench_graphed_ppo", *GRAPHED_IT10),
-            ("bench_graphed_it5_ls10", bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                               *GRAPHED_IT5, "--json", str(out / "bench_graphed_it5_ls10.json")]),
+            latent_bench("bench_graphed_it5_ls10", *GRAPHED_IT5, sizes=("4096", "8192")),
             latent_bench("bench_baseline", *OLD),
         ],
         # The run-to-run spread of the graphed runs, with both solvers.
@@ -100,9 +93,8 @@ def stages(out: Path) -> dict[str, list]:
         # The levers of the sync-free update: it with a cheaper solver (fewer iterations, or the same
         # iterations with a looser tolerance).
         "candidate": [
-            ("bench_candidate_" + name, bench, ["--task", "a1_flat_latent", "--num_envs", "4096", "8192", "--steps", "200",
-                                                *EAGER, "runner.sync_free_update=true", *settings,
-                                                "--json", str(out / f"bench_candidate_{name}.json")])
+            latent_bench(f"bench_candidate_{name}", *EAGER, "runner.sync_free_update=true", *settings,
+                         sizes=("4096", "8192"))
             for name, settings in (("it5_ls10", ["sim.iterations=5", "sim.ls_iterations=10"]),
                                    ("tol1e-6", ["sim.iterations=10", "sim.ls_iterations=20", "sim.tolerance=1e-6"]))
         ],
