@@ -11,8 +11,13 @@
   rollout.npz              per step and world: states, actions, torques, reward terms, flags
   rollout.mp4              world 0 (or --video_worlds tiles) from the model's "track" camera
   summary.json             rewards, forward speed, episode lengths and falls per engine
---engine mujoco also runs the exported policy in classic MuJoCo (rollout_mujoco.npz).
-Rendering uses MuJoCo's offscreen renderer; MUJOCO_GL is set to egl unless given.
+--engine mujoco also runs the exported policy in classic MuJoCo (rollout_mujoco.npz),
+with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
+--mujoco_iterations / --mujoco_ls_iterations say otherwise).
+Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
+OSMesa; where none loads, the video is skipped and the rest is still written.
+Every argument, the output folder and the checkpoint are checked before
+anything is written.
 """
 
 from __future__ import annotations
@@ -21,22 +26,21 @@ import argparse
 import copy
 from pathlib import Path
 
-from lap_warp.render import choose_gl_backend
+from lap_warp.render import GL_PACKAGES, choose_gl_backend
 
-choose_gl_backend()  # before anything imports mujoco
+GL = choose_gl_backend()  # before anything imports mujoco
 
-import torch  # noqa: E402
 import yaml  # noqa: E402
 
-from lap_warp.classic import run_classic  # noqa: E402
+from lap_warp.classic import reference_solver, run_classic, solver_settings  # noqa: E402
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main  # noqa: E402
 from lap_warp.config import to_dict  # noqa: E402
 from lap_warp.errors import LapWarpError  # noqa: E402
 from lap_warp.export import export_policy, load_onnx, load_torchscript  # noqa: E402
 from lap_warp.render import render_video  # noqa: E402
-from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, runner_dict  # noqa: E402
 from lap_warp.files import atomic_path, write_json  # noqa: E402
-from lap_warp.rollout import prepare_out_dir, run_rollout, save_record, summarize  # noqa: E402
+from lap_warp.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, runner_dict  # noqa: E402
+from lap_warp.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize  # noqa: E402
 
 NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
 
@@ -53,6 +57,10 @@ def parse_args(argv=None):
     parser.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
                         help="mujoco: also drive classic MuJoCo with the exported policy")
     parser.add_argument("--mujoco_envs", type=int, default=2, help="worlds of the classic MuJoCo rollout")
+    parser.add_argument("--mujoco_iterations", type=int,
+                        help="solver iterations of classic MuJoCo (default: MuJoCo's own, 100)")
+    parser.add_argument("--mujoco_ls_iterations", type=int,
+                        help="line-search iterations of classic MuJoCo (default: MuJoCo's own, 50)")
     parser.add_argument("--mujoco_policy", choices=("torchscript", "onnx"), default="torchscript",
                         help="exported file that drives classic MuJoCo")
     parser.add_argument("--no_video", action="store_true", help="skip rollout.mp4")
@@ -60,16 +68,6 @@ def parse_args(argv=None):
     parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")
     parser.add_argument("--video_size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="per world")
     return parser.parse_args(argv)
-
-
-def checkpoint_task(path: Path) -> str | None:
-    """The task a checkpoint was trained on (``infos["task"]``), read before any set-up."""
-    try:
-        state = torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as e:
-        raise LapWarpError(f"cannot read checkpoint {path}: {e}") from None
-    infos = state.get("infos") if isinstance(state, dict) else None
-    return (infos or {}).get("task")
 
 
 def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
@@ -85,12 +83,14 @@ def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
             setattr(cfg.runner, name, tuple(value) if isinstance(value, list) else value)
 
 
-def check_arguments(args) -> None:
+def check_arguments(args) -> dict:
+    """Checks what needs no task; returns the classic engine's solver."""
     for name in ("steps", "mujoco_envs", "video_worlds"):
         if getattr(args, name) < 1:
             raise LapWarpError(f"--{name} must be >= 1, got {getattr(args, name)}")
     if args.video_fps <= 0 or min(args.video_size) < 16:
         raise LapWarpError("--video_fps must be > 0 and --video_size at least 16 x 16")
+    return reference_solver(args.mujoco_iterations, args.mujoco_ls_iterations)
 
 
 def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
@@ -106,8 +106,11 @@ def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
 def record_warp(task, policy, args, out: Path, meta: dict) -> dict:
     record = run_rollout(task, policy, args.steps).arrays(meta | {"engine": "warp"})
     save_record(out / "rollout.npz", record)
-    summary = summarize(record)
-    if not args.no_video:
+    summary = summarize(record) | {"solver": solver_settings(task.sim.mjm)}
+    if not args.no_video and GL.backend is None:
+        summary["video"] = {"skipped": GL.reason}
+        print(f"[lap-warp] video skipped: no OpenGL backend loads ({GL.reason}); for video: {GL_PACKAGES}")
+    elif not args.no_video:
         stride = max(1, round(1.0 / (task.control_dt * args.video_fps)))
         worlds = min(args.video_worlds, task.num_envs)
         fps = 1.0 / (task.control_dt * stride)
@@ -118,8 +121,8 @@ def record_warp(task, policy, args, out: Path, meta: dict) -> dict:
     return summary
 
 
-def record_classic(task_class, cfg, device: str, args, out: Path, meta: dict) -> dict:
-    """The exported policy in classic MuJoCo, a few worlds of a fresh task."""
+def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, meta: dict) -> dict:
+    """The exported policy in classic MuJoCo, a few worlds of a fresh task, with ``solver``."""
     cfg = copy.deepcopy(cfg)
     cfg.env.num_envs = args.mujoco_envs
     task = task_class(cfg, device)
@@ -128,26 +131,26 @@ def record_classic(task_class, cfg, device: str, args, out: Path, meta: dict) ->
     else:
         net = load_torchscript(out / "policy.pt")
         policy = lambda obs: net(obs.cpu())  # noqa: E731
-    recorder = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps)
+    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver)
     policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
     record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
     save_record(out / "rollout_mujoco.npz", record)
-    return summarize(record)
+    # MuJoCo's warnings (an unstable state, say) are counts over every world and step.
+    return summarize(record) | {"solver": solver_settings(physics.models[0]), "mujoco_warnings": physics.warnings()}
 
 
 def main(argv=None) -> None:
     args = parse_args(argv)
+    solver = check_arguments(args)
     task_name, task_class, cfg, device = resolve_task_cfg(args)
-    check_arguments(args)
+    out = check_out_dir(args.out or Path("exports") / task_name, args.overwrite)
     checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name)
-    saved_task = checkpoint_task(checkpoint)
-    if saved_task and saved_task != task_name:
-        raise LapWarpError(f"checkpoint {checkpoint} is from task '{saved_task}', not '{task_name}'")
-    out = prepare_out_dir(args.out or Path("exports") / task_name, args.overwrite)
+    check_checkpoint_task(checkpoint, task_name)
     apply_run_networks(cfg, checkpoint, args.set)
 
     print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
     task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
+    prepare_out_dir(out, args.overwrite)  # every input is valid: the first write
     policy = runner.get_inference_policy(device)
     check = export_policy(policy, task, out)
     worst = max(check["torchscript_max_abs_error"], check["onnx_max_abs_error"])
@@ -158,15 +161,25 @@ def main(argv=None) -> None:
                "engine": args.engine, "device": device, "export_check": check}
     summary["warp"] = record_warp(task, policy, args, out, meta)
     if args.engine == "mujoco":
-        summary["mujoco"] = record_classic(task_class, cfg, device, args, out, meta)
+        summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta)
     write_json(out / "summary.json", summary)
     for engine in ("warp", "mujoco"):
         if engine in summary:
-            s = summary[engine]
-            fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731  (no style term: None)
-            print(f"[lap-warp] {engine:>6}: task reward/step {fmt(s['task_reward_per_step'])}, style/step "
-                  f"{fmt(s['style_reward_per_step'])}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}")
+            print(engine_line(engine, summary[engine]))
     print(f"[lap-warp] done: {out}")
+
+
+def engine_line(engine: str, s: dict) -> str:
+    """One engine's results, with the solver it ran and MuJoCo's warnings."""
+    fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731  (no style term: None)
+    solver = s["solver"]
+    line = (f"[lap-warp] {engine:>6}: task reward/step {fmt(s['task_reward_per_step'])}, style/step "
+            f"{fmt(s['style_reward_per_step'])}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}; "
+            f"solver {solver['iterations']} / {solver['ls_iterations']} iterations, tolerance {solver['tolerance']:g}")
+    if "mujoco_warnings" in s:
+        warnings = ", ".join(f"{name} x{n}" for name, n in s["mujoco_warnings"].items())
+        line += f"; MuJoCo warnings: {warnings or 'none'}"
+    return line
 
 
 if __name__ == "__main__":

@@ -6,8 +6,11 @@
     python train.py --list
     torchrun --nproc_per_node=4 train.py --task a1_flat_latent --distributed   # 4 GPUs of one host
 
-Runs are written to logs/<task>/<run>/: checkpoints model_<it>.pt (atomic),
-the resolved config (config.yaml) and TensorBoard events.
+Runs are written to logs/<task>/<run>/: checkpoints model_<it>.pt and the
+resolved config (config.yaml), each written atomically, and TensorBoard
+events. Nothing is written before every input is checked (task, overrides,
+device, checkpoint and its networks, log folder). Ctrl-C or SIGTERM stops
+the run after its iteration, with a checkpoint, and exits non-zero.
 """
 
 from __future__ import annotations
@@ -24,7 +27,9 @@ from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
 from lap_warp.distributed import rank_setup, single_process
 from lap_warp.errors import LapWarpError
-from lap_warp.rl import Runner, RslRlVecEnv, find_checkpoint, new_run_dir, runner_dict
+from lap_warp.files import atomic_path, check_writable
+from lap_warp.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
+from lap_warp.stopping import GracefulStop
 
 
 def parse_args(argv=None):
@@ -36,7 +41,13 @@ def parse_args(argv=None):
     parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
     parser.add_argument("--distributed", action="store_true",
                         help="one rank per GPU under torchrun; --num_envs is per GPU, rank 0 logs and saves")
+    parser.add_argument("--verbose", action="store_true", help="rsl-rl's full block per iteration, not one line")
     return parser.parse_args(argv)
+
+
+def write_config(path: Path, task_name: str, device: str, cfg) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(yaml.safe_dump({"task": task_name, "device": device} | to_dict(cfg), sort_keys=False))
 
 
 def main(argv=None) -> Path:
@@ -52,31 +63,41 @@ def main(argv=None) -> Path:
     log_root = Path(args.log_root)
     checkpoint = find_checkpoint(args.resume, log_root, task_name) if args.resume else None
     if checkpoint is not None:
-        log_dir = checkpoint.parent  # a resumed run goes on writing in its own folder
-    else:
-        stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-        name = f"{stamp}_{args.run_name}" if args.run_name else stamp
-        # Only the main rank writes; the others never use their folder's name.
-        log_dir = new_run_dir(log_root / task_name, name) if ranks.is_main else log_root / task_name / name
+        check_checkpoint_task(checkpoint, task_name)  # before the costly set-up
+    if ranks.is_main:
+        check_writable(checkpoint.parent if checkpoint else log_root / task_name, "--log_root")
     ranks_note = f" (rank {ranks.rank} of {ranks.world_size})" if ranks.world_size > 1 else ""
-    print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}{ranks_note}; run folder {log_dir}")
+    print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}{ranks_note}")
     started = time.time()
     task = task_class(cfg, device)
     print(f"[lap-warp] simulation ready in {time.time() - started:.1f} s "
           f"(nconmax {task.sim.nconmax}, njmax {task.sim.njmax} per world)")
     print(task.rewards.table())
-    if ranks.is_main:
-        (log_dir / "config.yaml").write_text(yaml.safe_dump({"task": task_name, "device": device} | to_dict(cfg), sort_keys=False))
 
     torch.manual_seed(cfg.env.seed)  # the networks' initial weights and PPO's sampling
-    train_cfg = runner_dict(cfg.runner, args.run_name)
     env = RslRlVecEnv(task, to_dict(cfg))
-    runner = Runner(env, train_cfg, log_dir=str(log_dir) if ranks.is_main else None, device=device)
+    runner = Runner(env, runner_dict(cfg.runner, args.run_name), device=device, verbose=args.verbose)
     runner.task_name = task_name
     if checkpoint is not None:
-        start = runner.load_checkpoint(checkpoint)
+        start = runner.load_checkpoint(checkpoint)  # refuses networks of other shapes
         print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
-    runner.learn(cfg.runner.max_iterations, init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
+
+    # Every input is valid: only now is the run folder made and written.
+    with GracefulStop() as stop:
+        runner.stop = stop
+        if checkpoint is not None:
+            log_dir = checkpoint.parent  # a resumed run goes on writing in its own folder
+        else:
+            stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+            name = f"{stamp}_{args.run_name}" if args.run_name else stamp
+            # Only the main rank writes; the others never use their folder's name.
+            log_dir = new_run_dir(log_root / task_name, name) if ranks.is_main else log_root / task_name / name
+        if ranks.is_main:
+            write_config(log_dir / "config.yaml", task_name, device, cfg)
+            runner.set_log_dir(log_dir)
+        print(f"[lap-warp] run folder {log_dir}", flush=True)
+        runner.learn(cfg.runner.max_iterations,
+                     init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
     task.sim.check_capacity()
     writer = getattr(runner.logger, "writer", None)
     if writer is not None:

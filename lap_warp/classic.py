@@ -7,6 +7,12 @@ physics step is handed to ``ClassicPhysics``, which steps one ``mujoco.MjData``
 per world and writes the resulting state into the task's state views. The
 task's own Warp model then only evaluates resets (a forward pass).
 
+Classic MuJoCo is the reference here, so it runs a converged solver: MuJoCo's
+own defaults (``mujoco.MjOption()``: 100 iterations, 50 line-search ones,
+tolerance 1e-8) unless a setting is given. The training solver stops short
+of convergence, and the C engine's unconverged answer is not Warp's: at
+5 / 10 iterations a policy that walks in Warp falls in classic MuJoCo.
+
 Per control step (``LeggedTask.step`` with the classic physics):
   1. the exported network maps the "policy" observation to the command;
   2. the task clips it (a torque action term) and writes it to ``ctrl``;
@@ -25,6 +31,7 @@ import numpy as np
 import torch
 
 from lap_warp.actions import TorqueAction
+from lap_warp.errors import LapWarpError
 from lap_warp.rollout import OBS_GROUP, run_rollout
 
 # Task state views that mirror classic MjData fields of the same meaning.
@@ -32,15 +39,44 @@ _DERIVED = (("xpos_w", "xpos"), ("xquat_w", "xquat"), ("cvel", "cvel"),
             ("sensordata", "sensordata"), ("qfrc_actuator", "qfrc_actuator"))
 
 
-class ClassicPhysics:
-    """Classic MuJoCo in place of a task's Warp physics step (one MjData per world)."""
+def reference_solver(iterations: int | None = None, ls_iterations: int | None = None) -> dict:
+    """The classic engine's solver: MuJoCo's defaults where not given."""
+    default = mujoco.MjOption()
+    solver = {
+        "iterations": default.iterations if iterations is None else iterations,
+        "ls_iterations": default.ls_iterations if ls_iterations is None else ls_iterations,
+        "tolerance": float(default.tolerance),
+    }
+    for name in ("iterations", "ls_iterations"):
+        if solver[name] < 1:
+            raise LapWarpError(f"--mujoco_{name} must be >= 1, got {solver[name]}")
+    return solver
 
-    def __init__(self, task):
+
+def solver_settings(mjm: mujoco.MjModel) -> dict:
+    """The solver options a model runs with, as the summaries report them."""
+    o = mjm.opt
+    return {"iterations": int(o.iterations), "ls_iterations": int(o.ls_iterations), "tolerance": float(o.tolerance),
+            "cone": mujoco.mjtCone(o.cone).name.removeprefix("mjCONE_").lower(), "impratio": float(o.impratio)}
+
+
+class ClassicPhysics:
+    """Classic MuJoCo in place of a task's Warp physics step (one MjData per world),
+    with the solver of ``reference_solver`` (``solver``: its arguments)."""
+
+    def __init__(self, task, solver: dict | None = None):
         self.task = task
         sim = task.sim
+        solver = solver or reference_solver()
         # One model per world: per-world friction (domain randomisation) lives in the model.
         self.models = [copy.deepcopy(sim.mjm) for _ in range(task.num_envs)]
+        for m in self.models:  # the physics options (timestep, cone, impratio) stay the task's
+            m.opt.iterations = solver["iterations"]
+            m.opt.ls_iterations = solver["ls_iterations"]
+            m.opt.tolerance = solver["tolerance"]
         self.datas = [mujoco.MjData(m) for m in self.models]
+        # MuJoCo's warning counters (unstable state, solver trouble...), kept across resets.
+        self._warnings = np.zeros(mujoco.mjtWarning.mjNWARNING.value, dtype=np.int64)
         self.decimation = sim.cfg.decimation
         # The exported network already outputs the command: the task only clips it.
         task.action_term = TorqueAction(task.num_joints)
@@ -74,11 +110,21 @@ class ClassicPhysics:
         friction = sim.geom_friction.cpu().numpy()
         for k in np.flatnonzero(starts):
             m, d = self.models[k], self.datas[k]
-            mujoco.mj_resetData(m, d)
+            self._warnings += self._counts(d)
+            mujoco.mj_resetData(m, d)  # clears its warning counters
             m.geom_friction[:] = friction[k if friction.shape[0] > 1 else 0]
             d.qpos[:] = qpos[k]
             d.qvel[:] = qvel[k]
             mujoco.mj_forward(m, d)
+
+    @staticmethod
+    def _counts(d: mujoco.MjData) -> np.ndarray:
+        return np.array([d.warning[i].number for i in range(mujoco.mjtWarning.mjNWARNING.value)], dtype=np.int64)
+
+    def warnings(self) -> dict[str, int]:
+        """How often each MuJoCo warning was raised in any world, by name (e.g. 'BADQACC')."""
+        counts = self._warnings + sum(self._counts(d) for d in self.datas)
+        return {mujoco.mjtWarning(i).name.removeprefix("mjWARN_"): int(n) for i, n in enumerate(counts) if n}
 
     def _write_back(self, derived_only: bool = False) -> None:
         sim = self.task.sim
@@ -97,10 +143,11 @@ class ClassicPhysics:
                 put(view, field)
 
 
-def run_classic(task, policy_fn, steps: int):
+def run_classic(task, policy_fn, steps: int, solver: dict | None = None):
     """Roll ``task`` out in classic MuJoCo driven by ``policy_fn(obs [B, obs_dim]) -> command``
-    (the exported network); returns the recorder. ``task`` must be on the CPU."""
-    physics = ClassicPhysics(task)
+    (the exported network); returns the recorder and the physics (its solver and
+    warnings). ``task`` must be on the CPU."""
+    physics = ClassicPhysics(task, solver)
     task.reset_all()
 
     def act(obs):
@@ -108,4 +155,4 @@ def run_classic(task, policy_fn, steps: int):
 
     recorder = run_rollout(task, act, steps, refresh=physics.refresh)
     recorder.steps.pop("raw_action", None)  # the exported network's output is the command itself
-    return recorder
+    return recorder, physics

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from typing import Callable
 
@@ -10,7 +11,7 @@ import torch
 import warp as wp
 
 from lap_warp.config import load_yaml, merge, parse_overrides
-from lap_warp.errors import LapWarpError
+from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.registry import get_task, import_user_module, task_names
 from lap_warp.task_cfg import TaskCfg
 
@@ -26,6 +27,28 @@ def default_device() -> str:
         except Exception:
             pass
     return "cpu"
+
+
+def check_device(device: str) -> None:
+    """A device both torch and Warp can use, or a one-line error that says why not."""
+    if device == "cpu":
+        return
+    if device != "cuda" and not (device.startswith("cuda:") and device[5:].isdigit()):
+        raise LapWarpError(f"--device must be 'cpu' or 'cuda:K', got '{device}'")
+    if not torch.cuda.is_available():
+        build = f"CUDA {torch.version.cuda}" if torch.version.cuda else "a CPU-only build"
+        raise LapWarpError(f"--device {device}: torch sees no CUDA GPU here (torch {torch.__version__}, {build}); "
+                           "use --device cpu")
+    index = int(device[5:]) if ":" in device else 0
+    count = torch.cuda.device_count()
+    if index >= count:
+        raise LapWarpError(f"--device {device}: this machine has {count} CUDA GPU(s), cuda:0 to cuda:{count - 1}")
+    try:
+        warp_count = wp.get_cuda_device_count()
+    except Exception as e:
+        raise LapWarpError(f"--device {device}: Warp cannot use CUDA: {e}") from None
+    if index >= warp_count:
+        raise LapWarpError(f"--device {device}: Warp sees {warp_count} CUDA device(s) (driver or CUDA too old?)")
 
 
 def add_task_args(parser: argparse.ArgumentParser, several_sizes: bool = False) -> None:
@@ -56,16 +79,19 @@ def resolve_task_cfg(args) -> tuple[str, type, TaskCfg, str]:
         raise LapWarpError(f"--task is required; registered tasks: {', '.join(task_names())}")
     entry = get_task(args.task)
     cfg = entry.make_cfg()
-    for path in args.config:
-        cfg = merge(cfg, load_yaml(path))
-    cfg = merge(cfg, parse_overrides(args.set))
+    updates = [load_yaml(path) for path in args.config] + [parse_overrides(args.set)]
+    for update in updates:
+        cfg = merge(cfg, update)
     device = args.device or default_device()
-    if device != "cpu" and not device.startswith("cuda"):
-        raise LapWarpError(f"--device must be 'cpu' or 'cuda:K', got '{device}'")
+    check_device(device)
     if args.num_envs is not None:
         cfg.env.num_envs = args.num_envs[0] if isinstance(args.num_envs, list) else args.num_envs
-    elif device == "cpu" and not any(s.startswith("env.num_envs=") for s in args.set):
-        cfg.env.num_envs = min(cfg.env.num_envs, CPU_DEFAULT_ENVS)
+    elif device == "cpu" and cfg.env.num_envs > CPU_DEFAULT_ENVS and not any(
+        "num_envs" in (update.get("env") or {}) for update in updates
+    ):  # only the task's built-in default is capped; a number the user gave stands
+        print(f"[lap-warp] on the CPU: {CPU_DEFAULT_ENVS} worlds, not the task's default {cfg.env.num_envs} "
+              "(--num_envs or env.num_envs sets them)")
+        cfg.env.num_envs = CPU_DEFAULT_ENVS
     if args.seed is not None:
         cfg.env.seed = args.seed
     if cfg.env.num_envs < 1:
@@ -74,9 +100,16 @@ def resolve_task_cfg(args) -> tuple[str, type, TaskCfg, str]:
 
 
 def run_main(main: Callable[[], None]) -> None:
-    """Run a front end: a user error is one line on stderr and exit code 2."""
+    """Run a front end: a user error is one line on stderr and exit code 2; a
+    run stopped by a signal says what it saved and exits with 128 + the signal."""
     try:
         main()
     except LapWarpError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+    except Interrupted as e:
+        print(f"[lap-warp] {e}", file=sys.stderr)
+        raise SystemExit(e.exit_code) from None
+    except KeyboardInterrupt:  # Ctrl-C outside a training loop: nothing to save
+        print("[lap-warp] interrupted", file=sys.stderr)
+        raise SystemExit(128 + signal.SIGINT) from None

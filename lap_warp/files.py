@@ -13,6 +13,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from lap_warp.errors import LapWarpError
+
 
 @contextlib.contextmanager
 def atomic_path(path):
@@ -33,6 +35,24 @@ def atomic_path(path):
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def check_writable(path, what: str) -> None:
+    """Raise unless files can be made at ``path`` (a folder, made later if
+    absent): tried with a temporary file in it, or in its nearest existing
+    parent, removed at once. Permission bits alone do not tell (root ignores
+    them; a read-only mount does not)."""
+    path = Path(path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise LapWarpError(f"{what} {path}: {existing} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as e:
+        raise LapWarpError(f"{what} {path} is not writable: {e.strerror or e} ({existing})") from None
 
 
 def write_json(path, data, indent: int | None = 1) -> None:

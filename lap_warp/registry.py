@@ -54,19 +54,30 @@ def load_builtin_tasks() -> None:
 
 
 def import_user_module(spec: str) -> None:
-    """Import a module that registers tasks: a dotted name or a .py file."""
-    if spec.endswith(".py"):
-        path = Path(spec).resolve()
-        if not path.is_file():
-            raise LapWarpError(f"--import: file not found: {spec}")
-        module_spec = importlib.util.spec_from_file_location(path.stem, path)
-        module = importlib.util.module_from_spec(module_spec)
-        sys.modules[path.stem] = module
-        module_spec.loader.exec_module(module)
-        return
+    """Import a module that registers tasks: a dotted name or a .py file. A
+    syntax error in it is one line (file, line, message); any other error
+    raised by the module's own code keeps its traceback, which points into it."""
     try:
+        if spec.endswith(".py"):
+            path = Path(spec).resolve()
+            if not path.is_file():
+                raise LapWarpError(f"--import: file not found: {spec}")
+            module_spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(module_spec)
+            sys.modules[path.stem] = module
+            try:
+                module_spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[path.stem]
+                raise
+            return
         importlib.import_module(spec)
+    except SyntaxError as e:
+        where = f"{e.filename}:{e.lineno}" + (f":{e.offset}" if e.offset else "")
+        raise LapWarpError(f"--import {spec}: syntax error at {where}: {e.msg}") from None
     except ModuleNotFoundError as e:
+        if spec.endswith(".py"):
+            raise
         raise LapWarpError(f"--import: cannot import module '{spec}': {e}") from None
 
 

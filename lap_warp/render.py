@@ -7,13 +7,19 @@ anything that imports mujoco. Headless Linux:
     CPU-only machine Mesa's EGL with its llvmpipe software rasteriser
     (Debian / Ubuntu packages libegl1, libegl-mesa0, libgl1-mesa-dri);
   * OSMesa (``MUJOCO_GL=osmesa``): software only (package libosmesa6).
-PyOpenGL (a dependency of mujoco) does the binding in both cases.
+PyOpenGL (a dependency of mujoco) does the binding in both cases. Where the
+chosen provider cannot be loaded, ``import mujoco`` itself may fail (some
+PyOpenGL versions raise inside it when no EGL library exists), so the
+provider is tried in a child process first, and where none loads rendering
+is switched off (``MUJOCO_GL=disable``) and everything else still runs.
 """
 
 from __future__ import annotations
 
-import ctypes.util
 import os
+import subprocess
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,17 +27,52 @@ import numpy as np
 from lap_warp.errors import LapWarpError
 
 CAMERA = "track"
-_PACKAGES = "apt install libegl1 libegl-mesa0 libgl1-mesa-dri (EGL) or libosmesa6 (OSMesa)"
+GL_PACKAGES = "apt install libegl1 libegl-mesa0 libgl1-mesa-dri (EGL) or libosmesa6 (OSMesa)"
+_DISABLED = ("disable", "disabled", "off", "false", "0")
+# A context made current: what the offscreen renderer needs first.
+_PROBE = "import mujoco; c = mujoco.GLContext(16, 16); c.make_current(); c.free()"
 
 
-def choose_gl_backend() -> str:
-    """Set ``MUJOCO_GL`` unless the user did: EGL where an EGL library exists
-    (GPU or Mesa), else OSMesa. Returns the choice."""
-    chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if not chosen:
-        chosen = "egl" if ctypes.util.find_library("EGL") or not ctypes.util.find_library("OSMesa") else "osmesa"
-        os.environ["MUJOCO_GL"] = chosen
-    return chosen
+@dataclass(frozen=True)
+class GlChoice:
+    backend: str | None  # the MUJOCO_GL that loads, or None: no rendering
+    reason: str = ""  # why there is none
+
+
+def probe_gl_backend(backend: str, env: dict | None = None, timeout: float = 60.0) -> str:
+    """Why ``MUJOCO_GL=backend`` cannot make an OpenGL context, tried in a child
+    process (``env``: its environment, default this one's); '' if it can."""
+    env = dict(os.environ if env is None else env) | {"MUJOCO_GL": backend}
+    try:
+        r = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return f"MUJOCO_GL={backend}: no OpenGL context within {timeout:.0f} s"
+    if r.returncode == 0:
+        return ""
+    lines = [line.strip() for line in r.stderr.splitlines() if line.strip()]
+    last = lines[-1] if lines else f"exit code {r.returncode}"
+    return f"MUJOCO_GL={backend}: {last}"
+
+
+def choose_gl_backend() -> GlChoice:
+    """Set ``MUJOCO_GL`` before mujoco is imported: the user's choice if it
+    loads, else EGL, else OSMesa; where none loads, ``disable`` (mujoco then
+    imports without OpenGL) and the reason. Once mujoco is imported the choice
+    is made: it is returned untried."""
+    given = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if "mujoco" in sys.modules:
+        return GlChoice(None if given in _DISABLED else given or "default")
+    if given in _DISABLED:
+        return GlChoice(None, f"MUJOCO_GL={given}")
+    reasons = []
+    for backend in [given] if given else ["egl", "osmesa"]:
+        reason = probe_gl_backend(backend)
+        if not reason:
+            os.environ["MUJOCO_GL"] = backend
+            return GlChoice(backend)
+        reasons.append(reason)
+    os.environ["MUJOCO_GL"] = "disable"
+    return GlChoice(None, "; ".join(reasons))
 
 
 def grid_frame(images: list[np.ndarray]) -> np.ndarray:
@@ -64,7 +105,7 @@ def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640
     except Exception as e:  # no GL provider: missing libraries or MUJOCO_GL set too late
         raise LapWarpError(
             f"cannot render (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}): {e}. Headless machines need EGL or "
-            f"OSMesa: {_PACKAGES}, and MUJOCO_GL=egl or osmesa set before Python starts; or pass --no_video"
+            f"OSMesa: {GL_PACKAGES}, and MUJOCO_GL=egl or osmesa set before Python starts; or pass --no_video"
         ) from None
     # macro_block_size 1: any image size, no silent resize
     writer = imageio.get_writer(str(path), format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=1)

@@ -3,6 +3,11 @@ config, atomic checkpoints and resuming."""
 
 from __future__ import annotations
 
+import contextlib
+import datetime
+import io
+import os
+import signal
 from pathlib import Path
 
 import torch
@@ -10,8 +15,9 @@ from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
-from lap_warp.errors import LapWarpError
+from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path
+from lap_warp.stopping import GracefulStop
 from lap_warp.task_cfg import RunnerCfg
 
 
@@ -99,13 +105,19 @@ def atomic_torch_save(obj, path: str | Path) -> None:
 
 
 class EpisodeLogger(Logger):
-    """rsl-rl's logger without a host sync per step.
+    """rsl-rl's logger without a host sync per step, and one line per iteration.
 
     rsl-rl's own logger copies the returns of finished episodes to the host
     at every step; this one sums them on the device and hands rsl-rl the mean
     return and length of the episodes that ended in the iteration, once per
     iteration (so "Mean reward" is that mean, not a mean over the last 100
-    episodes)."""
+    episodes). rsl-rl prints a block of about 30 lines per iteration; unless
+    ``verbose``, this logger prints one line instead (``compact_line``), and
+    TensorBoard gets the same scalars either way. ``on_iteration(it)`` is
+    called after each iteration's log."""
+
+    verbose: bool = False
+    on_iteration = None
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -137,25 +149,98 @@ class EpisodeLogger(Logger):
             for total in (self._ended, self._ended_return, self._ended_length):
                 total.zero_()
 
-    def log(self, *args, **kwargs) -> None:
+    def _extras_mean(self, key: str) -> float | None:
+        values = [torch.as_tensor(e[key], dtype=torch.float32).mean() for e in self.ep_extras if key in e]
+        return float(torch.stack(values).mean()) if values else None
+
+    def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float, **kwargs) -> None:
         if self.writer is not None:
             self.flush_ended()
-        super().log(*args, **kwargs)
+        if self.writer is None or self.verbose:
+            super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
+                        learn_time=learn_time, **kwargs)
+        else:
+            values = {name: self._extras_mean(key) for name, key in COMPACT_TERMS.items()}  # before rsl-rl clears them
+            with contextlib.redirect_stdout(io.StringIO()):
+                super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
+                            learn_time=learn_time, **kwargs)
+            steps = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
+            done_it = it + 1 - start_it
+            eta = self.tot_time / done_it * (total_it - start_it - done_it)
+            print(compact_line(it, total_it, steps / max(collect_time + learn_time, 1e-9), eta, values), flush=True)
+        if self.on_iteration is not None:
+            self.on_iteration(it)
+
+
+# The compact line's values: name -> key of the task's episode log (lap_warp.task).
+COMPACT_TERMS = {"task": "Rollout/task_per_step", "style": "Rollout/style_per_step",
+                 "length": "Episode/length", "falls": "Episode/fall"}
+
+
+def compact_line(it: int, total_it: int, steps_per_s: float, eta_s: float, values: dict) -> str:
+    """``it  12/300 | 2,345 steps/s | ETA 0:04:31 | task 0.512 style 0.301 per step | ep len 87.0 | falls 92 %``:
+    ``it`` is rsl-rl's iteration index (from 0, as in model_<it>.pt), the
+    rewards are the rollout's per-step means, the length and fall share those
+    of the episodes that ended in it ('-' where none did)."""
+    def fmt(value, spec, unit=""):
+        return "-" if value is None else format(value, spec) + unit
+
+    falls = None if values["falls"] is None else 100 * values["falls"]
+    return (f"it {it:>{len(str(total_it))}}/{total_it} | {steps_per_s:,.0f} steps/s | "
+            f"ETA {datetime.timedelta(seconds=int(eta_s))} | task {fmt(values['task'], '.3f')} "
+            f"style {fmt(values['style'], '.3f')} per step | ep len {fmt(values['length'], '.1f')} | "
+            f"falls {fmt(falls, '.0f', ' %')}")
 
 
 class Runner(OnPolicyRunner):
     """rsl-rl's on-policy runner with atomic checkpoints that also name the
-    task, and a logger that keeps the rollout free of host syncs."""
+    task, a logger that keeps the rollout free of host syncs, and a clean
+    stop: with ``stop`` (a ``GracefulStop``) set, a signal ends training
+    after the iteration it arrives in, with a checkpoint of that iteration."""
 
     task_name: str = ""
+    stop: GracefulStop | None = None
 
-    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu"):
+    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
         super().__init__(env, train_cfg, log_dir=log_dir, device=device)
         self.logger = EpisodeLogger(
             log_dir=log_dir, cfg=self.cfg, env_cfg=self.env.cfg, num_envs=self.env.num_envs,
             is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
             gpu_global_rank=self.gpu_global_rank, device=self.device,
         )
+        self.logger.verbose = verbose
+        self.logger.on_iteration = self._after_iteration
+
+    def set_log_dir(self, log_dir: str | Path | None) -> None:
+        """Where the logs and checkpoints go, set once every input is checked."""
+        self.logger.log_dir = None if log_dir is None else str(log_dir)
+
+    def _after_iteration(self, it: int) -> None:
+        if self.stop is not None:
+            signum = self.stop.agreed(self.is_distributed, self.device)
+            if signum:
+                raise _StopNow(signum)
+
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+        try:
+            super().learn(num_learning_iterations, init_at_random_ep_len)
+        except _StopNow as stop:
+            it = self.current_learning_iteration
+            if self.logger.writer is None:  # a rank that does not write
+                raise Interrupted(f"stopped after iteration {it}; rank 0 saves the checkpoint", stop.signum) from None
+            path = os.path.join(self.logger.log_dir, f"model_{it}.pt")
+            self.save(path)
+            self.logger.writer.close()
+            raise Interrupted(f"stopped after iteration {it}; checkpoint {path} "
+                              f"(continue with --resume {os.path.dirname(path)})", stop.signum) from None
+        except KeyboardInterrupt:
+            if self.logger.writer is not None:
+                self.logger.writer.close()
+            saved = sorted(Path(self.logger.log_dir).glob("model_*.pt"), key=checkpoint_iteration) \
+                if self.logger.log_dir else []
+            last = f"the newest checkpoint is {saved[-1]}" if saved else "no checkpoint was saved"
+            raise Interrupted(f"stopped at once in iteration {self.current_learning_iteration + 1}, unsaved; {last}",
+                              signal.SIGINT) from None
 
     def save(self, path: str, infos: dict | None = None) -> None:
         state = self.alg.save()
@@ -166,13 +251,8 @@ class Runner(OnPolicyRunner):
 
     def load_checkpoint(self, path: Path) -> int:
         """Load weights, optimiser and iteration; returns the next iteration."""
-        try:
-            state = torch.load(path, weights_only=False, map_location=self.device)
-        except Exception as e:  # a truncated or foreign file
-            raise LapWarpError(f"cannot read checkpoint {path}: {e}") from None
-        saved_task = (state.get("infos") or {}).get("task")
-        if saved_task and self.task_name and saved_task != self.task_name:
-            raise LapWarpError(f"checkpoint {path} is from task '{saved_task}', not '{self.task_name}'")
+        state = read_checkpoint(path, self.device)
+        check_checkpoint_task(path, self.task_name, state)
         try:
             self.alg.load(state, None, True)
         except RuntimeError as e:
@@ -180,6 +260,31 @@ class Runner(OnPolicyRunner):
         # rsl-rl stores the iteration it saved at; training resumes after it.
         self.current_learning_iteration = int(state["iter"]) + 1
         return self.current_learning_iteration
+
+
+class _StopNow(Exception):
+    """Raised after an iteration's log, when a stop was asked for, to leave rsl-rl's loop."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+
+
+def read_checkpoint(path: Path, device="cpu") -> dict:
+    try:
+        state = torch.load(path, weights_only=False, map_location=device)
+    except Exception as e:  # a truncated or foreign file
+        raise LapWarpError(f"cannot read checkpoint {path}: {e}") from None
+    if not isinstance(state, dict) or "iter" not in state:
+        raise LapWarpError(f"cannot read checkpoint {path}: not an rsl-rl checkpoint")
+    return state
+
+
+def check_checkpoint_task(path: Path, task_name: str, state: dict | None = None) -> None:
+    """Refuse a checkpoint trained on another task (``infos["task"]``), read before any set-up."""
+    state = read_checkpoint(path) if state is None else state
+    saved_task = (state.get("infos") or {}).get("task")
+    if saved_task and task_name and saved_task != task_name:
+        raise LapWarpError(f"checkpoint {path} is from task '{saved_task}', not '{task_name}'")
 
 
 def checkpoint_iteration(path: Path) -> int:

@@ -31,7 +31,7 @@ import torch
 
 from lap_warp.demos import model_checksum
 from lap_warp.errors import LapWarpError
-from lap_warp.files import atomic_path
+from lap_warp.files import atomic_path, check_writable
 from lap_warp.paths import resolve_path
 
 OBS_GROUP = "policy"
@@ -42,15 +42,23 @@ OBS_GROUP = "policy"
 OUTPUT_FILES = ("policy.pt", "policy.onnx", "rollout.npz", "rollout.mp4", "rollout_mujoco.npz", "summary.json")
 
 
-def prepare_out_dir(path, overwrite: bool) -> Path:
-    """Check the output folder before anything is computed; create it if absent.
-    With ``overwrite``, the files of an earlier export are removed first, so
-    none of them is left to pass for this one's (other files are kept)."""
+def check_out_dir(path, overwrite: bool) -> Path:
+    """Check the output folder before anything is computed or written: a
+    folder (or none yet), empty unless ``overwrite``, and writable."""
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise LapWarpError(f"--out {out} is a file, not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise LapWarpError(f"output folder {out} exists and is not empty; pass --overwrite or choose another --out")
+    check_writable(out, "--out")
+    return out
+
+
+def prepare_out_dir(path, overwrite: bool) -> Path:
+    """Create the checked output folder. With ``overwrite``, the files of an
+    earlier export are removed first, so none of them is left to pass for this
+    one's (other files are kept)."""
+    out = check_out_dir(path, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     if overwrite:
         for name in OUTPUT_FILES:

@@ -168,6 +168,10 @@ def test_classic_engine_is_driven_by_the_export(played):
             assert key in s, (engine, key)
         assert 0.0 <= s["task_reward_per_step"] <= 1.0 and 0.0 <= s["style_reward_per_step"] <= 1.0
     assert summary["export_check"]["onnx_max_abs_error"] <= 1e-5
+    # Each engine names its solver: Warp the one set for this run, classic MuJoCo its own converged defaults.
+    assert (summary["warp"]["solver"]["iterations"], summary["warp"]["solver"]["ls_iterations"]) == (10, 20)
+    assert (summary["mujoco"]["solver"]["iterations"], summary["mujoco"]["solver"]["ls_iterations"]) == (100, 50)
+    assert summary["mujoco"]["mujoco_warnings"] == {}  # a stable rollout raises none
     rec = np.load(played / "rollout_mujoco.npz")
     assert rec["qpos"].shape[:2] == (STEPS, 2) and "raw_action" not in rec.files
     net = torch.jit.load(str(played / "policy.pt"))
@@ -216,6 +220,92 @@ def test_output_folder_is_not_overwritten(checkpoint, tmp_path, capsys):
     a_file.write_text("x")
     _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(checkpoint), "--out", str(a_file)], capsys,
            "is a file")
+
+
+def test_arguments_and_out_are_checked_before_the_checkpoint(tmp_path, capsys):
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    missing = str(tmp_path / "nope.pt")
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", missing, "--out", str(a_file)], capsys, "is a file")
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", missing, "--steps", "0"], capsys, "--steps must be")
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", missing, "--mujoco_iterations", "0"], capsys,
+           "--mujoco_iterations must be")
+
+
+@pytest.fixture()
+def read_only_dir(tmp_path):
+    """A folder no file can be made in, even by root: immutable where the file
+    system allows it, else a folder of /sys."""
+    folder = tmp_path / "read_only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if os.geteuid() == 0:
+        made = subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+        if not made:
+            folder.chmod(0o755)
+            folder = Path("/sys/lap_warp_test_out")
+    yield folder
+    subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+    if folder.is_relative_to(tmp_path):
+        folder.chmod(0o755)
+
+
+def test_a_read_only_out_is_one_line(checkpoint, read_only_dir, capsys):
+    for out in (read_only_dir, read_only_dir / "export"):
+        _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(checkpoint), "--out", str(out)], capsys,
+               "is not writable")
+
+
+def test_without_gl_the_video_is_skipped_and_the_rest_written(log_root, tmp_path):
+    out = tmp_path / "out"
+    env = _without_egl(tmp_path) | {"MUJOCO_GL": "egl"}
+    r = subprocess.run([sys.executable, str(ROOT / "play.py"), "--task", TASK, "--device", "cpu", "--checkpoint",
+                        "latest", "--log_root", str(log_root), "--num_envs", "1", "--steps", "4", "--out", str(out)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    skipped = [line for line in r.stdout.splitlines() if "video skipped" in line]
+    assert len(skipped) == 1 and "MUJOCO_GL=egl" in skipped[0] and "libegl1" in skipped[0], r.stdout[-2000:]
+    assert sorted(p.name for p in out.iterdir()) == ["policy.onnx", "policy.pt", "rollout.npz", "summary.json"]
+    assert "MUJOCO_GL=egl" in json.loads((out / "summary.json").read_text())["warp"]["video"]["skipped"]
+
+
+def _without_egl(folder: Path) -> dict:
+    """An environment in which no EGL library can be found or loaded (as on a
+    GPU server without one): a sitecustomize that hides it from ctypes."""
+    site = folder / "no_egl"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(
+        "import ctypes, ctypes.util\n"
+        "_find, _init = ctypes.util.find_library, ctypes.CDLL.__init__\n"
+        "ctypes.util.find_library = lambda name: None if 'EGL' in name else _find(name)\n"
+        "def _cdll(self, name, *args, **kwargs):\n"
+        "    if name and 'EGL' in str(name):\n"
+        "        raise OSError(f'{name}: cannot open shared object file')\n"
+        "    _init(self, name, *args, **kwargs)\n"
+        "ctypes.CDLL.__init__ = _cdll\n"
+    )
+    return os.environ | {"PYTHONPATH": os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))}
+
+
+def test_gl_probe_names_why_a_backend_cannot_load(tmp_path):
+    from lap_warp.render import probe_gl_backend
+
+    assert probe_gl_backend("egl") == ""  # this machine renders (the video test above)
+    no_egl = probe_gl_backend("egl", _without_egl(tmp_path))
+    assert no_egl.startswith("MUJOCO_GL=egl: ") and "EGL" in no_egl[len("MUJOCO_GL=egl: "):]
+    assert "invalid value" in probe_gl_backend("bogus")  # this one fails inside `import mujoco`
+
+
+@pytest.mark.parametrize("backend", ["egl", "bogus"])
+def test_an_unloadable_backend_is_switched_off_before_mujoco_is_imported(backend, tmp_path):
+    code = ("from lap_warp.render import choose_gl_backend\n"
+            "choice = choose_gl_backend()\n"
+            "import os, mujoco\n"
+            "print(choice.backend, os.environ['MUJOCO_GL'], '|', choice.reason)\n")
+    env = _without_egl(tmp_path) | {"MUJOCO_GL": backend}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.startswith(f"None disable | MUJOCO_GL={backend}: "), r.stdout
 
 
 def test_grid_frame():

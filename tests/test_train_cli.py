@@ -1,10 +1,14 @@
 """train.py end to end on the CPU: runs, checkpoints, resumes, rejects bad input."""
 
+import argparse
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 FAST = ["--device", "cpu", "--num_envs", "4", "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
@@ -26,12 +30,14 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert ckpt.is_file()
     state = torch.load(ckpt, weights_only=False)
     assert state["iter"] == 1 and state["infos"]["task"] == "a1_flat"
-    assert "Learning iteration 1/2" in first.stdout
+    # One line per iteration, not rsl-rl's block
+    assert [line[:8] for line in first.stdout.splitlines() if line.startswith("it ")] == ["it 0/2 |", "it 1/2 |"]
+    assert "Learning iteration" not in first.stdout
 
     resumed = train("--task", "a1_flat", "--max_iterations", "2", "--resume", "latest", *FAST, log_root=tmp_path)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "resumed from" in resumed.stdout and "at iteration 2" in resumed.stdout
-    assert "Learning iteration 3/4" in resumed.stdout
+    assert "it 3/4 | " in resumed.stdout
     assert (run_dir / "model_3.pt").is_file()
     assert not list(run_dir.glob("*.tmp*"))
 
@@ -76,9 +82,11 @@ def test_user_module_registers_a_task(tmp_path):
         "    return c\n"
         "register_task('a1_still', A1Still, cfg)\n"
     )
-    r = train("--import", str(module), "--task", "a1_still", "--max_iterations", "1", *FAST, log_root=tmp_path)
+    r = train("--import", str(module), "--task", "a1_still", "--max_iterations", "1", "--verbose", *FAST,
+              log_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "still" in r.stdout
+    assert "Learning iteration 0/1" in r.stdout and "Mean episode length" in r.stdout  # rsl-rl's block
 
 
 def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):
@@ -92,3 +100,126 @@ def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):
     assert len(set(dirs)) == 16 and all(d.is_dir() for d in dirs)
     assert sorted(d.name for d in dirs)[:2] == ["2026-12-15_15-35-40_s0", "2026-12-15_15-35-40_s0_10"]
     assert new_run_dir(tmp_path / "a1_flat", "other").name == "other"
+
+
+def _train_module():
+    spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _one_line_error(argv, capsys) -> str:
+    """train.main(argv) through the front end: exit code 2 and one line on stderr."""
+    from lap_warp.cli import run_main
+
+    train_main = _train_module().main
+    with pytest.raises(SystemExit) as e:
+        run_main(lambda: train_main(argv))
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2, err
+    assert err.startswith("error: ") and len(err.splitlines()) == 1, err
+    return err
+
+
+def _tree(folder: Path) -> dict:
+    """Every file under ``folder`` with its bytes and modification time."""
+    return {p.relative_to(folder): (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def latent_run(tmp_path_factory):
+    """A finished a1_flat_latent run of one iteration, small networks."""
+    root = tmp_path_factory.mktemp("latent_logs")
+    r = train("--task", "a1_flat_latent", "--max_iterations", "1", *FAST, log_root=root)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return root, next((root / "a1_flat_latent").iterdir())
+
+
+def test_a_refused_resume_writes_nothing(latent_run, tmp_path):
+    root, run_dir = latent_run
+    before = _tree(root)
+    # Another task's checkpoint, with another action term: refused, and its run untouched.
+    r = train("--task", "a1_flat", "--resume", str(run_dir / "model_0.pt"), *FAST[:4], log_root=root)
+    assert r.returncode == 2 and "is from task 'a1_flat_latent', not 'a1_flat'" in r.stderr, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr
+    # Its own task, but networks of another size: refused when the weights do not fit.
+    r = train("--task", "a1_flat_latent", "--resume", str(run_dir), *FAST[:5], "runner.hidden_dims=[16, 16]",
+              log_root=root)
+    assert r.returncode == 2 and "does not fit this task's networks" in r.stderr, r.stderr[-2000:]
+    assert _tree(root) == before  # no config.yaml rewritten, no folder made (not logs/a1_flat either)
+    saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert saved["task"] == "a1_flat_latent" and saved["runner"]["hidden_dims"] == [32, 32]
+
+
+def test_failed_starts_leave_no_run_folder(tmp_path, capsys):
+    # A bad reward name is found when the task is built, after the overrides are read.
+    _one_line_error(["--task", "a1_flat", *FAST, "rewards.speedy=1.0", "--log_root", str(tmp_path)], capsys)
+    _one_line_error(["--task", "a1_flat", *FAST, "--resume", "latest", "--log_root", str(tmp_path)], capsys)
+    _one_line_error(["--task", "a1_flat", *FAST, "--max_iterations", "0", "--log_root", str(tmp_path)], capsys)
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_unwritable_log_root_is_refused_before_set_up(tmp_path, capsys):
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    err = _one_line_error(["--task", "a1_flat", *FAST, "--log_root", str(a_file / "logs")], capsys)
+    assert "--log_root" in err and "not a folder" in err
+    assert a_file.read_text() == "x"
+
+
+def test_a_gpu_that_is_not_there_is_one_line(monkeypatch, capsys, tmp_path):
+    import lap_warp.cli as cli
+
+    monkeypatch.setattr(cli.torch.cuda, "is_available", lambda: False)
+    err = _one_line_error(["--task", "a1_flat", "--device", "cuda:0", "--log_root", str(tmp_path)], capsys)
+    assert "--device cuda:0: torch sees no CUDA GPU" in err and "--device cpu" in err
+    monkeypatch.setattr(cli.torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(cli.torch.cuda, "device_count", lambda: 2)
+    err = _one_line_error(["--task", "a1_flat", "--device", "cuda:2", "--log_root", str(tmp_path)], capsys)
+    assert "2 CUDA GPU(s), cuda:0 to cuda:1" in err
+    assert "must be 'cpu' or 'cuda:K'" in _one_line_error(["--task", "a1_flat", "--device", "gpu0"], capsys)
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_syntax_error_in_an_imported_file_is_one_line(tmp_path, capsys):
+    module = tmp_path / "broken_tasks.py"
+    module.write_text("from lap_warp.registry import register_task\n\ndef cfg(:\n    pass\n")
+    err = _one_line_error(["--import", str(module), "--task", "a1_flat"], capsys)
+    assert f"{module}:3" in err and "syntax error" in err
+    assert "broken_tasks" not in sys.modules
+
+
+def _resolve(argv):
+    from lap_warp.cli import add_task_args, resolve_task_cfg
+
+    parser = argparse.ArgumentParser()
+    add_task_args(parser)
+    return resolve_task_cfg(parser.parse_args(argv))[2]
+
+
+def test_the_cpu_cap_applies_to_the_built_in_default_only(tmp_path, capsys):
+    from lap_warp.cli import CPU_DEFAULT_ENVS
+    from lap_warp.registry import get_task
+
+    default = get_task("a1_flat").make_cfg().env.num_envs
+    assert default > CPU_DEFAULT_ENVS
+    assert _resolve(["--task", "a1_flat", "--device", "cpu"]).env.num_envs == CPU_DEFAULT_ENVS
+    out = capsys.readouterr().out
+    assert f"{CPU_DEFAULT_ENVS} worlds, not the task's default {default}" in out
+    overrides = tmp_path / "big.yaml"
+    overrides.write_text("env:\n  num_envs: 64\n")
+    assert _resolve(["--task", "a1_flat", "--device", "cpu", "--config", str(overrides)]).env.num_envs == 64
+    assert _resolve(["--task", "a1_flat", "--device", "cpu", "--set", "env.num_envs=48"]).env.num_envs == 48
+    assert _resolve(["--task", "a1_flat", "--device", "cpu", "--num_envs", "40"]).env.num_envs == 40
+    assert "worlds, not the task's default" not in capsys.readouterr().out
+
+
+def test_compact_line():
+    from lap_warp.rl import compact_line
+
+    values = {"task": 0.5123, "style": 0.30149, "length": 87.04, "falls": 0.92}
+    assert compact_line(12, 300, 2345.4, 271.9, values) == (
+        "it  12/300 | 2,345 steps/s | ETA 0:04:31 | task 0.512 style 0.301 per step | ep len 87.0 | falls 92 %")
+    none = dict.fromkeys(values)
+    assert compact_line(0, 5, 10.0, 0.0, none).endswith("task - style - per step | ep len - | falls -")

@@ -1,0 +1,125 @@
+"""Stopping training: SIGINT / SIGTERM save a checkpoint that resumes; SIGKILL
+leaves only files that load (checkpoints and config.yaml are atomic)."""
+
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+FAST = ["--task", "a1_flat", "--device", "cpu", "--num_envs", "4",
+        "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
+
+
+def start(log_root: Path, *args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-u", str(ROOT / "train.py"), *FAST, *args, "--log_root", str(log_root)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+
+
+def wait_for_line(proc: subprocess.Popen, prefix: str, timeout: float = 300) -> list[str]:
+    """stdout's lines up to the first that starts with ``prefix``."""
+    lines, deadline = [], time.time() + timeout
+    while time.time() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if line.startswith(prefix):
+            return lines
+    proc.kill()
+    raise AssertionError(f"no line starting with {prefix!r}; stdout: {''.join(lines)[-2000:]}; "
+                         f"stderr: {proc.stderr.read()[-2000:]}")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_saves_a_checkpoint_that_resumes(signum, tmp_path):
+    proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.save_interval=1000")
+    wait_for_line(proc, "it    2/1000")
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 128 + signum, err[-2000:]
+    run_dir = next((tmp_path / "a1_flat").iterdir())
+    saved = sorted(run_dir.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    assert [p.name for p in saved][0] == "model_0.pt" and len(saved) == 2  # the first save, and the stop's
+    stopped_at = int(saved[-1].stem.split("_")[1])
+    assert stopped_at >= 2 and f"checkpoint {saved[-1]}" in err and "Traceback" not in err
+    assert torch.load(saved[-1], weights_only=False)["iter"] == stopped_at
+    assert not list(run_dir.glob(".*tmp*"))
+    if signum != signal.SIGTERM:
+        return
+    resumed = subprocess.run([sys.executable, str(ROOT / "train.py"), *FAST, "--max_iterations", "1",
+                              "--resume", "latest", "--log_root", str(tmp_path)],
+                             capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert f"resumed from {saved[-1]} at iteration {stopped_at + 1}" in resumed.stdout
+    assert (run_dir / f"model_{stopped_at + 1}.pt").is_file()
+
+
+def tensorboard_records(path: Path) -> tuple[int, bool]:
+    """(complete records, whether a truncated one ends the file) of a TFRecord file:
+    each record is a length (8 bytes), its CRC (4), the data and its CRC (4);
+    every complete record must hold an Event."""
+    from tensorboard.compat.proto.event_pb2 import Event
+
+    data, at, complete = path.read_bytes(), 0, 0
+    while at < len(data):
+        if at + 12 > len(data):
+            return complete, True
+        (length,) = struct.unpack("<Q", data[at : at + 8])
+        if at + 12 + length + 4 > len(data):
+            return complete, True
+        Event.FromString(data[at + 12 : at + 12 + length])
+        at += 12 + length + 4
+        complete += 1
+    return complete, False
+
+
+def test_sigkill_at_random_points_leaves_files_that_load(tmp_path):
+    rng = random.Random()
+    seed = rng.randrange(10**6)
+    rng.seed(seed)
+    delays, records = [], 0
+    for _ in range(3):
+        resume = ["--resume", "latest"] if list(tmp_path.glob("a1_flat/*/model_*.pt")) else []
+        proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.save_interval=1", *resume)
+        wait_for_line(proc, "[lap-warp] run folder")
+        delays.append(rng.uniform(0.0, 4.0))  # into training: a checkpoint is written every iteration
+        time.sleep(delays[-1])
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=60)
+        where = f"(random seed {seed}, delays {delays})"
+        for config in tmp_path.glob("a1_flat/*/config.yaml"):
+            assert yaml.safe_load(config.read_text())["task"] == "a1_flat", where
+        for ckpt in tmp_path.glob("a1_flat/*/model_*.pt"):
+            state = torch.load(ckpt, weights_only=False)
+            assert state["iter"] == int(ckpt.stem.split("_")[1]) and "actor_state_dict" in state, where
+        for events in tmp_path.glob("a1_flat/*/events.out.tfevents.*"):
+            records += tensorboard_records(events)[0]  # raises on a damaged record; a cut last one is allowed
+    assert list(tmp_path.glob("a1_flat/*/model_*.pt")) and records > 0
+    # What is left resumes.
+    resumed = subprocess.run([sys.executable, str(ROOT / "train.py"), *FAST, "--max_iterations", "1",
+                              "--resume", "latest", "--log_root", str(tmp_path)],
+                             capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+
+
+def test_a_second_ctrl_c_stops_at_once(tmp_path):
+    # Long iterations, so that the second Ctrl-C comes inside the one the first is waiting for.
+    proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.num_steps_per_env=400")
+    wait_for_line(proc, "it    0/1000")
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err[-2000:]
+    run_dir = next((tmp_path / "a1_flat").iterdir())
+    assert "stopped at once in iteration 1, unsaved" in err and f"the newest checkpoint is {run_dir / 'model_0.pt'}" in err
+    assert [p.name for p in run_dir.glob("model_*.pt")] == ["model_0.pt"] and "Traceback" not in err
