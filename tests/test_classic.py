@@ -32,7 +32,8 @@ def test_a_stated_solver_is_the_one_run(classic_task):
         reference_solver(iterations=0)
 
 
-def test_warnings_are_counted_across_resets(classic_task):
+def test_warnings_are_counted_across_resets(classic_task, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warnings to MUJOCO_LOG.TXT in the working folder
     classic_task.reset_all()
     physics = ClassicPhysics(classic_task)
     assert physics.warnings() == {}
