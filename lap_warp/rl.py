@@ -239,8 +239,7 @@ class Runner(OnPolicyRunner):
             saved = sorted(Path(self.logger.log_dir).glob("model_*.pt"), key=checkpoint_iteration) \
                 if self.logger.log_dir else []
             last = f"the newest checkpoint is {saved[-1]}" if saved else "no checkpoint was saved"
-            raise Interrupted(f"stopped at once in iteration {self.current_learning_iteration + 1}, unsaved; {last}",
-                              signal.SIGINT) from None
+            raise Interrupted(f"stopped at once, the iteration unsaved; {last}", signal.SIGINT) from None
 
     def save(self, path: str, infos: dict | None = None) -> None:
         state = self.alg.save()

@@ -121,5 +121,36 @@ def test_a_second_ctrl_c_stops_at_once(tmp_path):
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err[-2000:]
     run_dir = next((tmp_path / "a1_flat").iterdir())
-    assert "stopped at once in iteration 1, unsaved" in err and f"the newest checkpoint is {run_dir / 'model_0.pt'}" in err
+    assert "stopped at once, the iteration unsaved" in err and f"the newest checkpoint is {run_dir / 'model_0.pt'}" in err
     assert [p.name for p in run_dir.glob("model_*.pt")] == ["model_0.pt"] and "Traceback" not in err
+
+
+AGREE = """
+import os, signal, sys
+import torch.distributed as dist
+from lap_warp.stopping import GracefulStop
+dist.init_process_group("gloo", rank=int(os.environ["RANK"]), world_size=2)
+stop = GracefulStop()
+answers = []
+for step in range(3):
+    if step == 1 and os.environ["RANK"] == "1":
+        stop.signum = signal.SIGTERM  # only rank 1 got the signal, in the second iteration
+    answers.append(stop.agreed(distributed=True))
+print(answers)
+dist.destroy_process_group()
+"""
+
+
+def test_ranks_agree_on_the_iteration_to_stop_at(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = os.environ | {"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port), "WORLD_SIZE": "2"}
+    procs = [subprocess.Popen([sys.executable, "-c", AGREE], env=env | {"RANK": str(r)}, cwd=ROOT, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for r in range(2)]
+    results = [p.communicate(timeout=120) for p in procs]
+    for p, (out, err) in zip(procs, results):
+        assert p.returncode == 0, err[-2000:]
+        assert out.strip() == "[0, 15, 15]"  # rank 0 stops at the same iteration as rank 1
