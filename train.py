@@ -16,6 +16,7 @@ the run after its iteration, with a checkpoint, and exits non-zero.
 from __future__ import annotations
 
 import argparse
+import shutil
 import time
 from datetime import datetime
 from pathlib import Path
@@ -48,6 +49,12 @@ def parse_args(argv=None):
 def write_config(path: Path, task_name: str, device: str, cfg) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(yaml.safe_dump({"task": task_name, "device": device} | to_dict(cfg), sort_keys=False))
+
+
+def remove_run_dir(runner, log_dir: Path) -> None:
+    if runner.logger.writer is not None:
+        runner.logger.writer.close()
+    shutil.rmtree(log_dir, ignore_errors=True)
 
 
 def main(argv=None) -> Path:
@@ -96,8 +103,13 @@ def main(argv=None) -> Path:
             write_config(log_dir / "config.yaml", task_name, device, cfg)
             runner.set_log_dir(log_dir)
         print(f"[lap-warp] run folder {log_dir}", flush=True)
-        runner.learn(cfg.runner.max_iterations,
-                     init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
+        try:
+            runner.learn(cfg.runner.max_iterations,
+                         init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
+        except BaseException:
+            if ranks.is_main and checkpoint is None and not any(log_dir.glob("model_*.pt")):
+                remove_run_dir(runner, log_dir)  # a run that failed before its first checkpoint leaves no folder
+            raise
     task.sim.check_capacity()
     writer = getattr(runner.logger, "writer", None)
     if writer is not None:

@@ -160,6 +160,15 @@ def test_failed_starts_leave_no_run_folder(tmp_path, capsys):
     assert not any(tmp_path.iterdir())
 
 
+def test_a_run_that_fails_before_its_first_checkpoint_leaves_no_folder(tmp_path):
+    # A contact pool of one contact a world overflows at the first step, found by the first capacity check.
+    r = train("--task", "a1_flat", "--max_iterations", "3", *FAST, "sim.nconmax=1", "env.capacity_check_interval=1",
+              log_root=tmp_path)
+    assert r.returncode == 2 and "simulation capacity exceeded" in r.stderr, r.stderr[-2000:]
+    assert "[lap-warp] run folder" in r.stdout  # it had started training
+    assert not any((tmp_path / "a1_flat").iterdir())
+
+
 def test_an_unwritable_log_root_is_refused_before_set_up(tmp_path, capsys):
     a_file = tmp_path / "file"
     a_file.write_text("x")
