@@ -1,0 +1,56 @@
+"""The golden steps: what the A1 tasks do, recorded before a refactor and
+reproduced after it bit for bit (tests/test_golden.py).
+
+40 control steps of each task, 8 worlds on the CPU, the task's seed, and
+fixed random actions in [-1, 1] (strong enough that worlds fall and reset
+inside the 40 steps, so the resets and their random draws are covered).
+Recorded per step: the policy and critic observations, each reward term, the
+reward, the dones and time-outs, and the ctrl written to the simulation.
+
+    python -m tests.golden_steps        # rewrites tests/data/golden_steps.npz
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+TASKS = ("a1_flat", "a1_flat_latent_style")
+NUM_ENVS, STEPS, ACTION_SEED = 8, 40, 1234
+GOLDEN = Path(__file__).resolve().parent / "data" / "golden_steps.npz"
+
+
+def record(name: str) -> dict[str, np.ndarray]:
+    from tests.conftest import make_task
+
+    task = make_task(name, num_envs=NUM_ENVS)
+    actions = torch.rand((STEPS, NUM_ENVS, task.num_actions), generator=torch.Generator().manual_seed(ACTION_SEED))
+    actions = actions * 2.0 - 1.0
+    obs = task.get_observations()
+    steps: dict[str, list] = {"policy": [obs["policy"]], "critic": [obs["critic"]]}
+    with torch.no_grad():
+        for t in range(STEPS):
+            obs, reward, done, extras = task.step(actions[t])
+            values = {"policy": obs["policy"], "critic": obs["critic"], "reward": reward, "done": done,
+                      "time_out": extras["time_outs"], "ctrl": task.sim.ctrl}
+            values |= {f"reward_{k}": v for k, v in task.rewards.last_values.items()}
+            for key, value in values.items():
+                steps.setdefault(key, []).append(value.detach().clone())
+    return {f"{name}/{key}": torch.stack(v).cpu().numpy() for key, v in steps.items()}
+
+
+def record_all() -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for name in TASKS:
+        out |= record(name)
+    return out
+
+
+if __name__ == "__main__":
+    from lap_warp.files import atomic_path
+
+    with atomic_path(GOLDEN) as tmp:
+        np.savez_compressed(tmp, **record_all())
+    print(f"wrote {GOLDEN}")
