@@ -60,4 +60,4 @@ def load_reference(path, task) -> Reference:
     sizes, rate)."""
     mjm = task.sim.mjm
     demo = load_demo(path, joint_names=task.cfg.robot.joint_names, nq=mjm.nq, nv=mjm.nv)
-    return Reference(demo, task.control_dt, task.root_qpos, task.device)
+    return Reference(demo, task.control_dt, task.robot.base.qpos_adr, task.device)

@@ -110,7 +110,7 @@ class Sim:
     Attributes (torch views of the Warp data, shapes with N = num_worlds):
       qpos [N, nq], qvel [N, nv], ctrl [N, nu], act [N, na], qacc_warmstart [N, nv],
       xpos_w [N, nbody, 3], xquat_w [N, nbody, 4] (w, x, y, z),
-      cvel [N, nbody, 6] (com-based, rot:lin), sensordata [N, nsensordata],
+      cvel [N, nbody, 6] (com-based, rot:lin), subtree_com [N, nbody, 3], sensordata [N, nsensordata],
       qfrc_actuator [N, nv], time [N].
     """
 
@@ -189,6 +189,7 @@ class Sim:
         self.xpos_w = t(d.xpos)
         self.xquat_w = t(d.xquat)
         self.cvel = t(d.cvel)
+        self.subtree_com = t(d.subtree_com)
         self.sensordata = t(d.sensordata)
         self.qfrc_actuator = t(d.qfrc_actuator)
         self.time = t(d.time)
@@ -248,6 +249,15 @@ class Sim:
         """Recompute body poses from qpos (all worlds): no collision, no solver."""
         with wp.ScopedDevice(self.wp_device):
             mjw.fwd_kinematics(self.model, self.data)
+
+    def refresh_bodies(self) -> None:
+        """Recompute body poses and velocities (xpos, xquat, subtree_com, cvel)
+        from qpos / qvel (all worlds): after a step they hold the state the last
+        sub-step started from. No collision, no solver."""
+        with wp.ScopedDevice(self.wp_device):
+            mjw.kinematics(self.model, self.data)
+            mjw.com_pos(self.model, self.data)
+            mjw.com_vel(self.model, self.data)
 
     def reset(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         """Set the worlds where ``mask`` [N] is true to (qpos [N, nq], qvel [N, nv]).

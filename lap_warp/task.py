@@ -26,6 +26,7 @@ from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy, rpy_to_quat, wrap_to_pi
 from lap_warp.paths import resolve_path
 from lap_warp.rewards import RewardManager, reward_term
+from lap_warp.robot import Robot
 from lap_warp.sim import Sim
 from lap_warp.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
@@ -86,32 +87,18 @@ class LeggedTask:
 
     # ----------------------------------------------------------------- set-up
     def _setup_robot(self) -> None:
-        rc, sim, mjm = self.cfg.robot, self.sim, self.sim.mjm
-        if not rc.joint_names:
-            raise LapWarpError("robot.joint_names is empty: the task must name its actuated joints")
-        self.num_joints = len(rc.joint_names)
+        rc, mjm = self.cfg.robot, self.sim.mjm
+        self.robot = Robot(self.sim, rc)
+        self.robots = {rc.name: self.robot}  # one robot: the task's terms read it by name
+        self.num_joints = self.robot.num_joints
         if mjm.nu != self.num_joints:
             raise LapWarpError(f"model has {mjm.nu} actuators but robot.joint_names lists {self.num_joints} joints")
         actuated = [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, int(mjm.actuator_trnid[i, 0])) for i in range(mjm.nu)]
         if tuple(actuated) != tuple(rc.joint_names):
             raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {list(rc.joint_names)}")
-        self.trunk_id = sim.body_id(rc.trunk_body)
-        jnt = int(mjm.body_jntadr[self.trunk_id])
-        if jnt < 0 or mjm.jnt_type[jnt] != mujoco.mjtJoint.mjJNT_FREE:
+        if self.robot.base.kind != "free":
             raise LapWarpError(f"body '{rc.trunk_body}' has no free joint: the task needs a floating base")
-        self.root_qpos = int(mjm.jnt_qposadr[jnt])
-        self.root_dof = int(mjm.jnt_dofadr[jnt])
-        dev = self.device
-        self.joint_qpos_ids = torch.tensor(sim.joint_qpos_ids(rc.joint_names), device=dev)
-        self.joint_dof_ids = torch.tensor(sim.joint_dof_ids(rc.joint_names), device=dev)
-        touch = [sim.sensor_slice(s).start for s in rc.foot_touch_sensors]
-        self.touch_ids = torch.tensor(touch, dtype=torch.long, device=dev)
-        if len(rc.standing_joint_pos) != self.num_joints:
-            raise LapWarpError(f"robot.standing_joint_pos needs {self.num_joints} values, got {len(rc.standing_joint_pos)}")
-        self.standing_joint_pos = torch.tensor(rc.standing_joint_pos, device=dev)
-        self.robot_weight = float(mjm.body_subtreemass[self.trunk_id]) * 9.81
-        self.foot_geom_ids = [g for g in range(mjm.ngeom) if mjm.geom_condim[g] == 6 and mjm.geom_bodyid[g] != 0]
-        self._base_friction = torch.tensor(mjm.geom_friction[:, 0], device=dev)
+        self._base_friction = torch.tensor(mjm.geom_friction[:, 0], device=self.device)
 
     def _setup_reference(self) -> None:
         """The demonstration that drives the phase, the style reward and demo resets."""
@@ -128,31 +115,31 @@ class LeggedTask:
     # ------------------------------------------------------------------ state
     @property
     def base_pos_w(self) -> torch.Tensor:  # [N, 3]
-        return self.sim.qpos[:, self.root_qpos : self.root_qpos + 3]
+        return self.robot.base.pos_w
 
     @property
     def base_quat_w(self) -> torch.Tensor:  # [N, 4] (w, x, y, z)
-        return self.sim.qpos[:, self.root_qpos + 3 : self.root_qpos + 7]
+        return self.robot.base.quat_w
 
     @property
-    def base_lin_vel_w(self) -> torch.Tensor:  # [N, 3]; a free joint's linear velocity is in the world frame
-        return self.sim.qvel[:, self.root_dof : self.root_dof + 3]
+    def base_lin_vel_w(self) -> torch.Tensor:  # [N, 3]
+        return self.robot.base.lin_vel_w
 
     @property
-    def base_ang_vel_b(self) -> torch.Tensor:  # [N, 3]; a free joint's angular velocity is in the body frame
-        return self.sim.qvel[:, self.root_dof + 3 : self.root_dof + 6]
+    def base_ang_vel_b(self) -> torch.Tensor:  # [N, 3]
+        return self.robot.base.ang_vel_b
 
     @property
     def joint_pos(self) -> torch.Tensor:  # [N, J]
-        return self.sim.qpos[:, self.joint_qpos_ids]
+        return self.robot.joint_pos
 
     @property
     def joint_vel(self) -> torch.Tensor:  # [N, J]
-        return self.sim.qvel[:, self.joint_dof_ids]
+        return self.robot.joint_vel
 
     @property
     def foot_forces(self) -> torch.Tensor:  # [N, feet]: normal contact force of each foot (N)
-        return self.sim.sensordata[:, self.touch_ids]
+        return self.robot.foot_forces
 
     def _read_state(self) -> None:
         """Quantities several terms share, computed once per step."""
@@ -211,7 +198,7 @@ class LeggedTask:
         parts = [
             self.base_pos_w[:, 2:3],
             self.base_quat_w,
-            self.joint_pos - self.standing_joint_pos,
+            self.joint_pos - self.robot.standing_joint_pos,
             self.sim.qvel,
             self.command_vel_w,
         ]
@@ -219,8 +206,8 @@ class LeggedTask:
             parts.append(self.phase_features())
         policy = torch.cat(parts, dim=-1)
         critic = policy
-        if self.cfg.observations.foot_contacts_in_critic and self.touch_ids.numel():
-            forces = self.foot_forces / self.robot_weight
+        if self.cfg.observations.foot_contacts_in_critic and self.robot.touch_ids.numel():
+            forces = self.foot_forces / self.robot.weight
             if self.cfg.sim.reset_refresh != "full":
                 # A world that starts its episode now gets its contact forces from its first
                 # physics step; until then they are the last episode's: read as none.
@@ -253,18 +240,18 @@ class LeggedTask:
     def sample_start_states(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Candidate start states for every world: (qpos, qvel, phase). The
         reset keeps them only where a world is reset (no host sync)."""
-        n, ic = self.num_envs, self.cfg.init_state
+        n, ic, robot = self.num_envs, self.cfg.init_state, self.robot
         qpos = self.sim.default_qpos.expand(n, -1).clone()
         qvel = self.sim.default_qvel.expand(n, -1).clone()
-        r = self.root_qpos
+        r = robot.base.qpos_adr
         qpos[:, r + 2] = self.cfg.robot.standing_height + self._uniform(n, ic.height_noise)
         rpy = torch.stack((self._uniform(n, ic.rpy_noise), self._uniform(n, ic.rpy_noise), self._uniform(n, ic.yaw_range)), -1)
         qpos[:, r + 3 : r + 7] = rpy_to_quat(rpy)
-        qpos[:, self.joint_qpos_ids] = self.standing_joint_pos + self._uniform((n, self.num_joints), ic.joint_pos_noise)
-        d = self.root_dof
+        qpos[:, robot.joint_qpos_ids] = robot.standing_joint_pos + self._uniform((n, self.num_joints), ic.joint_pos_noise)
+        d = robot.base.dof_adr
         qvel[:, d : d + 3] = self._uniform((n, 3), ic.lin_vel_noise)
         qvel[:, d + 3 : d + 6] = self._uniform((n, 3), ic.ang_vel_noise)
-        qvel[:, self.joint_dof_ids] = self._uniform((n, self.num_joints), ic.joint_vel_noise)
+        qvel[:, robot.joint_dof_ids] = self._uniform((n, self.num_joints), ic.joint_vel_noise)
         phase = torch.zeros(n, dtype=torch.long, device=self.device)
         if self.demo is not None:
             phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)
@@ -280,11 +267,13 @@ class LeggedTask:
         qpos, qvel, phase = self.sample_start_states()
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up
         # in one place, unless the state is not finite.
-        here = self.sim.qpos[:, self.root_qpos : self.root_qpos + 2]
-        qpos[:, self.root_qpos : self.root_qpos + 2] = torch.where(torch.isfinite(here), here, 0.0)
+        here = self.base_pos_w[:, :2]
+        r = self.robot.base.qpos_adr
+        qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
         rz = self.cfg.randomization
         if rz.push_vel > 0:
-            qvel[:, self.root_dof : self.root_dof + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
+            d = self.robot.base.dof_adr
+            qvel[:, d : d + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
         self.sim.reset(mask, qpos, qvel)
         self.episode_length_buf.masked_fill_(mask, 0)
         self.episode_steps.masked_fill_(mask, 0)
@@ -306,7 +295,8 @@ class LeggedTask:
         lo, hi = self.cfg.randomization.friction_range
         scale = lo + (hi - lo) * torch.rand(self.num_envs, generator=self.generator, device=self.device)
         self._friction_scale = torch.where(mask, scale, self._friction_scale)
-        self.sim.set_geom_friction(self.foot_geom_ids, self._base_friction[self.foot_geom_ids] * self._friction_scale[:, None])
+        feet = self.robot.foot_geom_ids
+        self.sim.set_geom_friction(feet, self._base_friction[feet] * self._friction_scale[:, None])
 
     # ---------------------------------------------------------------- logging
     def _record_episodes(self, done: torch.Tensor) -> None:

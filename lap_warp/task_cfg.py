@@ -24,12 +24,15 @@ class EnvCfg:
 
 @dataclass
 class RobotCfg:
-    """Which model and which of its parts the task uses (names, not indices)."""
+    """Which model and which of its parts the task uses (names, not indices,
+    without the prefix a scene gives them)."""
 
+    name: str = "robot"  # the task's key for it (task.robots[name])
     model: str = ""  # MJCF path, relative to the project root or absolute
     joint_names: tuple[str, ...] = ()  # actuated joints, in actuator order
     trunk_body: str = "trunk"
     foot_touch_sensors: tuple[str, ...] = ()
+    foot_geoms: tuple[str, ...] = ()  # the geoms whose friction is randomised
     standing_joint_pos: tuple[float, ...] = ()
     standing_height: float = 0.3
 

@@ -50,10 +50,12 @@ class A1Flat(LeggedTask):
 
 def a1_robot_cfg() -> RobotCfg:
     return RobotCfg(
+        name="a1",
         model="robots/a1/a1.xml",
         joint_names=a1.JOINT_NAMES,
         trunk_body=a1.TRUNK_BODY,
         foot_touch_sensors=tuple(f"{leg}_touch" for leg in a1.LEGS),
+        foot_geoms=a1.FOOT_GEOMS,
         standing_joint_pos=a1.STANDING_JOINT_POS,
         standing_height=a1.STANDING_HEIGHT,
     )

@@ -94,7 +94,7 @@ def test_style_is_one_on_the_reference_and_falls_with_distance(latent_style_task
     previous = task.style()
     for offset in (0.05, 0.2, 0.5):
         qpos, qvel = task.demo.start_states(phase, task.base_pos_w[:, :2].clone())
-        qpos[:, task.joint_qpos_ids[0]] += offset
+        qpos[:, task.robot.joint_qpos_ids[0]] += offset
         task.sim.reset(torch.ones(task.num_envs, dtype=torch.bool), qpos, qvel)
         task._read_state()
         value = task.style()
