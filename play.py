@@ -32,6 +32,7 @@ GL = choose_gl_backend()  # before anything imports mujoco
 
 import yaml  # noqa: E402
 
+import tasks  # noqa: E402, F401  (registers the built-in tasks)
 from lap_warp.classic import reference_solver, run_classic, solver_settings  # noqa: E402
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main  # noqa: E402
 from lap_warp.config import to_dict  # noqa: E402

@@ -24,6 +24,7 @@ from pathlib import Path
 import torch
 import yaml
 
+import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
 from lap_warp.distributed import rank_setup, single_process

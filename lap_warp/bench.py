@@ -20,6 +20,7 @@ import time
 import numpy as np
 import torch
 
+import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
 from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
@@ -44,18 +45,18 @@ class Clock:
 
 
 class PhysicsTimer:
-    """Device events around every ``Sim.step`` call of a task (CUDA only)."""
+    """Device events around every physics step of a task (CUDA only): a
+    backend wrapped around the Sim's own."""
 
     def __init__(self, sim):
         self.sim = sim
-        self.inner = sim.step
         self.pairs: list[tuple] = []
-        sim.step = self.step
+        self.inner = sim.use_physics(self)
 
     def step(self) -> None:
         start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
         start.record()
-        self.inner()
+        self.inner.step()
         end.record()
         self.pairs.append((start, end))
 
@@ -66,7 +67,7 @@ class PhysicsTimer:
         return total
 
     def remove(self) -> None:
-        self.sim.step = self.inner
+        self.sim.use_physics(self.inner)
 
 
 def random_actions(task) -> torch.Tensor:

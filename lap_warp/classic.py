@@ -81,7 +81,7 @@ class ClassicPhysics:
         # The exported network already outputs the command: the task only clips it.
         task.action_term = TorqueAction(task.num_joints)
         task.num_actions = task.num_joints
-        sim.step = self.step  # this instance only: the task's step now runs classic MuJoCo
+        sim.use_physics(self)  # the task's steps now run classic MuJoCo
 
     def step(self) -> None:
         sim = self.task.sim

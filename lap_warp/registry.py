@@ -1,7 +1,9 @@
 """Task registry: a name -> (task class, config factory).
 
-Built-in tasks register themselves in ``tasks/``. A user's own task is one
-subclass and one call in their own module::
+The registry knows no task of its own: the built-in ones register when the
+``tasks`` package is imported, which every entry point does (train.py,
+play.py, bench, sweep). A user's own task is one subclass and one call in
+their own module::
 
     # my_tasks.py
     from lap_warp.registry import register_task
@@ -49,10 +51,6 @@ def register_task(name: str, task_class: type, cfg: TaskCfg | Callable[[], TaskC
     _TASKS[name] = TaskEntry(name, task_class, make, doc)
 
 
-def load_builtin_tasks() -> None:
-    importlib.import_module("tasks")
-
-
 def import_user_module(spec: str) -> None:
     """Import a module that registers tasks: a dotted name or a .py file. A
     syntax error in it is one line (file, line, message); any other error
@@ -82,12 +80,10 @@ def import_user_module(spec: str) -> None:
 
 
 def get_task(name: str) -> TaskEntry:
-    load_builtin_tasks()
     if name not in _TASKS:
         raise LapWarpError(f"unknown task '{name}'; registered tasks: {', '.join(sorted(_TASKS))}")
     return _TASKS[name]
 
 
 def task_names() -> list[str]:
-    load_builtin_tasks()
     return sorted(_TASKS)

@@ -45,6 +45,17 @@ _PLANE_CONTACTS = {
     mujoco.mjtGeom.mjGEOM_CYLINDER: 4,
     mujoco.mjtGeom.mjGEOM_BOX: 4,
 }
+# Most contacts between two geoms that are not planes: one where a sphere takes
+# part, two between capsules, eight where a box or anything else does (box-box).
+_ROUND = (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID)
+
+
+def _pair_contacts(type1: int, type2: int) -> int:
+    if type1 in _ROUND or type2 in _ROUND:
+        return 1
+    if type1 == type2 == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return 2
+    return 8
 
 
 @dataclass
@@ -73,35 +84,79 @@ class SimCfg:
     reset_refresh: Literal["kinematics", "full"] = "kinematics"
 
 
-def plane_contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
-    """Upper bounds (contacts, constraint rows) per world for a model whose
-    only collisions are its geoms against planes: every geom touching at once.
-    """
-    planes = [g for g in range(mjm.ngeom) if mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
-    ncon = nrows = 0
+def contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
+    """Upper bounds (contacts, constraint rows) per world: every pair of geoms
+    that may collide touching at once, against the floor and each other (the
+    pairs MuJoCo's filters let through: contype / conaffinity, not on one
+    body, not parent and child, not excluded; plus the explicit pairs)."""
     elliptic = mjm.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-    for g in range(mjm.ngeom):
-        if mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
-            continue
-        for p in planes:
-            collides = (mjm.geom_contype[g] & mjm.geom_conaffinity[p]) or (
-                mjm.geom_contype[p] & mjm.geom_conaffinity[g]
-            )
-            if not collides:
+    filter_parent = not mjm.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT
+    weld, parent = mjm.body_weldid, mjm.body_parentid
+    excluded = {frozenset((int(a), int(b))) for a, b in zip(mjm.exclude_signature >> 16,
+                                                            mjm.exclude_signature & 0xFFFF)}
+
+    def rows(condim: int) -> int:
+        return condim if elliptic or condim == 1 else 2 * (condim - 1)
+
+    def pair_condim(g1: int, g2: int) -> int:
+        if mjm.geom_priority[g1] == mjm.geom_priority[g2]:
+            return max(int(mjm.geom_condim[g1]), int(mjm.geom_condim[g2]))
+        return int(mjm.geom_condim[g1] if mjm.geom_priority[g1] > mjm.geom_priority[g2] else mjm.geom_condim[g2])
+
+    ncon = nrows = 0
+    for g1 in range(mjm.ngeom):
+        for g2 in range(g1 + 1, mjm.ngeom):
+            b1, b2 = int(weld[mjm.geom_bodyid[g1]]), int(weld[mjm.geom_bodyid[g2]])
+            if b1 == b2:
                 continue
-            n = _PLANE_CONTACTS.get(int(mjm.geom_type[g]), 8)
-            if mjm.geom_priority[g] == mjm.geom_priority[p]:
-                condim = max(int(mjm.geom_condim[g]), int(mjm.geom_condim[p]))
-            else:  # the geom of higher priority sets condim
-                condim = int(mjm.geom_condim[g] if mjm.geom_priority[g] > mjm.geom_priority[p] else mjm.geom_condim[p])
-            rows = condim if elliptic or condim == 1 else 2 * (condim - 1)
+            if filter_parent and b1 != 0 and b2 != 0 and (weld[parent[b1]] == b2 or weld[parent[b2]] == b1):
+                continue
+            if frozenset((int(mjm.geom_bodyid[g1]), int(mjm.geom_bodyid[g2]))) in excluded:
+                continue
+            if not ((mjm.geom_contype[g1] & mjm.geom_conaffinity[g2]) or (mjm.geom_contype[g2] & mjm.geom_conaffinity[g1])):
+                continue
+            t1, t2 = int(mjm.geom_type[g1]), int(mjm.geom_type[g2])
+            if mujoco.mjtGeom.mjGEOM_PLANE in (t1, t2):
+                other = t2 if t1 == mujoco.mjtGeom.mjGEOM_PLANE else t1
+                n = 0 if other == mujoco.mjtGeom.mjGEOM_PLANE else _PLANE_CONTACTS.get(other, 8)
+            else:
+                n = _pair_contacts(t1, t2)
             ncon += n
-            nrows += n * rows
+            nrows += n * rows(pair_condim(g1, g2))
+    for k in range(mjm.npair):  # explicit pairs, whatever the filters say
+        n = _pair_contacts(int(mjm.geom_type[mjm.pair_geom1[k]]), int(mjm.geom_type[mjm.pair_geom2[k]]))
+        ncon += n
+        nrows += n * rows(int(mjm.pair_dim[k]))
     # Non-contact rows: dof friction loss, joint limits (one side at a time), equalities.
     nrows += int(np.count_nonzero(mjm.dof_frictionloss > 0))
     nrows += int(np.count_nonzero(mjm.jnt_limited))
     nrows += 6 * mjm.neq
     return ncon, nrows
+
+
+class WarpPhysics:
+    """The default backend: ``decimation`` MuJoCo Warp steps, replayed as one
+    CUDA graph on a CUDA device (captured at the first call)."""
+
+    def __init__(self, sim: Sim):
+        self.sim = sim
+        self.graph = None
+        self.use_graph = sim.wp_device.is_cuda and sim.cfg.cuda_graph
+
+    def _substeps(self) -> None:
+        for _ in range(self.sim.cfg.decimation):
+            mjw.step(self.sim.model, self.sim.data)
+
+    def step(self) -> None:
+        with wp.ScopedDevice(self.sim.wp_device):
+            if not self.use_graph:
+                self._substeps()
+                return
+            if self.graph is None:
+                with wp.ScopedCapture() as capture:
+                    self._substeps()
+                self.graph = capture.graph
+            wp.capture_launch(self.graph)
 
 
 class Sim:
@@ -134,7 +189,7 @@ class Sim:
         self.wp_device = wp.get_device(device)
         self.torch_device = torch.device(device)
 
-        bound_con, bound_rows = plane_contact_bound(self.mjm)
+        bound_con, bound_rows = contact_bound(self.mjm)
         self.nconmax = cfg.nconmax or max(8, int(np.ceil(bound_con * cfg.capacity_headroom)))
         self.njmax = cfg.njmax or max(16, int(np.ceil(bound_rows * cfg.capacity_headroom)))
 
@@ -147,8 +202,7 @@ class Sim:
             self.model.opt.warn_overflow = 0
             self.data = mjw.make_data(self.mjm, nworld=num_worlds, nconmax=self.nconmax, njmax=self.njmax)
             self._make_views()
-        self._graph = None
-        self.use_graph = self.wp_device.is_cuda and cfg.cuda_graph
+        self.physics = WarpPhysics(self)  # the backend one control step runs on (``use_physics``)
         # Default state of every world: the model's first keyframe, or qpos0.
         mjd = mujoco.MjData(self.mjm)
         if self.mjm.nkey > 0:
@@ -223,21 +277,16 @@ class Sim:
         return i
 
     # ---------------------------------------------------------------- physics
-    def _substeps(self) -> None:
-        for _ in range(self.cfg.decimation):
-            mjw.step(self.model, self.data)
-
     def step(self) -> None:
         """One control step: ``decimation`` physics sub-steps with the current ctrl."""
-        with wp.ScopedDevice(self.wp_device):
-            if not self.use_graph:
-                self._substeps()
-                return
-            if self._graph is None:
-                with wp.ScopedCapture() as capture:
-                    self._substeps()
-                self._graph = capture.graph
-            wp.capture_launch(self._graph)
+        self.physics.step()
+
+    def use_physics(self, physics) -> object:
+        """Run the control steps on ``physics`` (anything with ``step()``: classic
+        MuJoCo for sim-to-sim, a timer around the Warp backend); returns the one
+        it replaces."""
+        previous, self.physics = self.physics, physics
+        return previous
 
     def forward(self) -> None:
         """Recompute every derived quantity from qpos / qvel (all worlds; a

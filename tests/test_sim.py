@@ -149,3 +149,32 @@ def test_solver_iteration_limit_share(sims):
     assert 1 <= stats["solver_iterations_mean"] < stats["solver_iterations_max"] <= sim.cfg.iterations
     start(sim)
     assert sim.stats()["solver_limit_share"] == 0.0
+
+
+GEOM_PAIRS = """
+<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 0.05"/>
+    <body name="box1" pos="0 0 0.5"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
+    <body name="box2" pos="0.5 0 0.5"><freejoint/><geom type="box" size="0.1 0.1 0.1"/>
+      <body name="arm" pos="0.2 0 0"><joint type="hinge"/><geom type="capsule" size="0.02 0.1"/></body>
+    </body>
+    <body name="ball" pos="1 0 0.5"><freejoint/><geom type="sphere" size="0.1" condim="6"/></body>
+  </worldbody>
+  <contact><exclude body1="box1" body2="ball"/></contact>
+</mujoco>
+"""
+
+
+def test_capacities_count_contacts_between_geoms():
+    from lap_warp.sim import contact_bound
+
+    m = mujoco.MjModel.from_xml_string(GEOM_PAIRS)
+    ncon, nrows = contact_bound(m)
+    # floor: box 4 + box 4 + capsule 2 + sphere 1; box1-box2 8, box1-arm 8, box2-ball 1, arm-ball 1
+    # (box2-arm: parent and child; box1-ball: excluded)
+    assert ncon == 11 + 18
+    # elliptic cones off (pyramidal): condim 3 -> 4 rows, condim 6 -> 10 rows (the ball's pairs take 6)
+    assert nrows == 4 * (4 + 4 + 2 + 8 + 8) + 10 * (1 + 1 + 1)
+    a1 = mujoco.MjModel.from_xml_path(str(MODEL_XML))
+    assert contact_bound(a1) == (76, 264)  # its geoms touch the floor only (contype 0)
