@@ -1,7 +1,18 @@
 """Action terms: from the policy's raw output to the motor command.
 
-PPO samples and scores the raw output; an action term turns it into the
-normalised torque command written to ``ctrl`` (torque / gear, in [-1, 1]).
+PPO samples and scores the raw output; an action term turns its slice of it
+into the command its robot's actuators get in ``ctrl`` (for torque control
+the normalised torque, torque / gear, in [-1, 1]). Every term is one protocol:
+
+  raw_dim      the width of its slice of the policy's output;
+  action_dim   the number of actuators it commands;
+  forward(raw) the command, as a torch module, which is also its exported
+               form: ``export.py`` folds the task's term into the deployable
+               network as it is, so each formula and clip is written once.
+
+``ActionGroup`` is a term made of terms, one per robot: the raw output is the
+concatenation of their slices, the command that of their commands, put in
+the order of the model's actuators.
 """
 
 from __future__ import annotations
@@ -10,6 +21,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import torch
+from torch import nn
 
 from lap_warp.errors import LapWarpError
 
@@ -23,18 +35,24 @@ class ActionsCfg:
     full_action_weight: float = 0.1  # latent: w in (1 - w) * decoder(z) + w * a_full
 
 
-class TorqueAction:
+class ActionTerm(nn.Module):
+    """The protocol: the ints ``raw_dim`` and ``action_dim``, set by each term,
+    and ``forward(raw [N, raw_dim]) -> [N, action_dim]`` (scriptable)."""
+
+
+class TorqueAction(ActionTerm):
     """Direct torque control: the raw output, clipped to [-1, 1], is the command."""
 
     def __init__(self, action_dim: int):
+        super().__init__()
         self.action_dim = action_dim
         self.raw_dim = action_dim
 
-    def __call__(self, raw: torch.Tensor) -> torch.Tensor:
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
         return raw.clamp(-1.0, 1.0)
 
 
-class LatentPriorAction:
+class LatentPriorAction(ActionTerm):
     """Latent action prior plus a weighted residual in the full action space.
 
     The raw output is ``[z (latent_dim) | a_full (action_dim)]``; both parts are
@@ -43,6 +61,7 @@ class LatentPriorAction:
     """
 
     def __init__(self, decoder: torch.nn.Module, latent_dim: int, action_dim: int, full_action_weight: float):
+        super().__init__()
         if not 0.0 <= full_action_weight <= 1.0:
             raise LapWarpError(f"actions.full_action_weight must be in [0, 1], got {full_action_weight}")
         self.decoder = decoder.eval()
@@ -53,7 +72,7 @@ class LatentPriorAction:
         self.raw_dim = latent_dim + action_dim
         self.w = full_action_weight
 
-    def __call__(self, raw: torch.Tensor) -> torch.Tensor:
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
         raw = raw.clamp(-1.0, 1.0)
         z, a_full = raw[:, : self.latent_dim], raw[:, self.latent_dim :]
         with torch.no_grad():
@@ -61,13 +80,44 @@ class LatentPriorAction:
         return (1.0 - self.w) * prior + self.w * a_full
 
 
-def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path) -> TorqueAction | LatentPriorAction:
+class ActionGroup(ActionTerm):
+    """Several terms side by side, one per robot: term k reads its slice of the
+    raw output and commands the actuators ``actuator_ids[k]``; together the
+    terms command every actuator of the model once."""
+
+    def __init__(self, terms: list[ActionTerm], actuator_ids: list[list[int]]):
+        super().__init__()
+        if len(terms) != len(actuator_ids):
+            raise LapWarpError(f"{len(terms)} action terms for {len(actuator_ids)} robots")
+        for term, ids in zip(terms, actuator_ids):
+            if term.action_dim != len(ids):
+                raise LapWarpError(f"an action term commands {term.action_dim} actuators, its robot has {len(ids)}")
+        order = [a for ids in actuator_ids for a in ids]
+        if sorted(order) != list(range(len(order))):
+            raise LapWarpError(f"the robots' actuators {order} are not each of the model's actuators once")
+        self.terms = nn.ModuleList(terms)
+        self.raw_dims = [t.raw_dim for t in terms]
+        self.raw_dim = sum(self.raw_dims)
+        self.action_dim = len(order)
+        # Position in the concatenated commands of each actuator, in the model's order.
+        self.register_buffer("ctrl_order", torch.argsort(torch.tensor(order)))
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        commands = []
+        start = 0
+        for k, term in enumerate(self.terms):
+            commands.append(term(raw[:, start : start + self.raw_dims[k]]))
+            start += self.raw_dims[k]
+        return torch.cat(commands, dim=-1).index_select(1, self.ctrl_order)
+
+
+def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path) -> ActionTerm:
     """Build the configured action term; ``resolve_path`` turns config paths into files."""
     if cfg.type == "torque":
-        return TorqueAction(action_dim)
+        return TorqueAction(action_dim).to(device)
     if not cfg.prior:
         raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.prior)")
     from lap_warp.prior import load_decoder
 
     decoder, meta = load_decoder(resolve_path(cfg.prior), action_dim=action_dim, joint_names=joint_names, device=device)
-    return LatentPriorAction(decoder, int(meta["latent_dim"]), action_dim, cfg.full_action_weight)
+    return LatentPriorAction(decoder, int(meta["latent_dim"]), action_dim, cfg.full_action_weight).to(device)

@@ -4,7 +4,8 @@ The exported network folds in everything between the "policy" observation
 group and the motor command, so a deployment needs no rsl-rl and no lap-warp:
 
     obs [B, obs_dim] -> observation normaliser -> actor MLP (mean, no sampling)
-        -> action term (torque: clip; latent: (1 - w) * decoder(clip(z)) + w * clip(a_full))
+        -> the task's action term, as it is (torque: clip; latent: (1 - w) * decoder(clip(z))
+           + w * clip(a_full); a group: each robot's term on its slice)
         -> clip to the actuators' ctrlrange -> command [B, J]
 
 The command is the normalised torque (torque / gear) that the task writes to
@@ -22,7 +23,6 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from lap_warp.actions import LatentPriorAction, TorqueAction
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path
 from lap_warp.rollout import OBS_GROUP, ctrl_limits
@@ -32,44 +32,32 @@ CHECK_SAMPLES = 512  # random observations in the export check
 
 
 class PolicyCommand(nn.Module):
-    """Deterministic actor plus action term plus ctrlrange clip, as one module."""
+    """Deterministic actor, then the action term, then the ctrlrange clip, as one module."""
 
-    def __init__(self, actor: nn.Module, decoder: nn.Module | None, latent_dim: int, full_action_weight: float,
-                 ctrl_low: torch.Tensor, ctrl_high: torch.Tensor):
+    def __init__(self, actor: nn.Module, action: nn.Module, ctrl_low: torch.Tensor, ctrl_high: torch.Tensor):
         super().__init__()
         self.actor = actor
-        self.has_decoder = decoder is not None
-        self.decoder = decoder if decoder is not None else nn.Identity()
-        self.latent_dim = latent_dim
-        self.w = full_action_weight
+        self.action = action
         self.register_buffer("ctrl_low", ctrl_low)
         self.register_buffer("ctrl_high", ctrl_high)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        raw = self.actor(obs).clamp(-1.0, 1.0)
-        if self.has_decoder:
-            z, a_full = raw[:, : self.latent_dim], raw[:, self.latent_dim :]
-            command = (1.0 - self.w) * self.decoder(z) + self.w * a_full
-        else:
-            command = raw
+        command = self.action(self.actor(obs))
         return torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low)
 
 
 def build_policy_command(policy, task) -> PolicyCommand:
-    """The exported module (CPU, float32, eval) from rsl-rl's actor and the task's action term.
+    """The exported module (CPU, float32, eval) from rsl-rl's actor and a copy of
+    the task's action term (every term is a module: its forward is its exported form).
 
     ``policy.as_jit()`` is rsl-rl's own export view of the actor: the
     observation normaliser, the MLP and the distribution's deterministic output."""
     actor = policy.as_jit().cpu().eval()
-    term = task.action_term
+    if not isinstance(task.action_term, nn.Module):
+        raise LapWarpError(f"cannot export the action term {type(task.action_term).__name__}: it is not a module")
+    action = copy.deepcopy(task.action_term).cpu().float().eval()
     low, high = ctrl_limits(task)
-    if isinstance(term, LatentPriorAction):
-        decoder = copy.deepcopy(term.decoder).cpu().float().eval()
-        module = PolicyCommand(actor, decoder, term.latent_dim, term.w, low, high)
-    elif isinstance(term, TorqueAction):
-        module = PolicyCommand(actor, None, 0, 0.0, low, high)
-    else:
-        raise LapWarpError(f"cannot export the action term {type(term).__name__}: only torque and latent are known")
+    module = PolicyCommand(actor, action, low, high)
     module.requires_grad_(False)
     return module.eval()
 

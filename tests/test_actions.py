@@ -1,0 +1,67 @@
+"""Action terms as one protocol: a group of terms, one per robot, and its export."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from lap_warp.actions import ActionGroup, LatentPriorAction, TorqueAction
+from lap_warp.errors import LapWarpError
+from lap_warp.prior import ActionAutoencoder
+from lap_warp.scene import attach, compile_scene, floor_scene, load_spec
+
+A1 = "robots/a1/a1.xml"
+
+
+def two_latent_terms():
+    torch.manual_seed(0)
+    return [LatentPriorAction(ActionAutoencoder(12, 6).decoder, 6, 12, w) for w in (0.1, 0.4)]
+
+
+def test_a_group_splits_the_raw_output_and_orders_the_commands():
+    left, right = two_latent_terms()
+    # The second robot's motors come first in the model: the group puts each command in its place.
+    group = ActionGroup([left, right], [list(range(12, 24)), list(range(12))])
+    assert group.raw_dim == 36 and group.action_dim == 24
+    raw = 3.0 * torch.randn(50, 36)
+    command = group(raw)
+    assert torch.equal(command[:, 12:], left(raw[:, :18]))
+    assert torch.equal(command[:, :12], right(raw[:, 18:]))
+
+
+def test_a_group_refuses_actuators_it_does_not_cover_once():
+    with pytest.raises(LapWarpError, match="each of the model's actuators once"):
+        ActionGroup([TorqueAction(2), TorqueAction(2)], [[0, 1], [1, 2]])
+    with pytest.raises(LapWarpError, match="commands 2 actuators, its robot has 3"):
+        ActionGroup([TorqueAction(2)], [[0, 1, 2]])
+
+
+def test_the_export_of_two_latent_terms_matches_the_pipeline(tmp_path):
+    from rsl_rl.models import MLPModel
+
+    from lap_warp.export import export_policy, load_onnx, load_torchscript
+
+    scene = floor_scene(load_spec(A1))
+    attach(scene, A1, "trunk", "a1_0/", (0.0, -0.5, 0.27))
+    attach(scene, A1, "trunk", "a1_1/", (0.0, 0.5, 0.27))
+    mjm = compile_scene(scene)
+    group = ActionGroup(two_latent_terms(), [list(range(12)), list(range(12, 24))])
+    obs_dim = 70
+    obs = TensorDict({"policy": torch.randn(3, obs_dim)}, batch_size=[3])
+    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", group.raw_dim, [16, 16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0})
+    policy.obs_normalizer._mean.uniform_(-1, 1)
+    policy.obs_normalizer._std.uniform_(0.1, 2)
+    policy.eval()
+    task = SimpleNamespace(sim=SimpleNamespace(mjm=mjm), action_term=group, device=torch.device("cpu"),
+                           get_observations=lambda: obs)
+    report = export_policy(policy, task, tmp_path)
+    assert report["command_dim"] == 24
+    assert report["torchscript_max_abs_error"] <= 1e-5 and report["onnx_max_abs_error"] <= 1e-5
+    x = torch.randn(40, obs_dim) * 3
+    with torch.no_grad():
+        want = group(policy(TensorDict({"policy": x}, batch_size=[40]))).clamp(-1, 1)
+    np.testing.assert_allclose(load_torchscript(tmp_path / "policy.pt")(x).numpy(), want.numpy(), atol=1e-5)
+    np.testing.assert_allclose(load_onnx(tmp_path / "policy.onnx")(x).numpy(), want.numpy(), atol=1e-5)
