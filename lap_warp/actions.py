@@ -30,9 +30,14 @@ from lap_warp.errors import LapWarpError
 class ActionsCfg:
     """How the policy's output becomes joint torques."""
 
-    type: Literal["torque", "latent"] = "torque"
+    type: Literal["torque", "latent", "position"] = "torque"
     prior: str | None = None  # latent: decoder file (relative paths from the project root)
     full_action_weight: float = 0.1  # latent: w in (1 - w) * decoder(z) + w * a_full
+    # position: joint targets standing pose + position_scale * clip(raw), held by a PD law
+    # tau = kp (target - q) - kd qd at every physics sub-step, clipped to the motors' torque limits.
+    kp: float = 0.0  # N m / rad
+    kd: float = 0.0  # N m s / rad
+    position_scale: float = 1.0  # rad of target offset per unit of raw output
 
 
 class ActionTerm(nn.Module):
@@ -50,6 +55,17 @@ class TorqueAction(ActionTerm):
 
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
         return raw.clamp(-1.0, 1.0)
+
+
+class CommandAction(ActionTerm):
+    """The raw output is the command itself (an exported policy's output)."""
+
+    def __init__(self, action_dim: int):
+        super().__init__()
+        self.action_dim = self.raw_dim = action_dim
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return raw
 
 
 class LatentPriorAction(ActionTerm):
@@ -78,6 +94,55 @@ class LatentPriorAction(ActionTerm):
         with torch.no_grad():
             prior = self.decoder(z)
         return (1.0 - self.w) * prior + self.w * a_full
+
+
+class PositionAction(ActionTerm):
+    """Joint position targets, ``standing + scale * clip(raw, -1, 1)`` (rad),
+    written to ``ctrl`` of actuators made PD servos by ``pd_servos``: MuJoCo
+    then applies the PD law at every physics sub-step, inside the captured
+    step, within the motors' torque limits."""
+
+    def __init__(self, standing_joint_pos: torch.Tensor, scale: float):
+        super().__init__()
+        self.register_buffer("standing", standing_joint_pos.detach().clone().float())
+        self.scale = float(scale)
+        self.action_dim = self.raw_dim = int(standing_joint_pos.numel())
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return self.standing + self.scale * raw.clamp(-1.0, 1.0)
+
+
+def pd_servos(mjm, actuator_ids: list[int], kp: float, kd: float) -> None:
+    """Turn the torque motors ``actuator_ids`` of ``mjm`` (in place) into PD
+    position servos: ctrl is the joint target (within the joint's range),
+    the force ``kp (ctrl - q) - kd qd`` is clipped to the torque the motor could
+    give (gear x its ctrl limit), and the gear becomes 1 (force in N m)."""
+    import mujoco
+
+    if kp <= 0.0 or kd < 0.0:
+        raise LapWarpError(f"position actions need actions.kp > 0 and actions.kd >= 0, got kp={kp}, kd={kd}")
+    for a in actuator_ids:
+        if mjm.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or mjm.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
+            raise LapWarpError(f"actuator {a} is not a joint torque motor: it cannot be made a PD servo")
+        gear = float(mjm.actuator_gear[a, 0])
+        if mjm.actuator_ctrllimited[a]:
+            limit = gear * float(abs(mjm.actuator_ctrlrange[a]).max())
+        elif mjm.actuator_forcelimited[a]:
+            limit = gear * float(abs(mjm.actuator_forcerange[a]).max())
+        else:
+            raise LapWarpError(f"actuator {a} has no torque limit to keep (neither ctrlrange nor forcerange)")
+        joint = int(mjm.actuator_trnid[a, 0])
+        mjm.actuator_gear[a] = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        mjm.actuator_gaintype[a] = mujoco.mjtGain.mjGAIN_FIXED
+        mjm.actuator_gainprm[a] = 0.0
+        mjm.actuator_gainprm[a, 0] = kp
+        mjm.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
+        mjm.actuator_biasprm[a] = 0.0
+        mjm.actuator_biasprm[a, 1:3] = (-kp, -kd)
+        mjm.actuator_forcelimited[a] = 1
+        mjm.actuator_forcerange[a] = (-limit, limit)
+        mjm.actuator_ctrllimited[a] = int(mjm.jnt_limited[joint])
+        mjm.actuator_ctrlrange[a] = mjm.jnt_range[joint]
 
 
 class ActionGroup(ActionTerm):
@@ -111,10 +176,13 @@ class ActionGroup(ActionTerm):
         return torch.cat(commands, dim=-1).index_select(1, self.ctrl_order)
 
 
-def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path) -> ActionTerm:
+def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path,
+                     standing_joint_pos: torch.Tensor | None = None) -> ActionTerm:
     """Build the configured action term; ``resolve_path`` turns config paths into files."""
     if cfg.type == "torque":
         return TorqueAction(action_dim).to(device)
+    if cfg.type == "position":
+        return PositionAction(standing_joint_pos, cfg.position_scale).to(device)
     if not cfg.prior:
         raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.prior)")
     from lap_warp.prior import load_decoder

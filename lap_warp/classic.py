@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 import torch
 
-from lap_warp.actions import TorqueAction
+from lap_warp.actions import CommandAction
 from lap_warp.errors import LapWarpError
 from lap_warp.rollout import OBS_GROUP, run_rollout
 
@@ -78,8 +78,8 @@ class ClassicPhysics:
         # MuJoCo's warning counters (unstable state, solver trouble...), kept across resets.
         self._warnings = np.zeros(mujoco.mjtWarning.mjNWARNING.value, dtype=np.int64)
         self.decimation = sim.cfg.decimation
-        # The exported network already outputs the command: the task only clips it.
-        task.action_term = TorqueAction(task.num_joints)
+        # The exported network already outputs the command, clipped to ctrlrange: it goes to ctrl as it is.
+        task.action_term = CommandAction(task.num_joints)
         task.num_actions = task.num_joints
         sim.use_physics(self)  # the task's steps now run classic MuJoCo
 
@@ -87,10 +87,14 @@ class ClassicPhysics:
         sim = self.task.sim
         ctrl = sim.ctrl.detach().cpu().numpy().astype(np.float64)
         self._take_start_states()
+        force = np.zeros((len(self.datas), sim.mjm.nu))
         for k, (m, d) in enumerate(zip(self.models, self.datas)):
             d.ctrl[:] = ctrl[k]
             for _ in range(self.decimation):
                 mujoco.mj_step(m, d)
+                force[k] += d.actuator_force
+        if sim.track_force:  # as the Warp backend: the step's mean actuator force
+            sim.force_mean.copy_(torch.from_numpy(force / self.decimation).to(sim.force_mean.dtype))
         self._write_back()
 
     def refresh(self, task) -> None:

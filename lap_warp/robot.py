@@ -143,15 +143,8 @@ class Robot:
             raise LapWarpError("robot.joint_names is empty: the task must name its actuated joints")
         self.num_joints = len(cfg.joint_names)
         names = [prefix + n for n in cfg.joint_names]
-        joint_ids = [sim._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint") for n in names]
-        # Each joint's motor, in joint order.
-        motor_of = {int(mjm.actuator_trnid[a, 0]): a for a in range(mjm.nu)
-                    if mjm.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
-        missing = [n for n, j in zip(names, joint_ids) if j not in motor_of]
-        if missing:
-            raise LapWarpError(f"joints without an actuator: {missing}")
         dev = sim.torch_device
-        self.actuator_ids = torch.tensor([motor_of[j] for j in joint_ids], device=dev)
+        self.actuator_ids = torch.tensor(actuator_ids(mjm, names), device=dev)
         self.joint_qpos_ids = torch.tensor(sim.joint_qpos_ids(names), device=dev)
         self.joint_dof_ids = torch.tensor(sim.joint_dof_ids(names), device=dev)
         self.base = BodyView(sim, prefix + cfg.trunk_body)
@@ -196,6 +189,21 @@ class Robot:
         s.qacc_warmstart[:, self.dof_ids] = torch.where(m, 0.0, s.qacc_warmstart[:, self.dof_ids])
         s.ctrl[:, self.actuator_ids] = torch.where(m, 0.0, s.ctrl[:, self.actuator_ids])
         s.kinematics()
+
+
+def actuator_ids(mjm: mujoco.MjModel, joint_names) -> list[int]:
+    """The actuator of each named joint, in the order of the names."""
+    motor_of = {int(mjm.actuator_trnid[a, 0]): a for a in range(mjm.nu)
+                if mjm.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+    ids = []
+    for name in joint_names:
+        joint = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if joint < 0:
+            raise LapWarpError(f"model has no joint named '{name}'")
+        if joint not in motor_of:
+            raise LapWarpError(f"joint '{name}' has no actuator")
+        ids.append(motor_of[joint])
+    return ids
 
 
 def _qpos_width(jnt_type) -> int:

@@ -11,8 +11,10 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   xpos_w [T, N, nbody, 3]     body positions of s_t (from a forward pass on qpos)
   obs [T, N, obs_dim]         the "policy" observation of s_t
   raw_action [T, N, A]        the policy's output (Warp engine only; the exported policy outputs the command)
-  command [T, N, J]           the normalised torque command written to ctrl (task.applied_action)
-  torque [T, N, J]            the joint torque in N m: clip(command, ctrlrange) * gear
+  command [T, N, J]           what was written to ctrl (task.applied_action): the normalised torque
+                              command, or the joint targets (rad) of position actions
+  torque [T, N, J]            the joint torque in N m: clip(command, ctrlrange) * gear, or for
+                              position actions the PD torque averaged over the step's sub-steps
   reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
   done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
   nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
@@ -120,7 +122,10 @@ class Recorder:
             self._add("raw_action", raw_action)
         command = t.applied_action
         self._add("command", command)
-        self._add("torque", torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low) * self.gear)
+        if t.sim.track_force:  # a force that changes within the step: its mean over the sub-steps
+            self._add("torque", t.sim.force_mean * self.gear)
+        else:
+            self._add("torque", torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low) * self.gear)
         self._add("reward", reward)
         for name in self.terms:
             self._add(f"reward_{name}", t.rewards.last_values[name])

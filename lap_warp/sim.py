@@ -134,9 +134,21 @@ def contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
     return ncon, nrows
 
 
+@wp.kernel
+def _mean_force(force: wp.array2d(dtype=float), mean: wp.array2d(dtype=float), weight: float, first: int):
+    world, actuator = wp.tid()
+    part = weight * force[world, actuator]
+    if first:
+        mean[world, actuator] = part
+    else:
+        mean[world, actuator] = mean[world, actuator] + part
+
+
 class WarpPhysics:
     """The default backend: ``decimation`` MuJoCo Warp steps, replayed as one
-    CUDA graph on a CUDA device (captured at the first call)."""
+    CUDA graph on a CUDA device (captured at the first call). With
+    ``Sim.track_force`` a small kernel after each sub-step averages the
+    actuator forces over the control step, inside the same graph."""
 
     def __init__(self, sim: Sim):
         self.sim = sim
@@ -144,8 +156,13 @@ class WarpPhysics:
         self.use_graph = sim.wp_device.is_cuda and sim.cfg.cuda_graph
 
     def _substeps(self) -> None:
-        for _ in range(self.sim.cfg.decimation):
-            mjw.step(self.sim.model, self.sim.data)
+        sim = self.sim
+        n = sim.cfg.decimation
+        for i in range(n):
+            mjw.step(sim.model, sim.data)
+            if sim.track_force:
+                wp.launch(_mean_force, dim=(sim.num_worlds, sim.mjm.nu),
+                          inputs=[sim.data.actuator_force, sim.force_mean_wp, 1.0 / n, int(i == 0)])
 
     def step(self) -> None:
         with wp.ScopedDevice(self.sim.wp_device):
@@ -166,7 +183,7 @@ class Sim:
       qpos [N, nq], qvel [N, nv], ctrl [N, nu], act [N, na], qacc_warmstart [N, nv],
       xpos_w [N, nbody, 3], xquat_w [N, nbody, 4] (w, x, y, z),
       cvel [N, nbody, 6] (com-based, rot:lin), subtree_com [N, nbody, 3], sensordata [N, nsensordata],
-      qfrc_actuator [N, nv], time [N].
+      qfrc_actuator [N, nv], actuator_force [N, nu] (of the last sub-step), time [N].
     """
 
     def __init__(
@@ -176,13 +193,14 @@ class Sim:
         device: str,
         cfg: SimCfg | None = None,
         per_world_friction: bool = False,
+        track_force: bool = False,
     ):
         self.cfg = cfg = cfg or SimCfg()
         if num_worlds < 1:
             raise LapWarpError(f"num_worlds must be >= 1, got {num_worlds}")
         if cfg.decimation < 1:
             raise LapWarpError(f"sim.decimation must be >= 1, got {cfg.decimation}")
-        self.mjm = self._load(model)
+        self.mjm = self.load(model)
         self._apply_options(self.mjm, cfg)
         self.num_worlds = num_worlds
         self.device = device
@@ -202,6 +220,13 @@ class Sim:
             self.model.opt.warn_overflow = 0
             self.data = mjw.make_data(self.mjm, nworld=num_worlds, nconmax=self.nconmax, njmax=self.njmax)
             self._make_views()
+        # The actuator forces averaged over each control step's sub-steps (``force_mean``
+        # [N, nu], actuation space: times the gear it is the joint torque), where a
+        # force changes within the step (a PD law at the physics rate).
+        self.track_force = track_force
+        with wp.ScopedDevice(self.wp_device):
+            self.force_mean_wp = wp.zeros((num_worlds, max(self.mjm.nu, 1)), dtype=float)
+        self.force_mean = wp.to_torch(self.force_mean_wp)[:, : self.mjm.nu]
         self.physics = WarpPhysics(self)  # the backend one control step runs on (``use_physics``)
         # Default state of every world: the model's first keyframe, or qpos0.
         mjd = mujoco.MjData(self.mjm)
@@ -212,7 +237,8 @@ class Sim:
 
     # ----------------------------------------------------------------- set-up
     @staticmethod
-    def _load(model) -> mujoco.MjModel:
+    def load(model) -> mujoco.MjModel:
+        """An MjModel from a model file (or the model itself), with one-line errors."""
         if isinstance(model, mujoco.MjModel):
             return model
         path = Path(model)
@@ -246,6 +272,7 @@ class Sim:
         self.subtree_com = t(d.subtree_com)
         self.sensordata = t(d.sensordata)
         self.qfrc_actuator = t(d.qfrc_actuator)
+        self.actuator_force = t(d.actuator_force)
         self.time = t(d.time)
         self.nefc = t(d.nefc)
         self.nacon = t(d.nacon)

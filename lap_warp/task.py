@@ -21,12 +21,12 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
-from lap_warp.actions import make_action_term
+from lap_warp.actions import make_action_term, pd_servos
 from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy, rpy_to_quat, wrap_to_pi
 from lap_warp.paths import resolve_path
 from lap_warp.rewards import RewardManager, reward_term
-from lap_warp.robot import Robot
+from lap_warp.robot import Robot, actuator_ids
 from lap_warp.sim import Sim
 from lap_warp.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
@@ -45,18 +45,24 @@ class LeggedTask:
         self.num_envs = cfg.env.num_envs
         self.max_episode_length = cfg.env.episode_length
         use_warp_stream(device)
+        position = cfg.actions.type == "position"
+        mjm = Sim.load(resolve_path(cfg.robot.model))
+        if position:  # the PD law runs in MuJoCo at every sub-step
+            pd_servos(mjm, actuator_ids(mjm, cfg.robot.joint_names), cfg.actions.kp, cfg.actions.kd)
         self.sim = Sim(
-            resolve_path(cfg.robot.model),
+            mjm,
             self.num_envs,
             device,
             cfg.sim,
             per_world_friction=cfg.randomization.friction_range is not None,
+            track_force=position,
         )
         self.control_dt = cfg.sim.timestep * cfg.sim.decimation
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.env.seed)
         self._setup_robot()
         self.action_term = make_action_term(
-            cfg.actions, self.num_joints, cfg.robot.joint_names, self.device, resolve_path
+            cfg.actions, self.num_joints, cfg.robot.joint_names, self.device, resolve_path,
+            standing_joint_pos=self.robot.standing_joint_pos,
         )
         self.num_actions = self.action_term.raw_dim
         self._setup_reference()

@@ -327,7 +327,7 @@ def test_export_check_rejects_a_difference():
         _check("policy.onnx", a * float("nan"), a)
 
 
-@pytest.mark.parametrize("action", ["torque", "latent"])
+@pytest.mark.parametrize("action", ["torque", "latent", "position"])
 def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
     """Both action terms, a trained-looking normaliser; no simulation needed."""
     from types import SimpleNamespace
@@ -335,7 +335,7 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
-    from lap_warp.actions import LatentPriorAction, TorqueAction
+    from lap_warp.actions import LatentPriorAction, PositionAction, TorqueAction
     from lap_warp.export import export_policy, load_onnx, load_torchscript
     from lap_warp.prior import ActionAutoencoder
 
@@ -344,6 +344,8 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
     J, latent, obs_dim = mjm.nu, 6, 37
     if action == "torque":
         term = TorqueAction(J)
+    elif action == "position":
+        term = PositionAction(torch.tensor(mjm.key_qpos[0, 7:], dtype=torch.float32) / 4, 0.5)
     else:
         term = LatentPriorAction(ActionAutoencoder(J, latent).decoder, latent, J, 0.3)
     obs = TensorDict({"policy": torch.randn(3, obs_dim)}, batch_size=[3])
