@@ -30,7 +30,7 @@ from lap_warp.errors import LapWarpError
 class ActionsCfg:
     """How the policy's output becomes joint torques."""
 
-    type: Literal["torque", "latent", "position"] = "torque"
+    type: Literal["torque", "latent", "position", "reference_torque"] = "torque"
     prior: str | None = None  # latent: decoder file (relative paths from the project root)
     full_action_weight: float = 0.1  # latent: w in (1 - w) * decoder(z) + w * a_full
     # position: joint targets standing pose + position_scale * clip(raw), held by a PD law
@@ -145,6 +145,25 @@ def pd_servos(mjm, actuator_ids: list[int], kp: float, kd: float) -> None:
         mjm.actuator_ctrlrange[a] = mjm.jnt_range[joint]
 
 
+class ReferenceTorqueAction(ActionTerm):
+    """Torque control biased by a reference: ``clip(clip(raw) + table[phase])``,
+    with ``table`` [L, J] the demonstration's torque commands over its cycle
+    (or one row: a constant bias). The task hands the term its phase before
+    each step (``needs_phase``); a table of several rows cannot be exported,
+    since the deployed network would need the phase as an input."""
+
+    needs_phase = True
+
+    def __init__(self, table: torch.Tensor):
+        super().__init__()
+        self.register_buffer("table", table.detach().clone().float())
+        self.action_dim = self.raw_dim = int(table.shape[1])
+        self.phase = torch.zeros(1, dtype=torch.long, device=table.device)
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return (raw.clamp(-1.0, 1.0) + self.table[self.phase]).clamp(-1.0, 1.0)
+
+
 class ActionGroup(ActionTerm):
     """Several terms side by side, one per robot: term k reads its slice of the
     raw output and commands the actuators ``actuator_ids[k]``; together the
@@ -177,12 +196,17 @@ class ActionGroup(ActionTerm):
 
 
 def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path,
-                     standing_joint_pos: torch.Tensor | None = None) -> ActionTerm:
-    """Build the configured action term; ``resolve_path`` turns config paths into files."""
+                     standing_joint_pos: torch.Tensor | None = None, reference=None) -> ActionTerm:
+    """Build the configured action term; ``resolve_path`` turns config paths into
+    files, ``reference`` is the task's demonstration (``lap_warp.reference``)."""
     if cfg.type == "torque":
         return TorqueAction(action_dim).to(device)
     if cfg.type == "position":
         return PositionAction(standing_joint_pos, cfg.position_scale).to(device)
+    if cfg.type == "reference_torque":
+        if reference is None:
+            raise LapWarpError("actions.type=reference_torque needs style.demo (the demonstration's torques)")
+        return ReferenceTorqueAction(reference.actions).to(device)
     if not cfg.prior:
         raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.prior)")
     from lap_warp.prior import load_decoder

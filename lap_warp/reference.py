@@ -5,7 +5,9 @@ One demonstration drives three things, all from the same arrays:
   * the style reward's target pose at each phase (``pose``): torso height,
     torso roll / pitch / yaw and the joint angles, joints matched by name;
   * resets from demonstration states (``start_states``), with the phase that
-    matches them, so the phase the policy sees is the one of its state.
+    matches them, so the phase the policy sees is the one of its state;
+  * the expert's commands at each phase (``actions``), for action terms
+    biased by them.
 The demo must be sampled at the task's control rate: one control step
 advances the phase by one sample.
 """
@@ -41,6 +43,7 @@ class Reference:
         )
         self.qpos = as_tensor(demo.qpos)
         self.qvel = as_tensor(demo.qvel)
+        self.actions = as_tensor(demo.actions)  # [T, J] the expert's commands, in the robot's joint order
 
     def target_pose(self, phase: torch.Tensor) -> torch.Tensor:
         """[N, 4 + J] reference pose of each world at its phase."""

@@ -60,12 +60,12 @@ class LeggedTask:
         self.control_dt = cfg.sim.timestep * cfg.sim.decimation
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.env.seed)
         self._setup_robot()
+        self._setup_reference()
         self.action_term = make_action_term(
             cfg.actions, self.num_joints, cfg.robot.joint_names, self.device, resolve_path,
-            standing_joint_pos=self.robot.standing_joint_pos,
+            standing_joint_pos=self.robot.standing_joint_pos, reference=self.demo,
         )
         self.num_actions = self.action_term.raw_dim
-        self._setup_reference()
 
         n, dev = self.num_envs, self.device
         # episode_length_buf drives time-outs (rsl-rl may randomise it at the start);
@@ -155,6 +155,8 @@ class LeggedTask:
     def step(self, raw_action: torch.Tensor):
         """Advance every world by one control step; returns (obs, reward, done, extras)."""
         self.raw_action = raw_action
+        if getattr(self.action_term, "needs_phase", False):
+            self.action_term.phase = self.phase  # the phase of the state acted on
         self.applied_action = self.action_term(raw_action)
         self.sim.ctrl.copy_(self.applied_action)
         self.sim.step()

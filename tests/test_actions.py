@@ -65,3 +65,29 @@ def test_the_export_of_two_latent_terms_matches_the_pipeline(tmp_path):
         want = group(policy(TensorDict({"policy": x}, batch_size=[40]))).clamp(-1, 1)
     np.testing.assert_allclose(load_torchscript(tmp_path / "policy.pt")(x).numpy(), want.numpy(), atol=1e-5)
     np.testing.assert_allclose(load_onnx(tmp_path / "policy.onnx")(x).numpy(), want.numpy(), atol=1e-5)
+
+
+def test_a_reference_torque_term_adds_the_demo_torque_of_the_phase(tmp_path):
+    from conftest import make_task
+
+    task = make_task("a1_flat", num_envs=4, actions={"type": "reference_torque"})
+    task.reset_all()
+    demo_actions = task.demo.actions
+    for _ in range(3):
+        phase = task.phase.clone()  # the phase of the state the policy acts on
+        raw = 1.5 * torch.randn(task.num_envs, task.num_actions)
+        task.step(raw)
+        want = (raw.clamp(-1, 1) + demo_actions[phase]).clamp(-1, 1)
+        assert torch.equal(task.applied_action, want) and torch.equal(task.sim.ctrl, want)
+    assert not torch.equal(demo_actions[0], demo_actions[1])  # the bias follows the gait
+
+    from rsl_rl.models import MLPModel
+
+    from lap_warp.export import export_policy
+
+    obs = task.get_observations()
+    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    with pytest.raises(LapWarpError, match="depends on the phase"):
+        export_policy(policy, task, tmp_path)
+    assert not any(tmp_path.iterdir())
