@@ -81,7 +81,7 @@ def previous_runs(out: Path, meta: dict, resume: bool, overwrite: bool) -> list[
 
 
 def main(argv=None) -> None:
-    import train  # the project's train.py: every run of the grid is a real train.py run
+    from lap_warp import training  # every run of the grid is an ordinary training run, as train.py's
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", required=True)
@@ -127,7 +127,7 @@ def main(argv=None) -> None:
                 train_args += ["--set", *args.set]
             print(f"[sweep] {name} seed {seed}: {iterations} iterations x {args.num_envs} envs", flush=True)
             started = time.time()
-            run_dir = train.main(train_args)
+            run_dir = training.main(train_args)
             results["runs"].append({
                 "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
                 "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,

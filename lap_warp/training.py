@@ -1,0 +1,116 @@
+"""Training a registered task with rsl-rl PPO: the loop behind train.py and
+the sweeps (``lap_warp.sweep``), with everything a run does around it.
+
+Every input is checked before anything is written (task, overrides, device,
+the checkpoint's task and network shapes, the log folder); the run folder
+and its config.yaml are made only then. Ctrl-C or SIGTERM stops the run
+after its iteration with a checkpoint; a new run that fails before its
+first checkpoint removes its folder. The built-in tasks are registered by
+the caller (``import tasks``), as train.py does.
+"""
+
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import time
+from datetime import datetime
+from pathlib import Path
+
+import torch
+import yaml
+
+from lap_warp.cli import add_task_args, resolve_task_cfg
+from lap_warp.config import to_dict
+from lap_warp.distributed import rank_setup, single_process
+from lap_warp.errors import LapWarpError
+from lap_warp.files import atomic_path, check_writable
+from lap_warp.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
+from lap_warp.stopping import GracefulStop
+
+
+def parse_args(argv=None, description: str = __doc__):
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_task_args(parser)
+    parser.add_argument("--max_iterations", type=int, help="PPO iterations to run (default: runner.max_iterations)")
+    parser.add_argument("--resume", metavar="CKPT", help="checkpoint file, run folder, or 'latest' of this task")
+    parser.add_argument("--run_name", default="", help="suffix of the run folder name")
+    parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
+    parser.add_argument("--distributed", action="store_true",
+                        help="one rank per GPU under torchrun; --num_envs is per GPU, rank 0 logs and saves")
+    parser.add_argument("--verbose", action="store_true", help="rsl-rl's full block per iteration, not one line")
+    return parser.parse_args(argv)
+
+
+def write_config(path: Path, task_name: str, device: str, cfg) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(yaml.safe_dump({"task": task_name, "device": device} | to_dict(cfg), sort_keys=False))
+
+
+def remove_run_dir(runner, log_dir: Path) -> None:
+    if runner.logger.writer is not None:
+        runner.logger.writer.close()
+    shutil.rmtree(log_dir, ignore_errors=True)
+
+
+def main(argv=None, description: str = __doc__) -> Path:
+    """Train as ``train.py argv`` does; returns the run folder."""
+    args = parse_args(argv, description)
+    ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
+    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    ranks = ranks or single_process(device)
+    device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
+    if args.max_iterations is not None:
+        if args.max_iterations < 1:
+            raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
+        cfg.runner.max_iterations = args.max_iterations
+    log_root = Path(args.log_root)
+    checkpoint = find_checkpoint(args.resume, log_root, task_name) if args.resume else None
+    if checkpoint is not None:
+        check_checkpoint_task(checkpoint, task_name)  # before the costly set-up
+    if ranks.is_main:
+        check_writable(checkpoint.parent if checkpoint else log_root / task_name, "--log_root")
+    ranks_note = f" (rank {ranks.rank} of {ranks.world_size})" if ranks.world_size > 1 else ""
+    print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}{ranks_note}")
+    started = time.time()
+    task = task_class(cfg, device)
+    print(f"[lap-warp] simulation ready in {time.time() - started:.1f} s "
+          f"(nconmax {task.sim.nconmax}, njmax {task.sim.njmax} per world)")
+    print(task.rewards.table())
+
+    torch.manual_seed(cfg.env.seed)  # the networks' initial weights and PPO's sampling
+    env = RslRlVecEnv(task, to_dict(cfg))
+    runner = Runner(env, runner_dict(cfg.runner, args.run_name), device=device, verbose=args.verbose)
+    runner.task_name = task_name
+    if checkpoint is not None:
+        start = runner.load_checkpoint(checkpoint)  # refuses networks of other shapes
+        print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
+
+    # Every input is valid: only now is the run folder made and written.
+    with GracefulStop() as stop:
+        runner.stop = stop
+        if checkpoint is not None:
+            log_dir = checkpoint.parent  # a resumed run goes on writing in its own folder
+        else:
+            stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+            name = f"{stamp}_{args.run_name}" if args.run_name else stamp
+            # Only the main rank writes; the others never use their folder's name.
+            log_dir = new_run_dir(log_root / task_name, name) if ranks.is_main else log_root / task_name / name
+        if ranks.is_main:
+            write_config(log_dir / "config.yaml", task_name, device, cfg)
+            runner.set_log_dir(log_dir)
+        print(f"[lap-warp] run folder {log_dir}", flush=True)
+        try:
+            runner.learn(cfg.runner.max_iterations,
+                         init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
+        except BaseException:
+            if ranks.is_main and checkpoint is None and not any(log_dir.glob("model_*.pt")):
+                remove_run_dir(runner, log_dir)  # a run that failed before its first checkpoint leaves no folder
+            raise
+    task.sim.check_capacity()
+    writer = getattr(runner.logger, "writer", None)
+    if writer is not None:
+        writer.close()  # flush the TensorBoard events now, not on interpreter exit
+    print(f"[lap-warp] done: {log_dir}")
+    return log_dir
