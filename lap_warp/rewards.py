@@ -1,12 +1,14 @@
-"""Reward-term registry.
+"""Reward terms of a task, and the manager that sums them.
 
-A reward term is a method of the task, marked with ``@reward_term``, that
-returns a tensor [num_envs] from the task's current state; its name is the
-method's name. The task's config maps names to weights (``rewards.task=0.67``):
-the weighted sum is the reward of one control step (weights are per step, not
-per second). Zero weights are skipped, an unknown name is an error that lists
-the terms the task has, and a subclass adds a term by defining a new marked
-method or replaces one by overriding it.
+A reward term returns a tensor [num_envs] from the task's current state. It
+is either a method of the task marked with ``@reward_term`` (its name is the
+method's), or a generic function of ``lap_warp.mdp.rewards`` (tracking,
+alive, penalties, style), evaluated on the task's robot. The task's config
+maps names to weights (``rewards.task=0.67``): the weighted sum is the reward
+of one control step (weights are per step, not per second). A method comes
+before a function of the same name; zero weights are skipped, an unknown
+name is an error that lists the terms the task has, and a subclass adds a
+term by defining a new marked method or replaces one by overriding it.
 """
 
 from __future__ import annotations
@@ -38,11 +40,22 @@ def available_terms(task_class: type) -> dict[str, Callable]:
     return terms
 
 
+def _on_only_robot(fn: Callable, robots: dict) -> Callable:
+    """A generic term as a task method: ``fn(task, robot)`` on the task's one robot."""
+    robot = next(iter(robots.values()))
+    return lambda task: fn(task, robot)
+
+
 class RewardManager:
-    """Evaluates the weighted terms and keeps their per-episode sums."""
+    """Evaluates the weighted terms and keeps their per-episode sums (``reset``
+    clears those of the worlds that start again)."""
 
     def __init__(self, task, weights: dict[str, float], monitor=()):
-        terms = available_terms(type(task))
+        from lap_warp.mdp.rewards import REWARDS
+
+        robots = getattr(task, "robots", {})
+        terms = {name: _on_only_robot(fn, robots) for name, fn in REWARDS.functions.items()} if len(robots) == 1 else {}
+        terms |= available_terms(type(task))
         unknown = sorted((set(weights) | set(monitor)) - set(terms))
         if unknown:
             raise LapWarpError(
@@ -53,7 +66,7 @@ class RewardManager:
         # Monitored terms are evaluated and logged with weight 0 (e.g. the style
         # reward of a policy not trained on it).
         evaluated = list(self.weights) + [m for m in monitor if m not in self.weights]
-        self.terms = {name: terms[name].__get__(task) for name in evaluated}
+        self.terms = {name: terms[name].__get__(task) for name in evaluated}  # bound to the task
         n, dev = task.num_envs, task.device
         # Unweighted sums over the running episode, and the last step's values.
         self.episode_sums = {name: torch.zeros(n, device=dev) for name in evaluated}
@@ -77,6 +90,11 @@ class RewardManager:
                 total += weight * value
         self.rollout_steps += 1
         return total
+
+    def reset(self, mask: torch.Tensor) -> None:
+        """Start the episode sums afresh in the worlds of ``mask``."""
+        for sums in self.episode_sums.values():
+            sums.masked_fill_(mask, 0.0)
 
     def pop_rollout_means(self) -> dict[str, torch.Tensor]:
         """Each term's mean over every world and step since the last call

@@ -23,7 +23,9 @@ from tensordict import TensorDict
 
 from lap_warp.actions import make_action_term, pd_servos
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_to_rpy, rpy_to_quat, wrap_to_pi
+from lap_warp.math_utils import quat_to_rpy, rpy_to_quat
+from lap_warp.mdp import rewards as mdp_rewards
+from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.paths import resolve_path
 from lap_warp.rewards import RewardManager, reward_term
 from lap_warp.robot import Robot, actuator_ids
@@ -84,6 +86,11 @@ class LeggedTask:
         self._friction_scale = torch.ones(n, device=dev)
 
         self.rewards = RewardManager(self, cfg.rewards, cfg.monitor)
+        self.obs_policy = ObservationGroup(self, "policy", cfg.observations.policy)
+        self.obs_privileged = ObservationGroup(self, "privileged", cfg.observations.privileged)
+        self.terminations = Terminations(self, cfg.terminations)
+        if self.demo is None and (self.obs_policy.uses("phase") or self.obs_privileged.uses("phase")):
+            raise LapWarpError("the phase observation needs style.demo (a demonstration file)")
         if "style" in self.rewards.terms and self.demo is None:
             raise LapWarpError("the 'style' reward term needs style.demo (a demonstration file)")
         self._log_sums: dict[str, torch.Tensor] = {}
@@ -115,8 +122,8 @@ class LeggedTask:
 
             self.demo = load_reference(resolve_path(self.cfg.style.demo), self)
             self.cycle_length = self.demo.length
-        elif self.cfg.observations.phase or self.cfg.init_state.from_demo_prob > 0:
-            raise LapWarpError("observations.phase and init_state.from_demo_prob need style.demo (a demonstration file)")
+        elif self.cfg.init_state.from_demo_prob > 0:
+            raise LapWarpError("init_state.from_demo_prob needs style.demo (a demonstration file)")
 
     # ------------------------------------------------------------------ state
     @property
@@ -183,44 +190,20 @@ class LeggedTask:
         return obs, reward, done, {"time_outs": self.time_out}
 
     def check_terminations(self) -> torch.Tensor:
-        """Falls: torso too low, or rolled / pitched beyond the limits."""
-        t = self.cfg.terminations
-        roll, pitch = self.base_rpy[:, 0], self.base_rpy[:, 1]
-        return (self.base_pos_w[:, 2] < t.min_height) | (roll.abs() > t.max_roll) | (pitch.abs() > t.max_pitch)
+        """Falls: any of the config's termination terms (``cfg.terminations``)."""
+        return self.terminations.compute()
 
     @reward_term
     def style(self) -> torch.Tensor:
-        """DeepMimic-style pose imitation: exp(-scale * || q - q_ref[phase] ||)
-        over torso height, roll / pitch / yaw and the joint angles. The
-        reference heading is turned to the commanded direction, so a task with
-        any direction imitates the gait, not the demo's heading."""
-        ref = self.demo.target_pose(self.phase)
-        pose = torch.cat((self.base_pos_w[:, 2:3], self.base_rpy, self.joint_pos), dim=-1)
-        diff = pose - ref
-        yaw_error = wrap_to_pi(diff[:, 3] - self.command_dir)
-        diff = torch.cat((diff[:, :3], yaw_error[:, None], diff[:, 4:]), dim=-1)
-        return torch.exp(-self.cfg.style.scale * torch.linalg.norm(diff, dim=-1))
+        """DeepMimic-style pose imitation of the demonstration (``lap_warp.mdp.rewards.style``)."""
+        return mdp_rewards.style(self, self.robot, scale=self.cfg.style.scale)
 
     # ---------------------------------------------------------- observations
     def compute_observations(self) -> TensorDict:
-        parts = [
-            self.base_pos_w[:, 2:3],
-            self.base_quat_w,
-            self.joint_pos - self.robot.standing_joint_pos,
-            self.sim.qvel,
-            self.command_vel_w,
-        ]
-        if self.cfg.observations.phase:
-            parts.append(self.phase_features())
-        policy = torch.cat(parts, dim=-1)
-        critic = policy
-        if self.cfg.observations.foot_contacts_in_critic and self.robot.touch_ids.numel():
-            forces = self.foot_forces / self.robot.weight
-            if self.cfg.sim.reset_refresh != "full":
-                # A world that starts its episode now gets its contact forces from its first
-                # physics step; until then they are the last episode's: read as none.
-                forces = forces * (self.episode_steps > 0).unsqueeze(-1)
-            critic = torch.cat((policy, forces), dim=-1)
+        """The "policy" group, and the "critic" group: the policy's terms and the
+        privileged ones (``cfg.observations``), each group clipped as a whole."""
+        policy = self.obs_policy.compute()
+        critic = torch.cat((policy, self.obs_privileged.compute()), dim=-1) if self.obs_privileged.terms else policy
         clip = self.cfg.observations.clip
         # A diverged world is reset before observation, so these are finite; the
         # clip guards the learner against a state that exploded without NaN.
@@ -289,8 +272,7 @@ class LeggedTask:
         self._resample_commands(mask)
         if rz.friction_range is not None:
             self._randomize_friction(mask)
-        for sums in self.rewards.episode_sums.values():
-            sums.masked_fill_(mask, 0.0)
+        self.rewards.reset(mask)
 
     def _resample_commands(self, mask: torch.Tensor) -> None:
         c = self.cfg.commands

@@ -9,6 +9,7 @@ is made.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from lap_warp.actions import ActionsCfg
 from lap_warp.sim import SimCfg
@@ -61,19 +62,48 @@ class CommandsCfg:
 
 
 @dataclass
-class ObservationsCfg:
-    phase: bool = False  # add sin / cos of the demonstration phase
-    foot_contacts_in_critic: bool = True  # privileged critic input: foot touch forces
-    clip: float = 100.0
+class ObsTermCfg:
+    """One observation term: a function of ``lap_warp.mdp.observations`` by name."""
+
+    func: str = ""
+    robot: str = ""  # the task's robot it reads ("": a one-robot task's only robot)
+    params: dict[str, Any] = field(default_factory=dict)
+    scale: float = 1.0
+    clip: float | None = None  # +- after the scale and noise
+    noise: float = 0.0  # uniform, +-, after the scale
+
+
+def legged_policy_terms() -> dict[str, ObsTermCfg]:
+    """What a legged robot's policy sees: base height and orientation, joint
+    angles from the standing pose, every velocity of the robot, the command."""
+    return {
+        "base_height": ObsTermCfg("base_height"),
+        "base_quat": ObsTermCfg("base_quat"),
+        "joint_pos": ObsTermCfg("joint_pos_rel"),
+        "dof_vel": ObsTermCfg("dof_vel"),
+        "command": ObsTermCfg("command_velocity"),
+    }
 
 
 @dataclass
-class TerminationsCfg:
-    """Falls end an episode (distinct from time-outs)."""
+class ObservationsCfg:
+    """The observation groups as term lists; a term's dimension is its function's."""
 
-    min_height: float = 0.19  # m
-    max_roll: float = 0.2793  # rad
-    max_pitch: float = 0.192  # rad
+    policy: dict[str, ObsTermCfg] = field(default_factory=legged_policy_terms)
+    # What the critic sees besides the policy's terms (privileged information).
+    privileged: dict[str, ObsTermCfg] = field(
+        default_factory=lambda: {"foot_forces": ObsTermCfg("foot_contact_forces")}
+    )
+    clip: float = 100.0  # +- on each whole group
+
+
+@dataclass
+class TermCfg:
+    """A termination term: a function of ``lap_warp.mdp.terminations`` by name."""
+
+    func: str = ""
+    robot: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -137,7 +167,7 @@ class TaskCfg:
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
     rewards: dict[str, float] = field(default_factory=dict)  # term name -> weight per step
     monitor: tuple[str, ...] = ()  # terms evaluated and logged for every episode, rewarded or not
-    terminations: TerminationsCfg = field(default_factory=TerminationsCfg)
+    terminations: dict[str, TermCfg] = field(default_factory=dict)  # falls: any term true ends the episode
     style: StyleCfg = field(default_factory=StyleCfg)
     randomization: RandomizationCfg = field(default_factory=RandomizationCfg)
     runner: RunnerCfg = field(default_factory=RunnerCfg)

@@ -17,10 +17,13 @@ import torch
 
 import robots.a1 as a1
 from lap_warp.registry import register_task
+from lap_warp.mdp import rewards
 from lap_warp.rewards import reward_term
 from lap_warp.task import LeggedTask
 from lap_warp.actions import ActionsCfg
-from lap_warp.task_cfg import CommandsCfg, ObservationsCfg, RobotCfg, StyleCfg, TaskCfg, TerminationsCfg
+from lap_warp.task_cfg import (
+    CommandsCfg, ObservationsCfg, ObsTermCfg, RobotCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
+)
 
 
 class A1Flat(LeggedTask):
@@ -29,23 +32,7 @@ class A1Flat(LeggedTask):
     @reward_term
     def task(self) -> torch.Tensor:
         """Tracking of the desired planar velocity: exp(-5 * || v_xy - v_des ||)."""
-        error = torch.linalg.norm(self.base_lin_vel_w[:, :2] - self.command_vel_w, dim=-1)
-        return torch.exp(-5.0 * error)
-
-    @reward_term
-    def alive(self) -> torch.Tensor:
-        """1 for every step not ending in a fall."""
-        return (~self.terminated).float()
-
-    @reward_term
-    def torque_l2(self) -> torch.Tensor:
-        """Squared norm of the normalised torque command (use a negative weight)."""
-        return self.applied_action.square().sum(-1)
-
-    @reward_term
-    def joint_vel_l2(self) -> torch.Tensor:
-        """Squared norm of the joint velocities (use a negative weight)."""
-        return self.joint_vel.square().sum(-1)
+        return rewards.planar_velocity_tracking(self, self.robot, sharpness=5.0)
 
 
 def a1_robot_cfg() -> RobotCfg:
@@ -81,11 +68,14 @@ def a1_flat_cfg(
         robot=a1_robot_cfg(),
         commands=CommandsCfg(speed=speed, any_direction=any_direction),
         actions=ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight) if latent else ActionsCfg(),
-        observations=ObservationsCfg(phase=style),
+        observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
         rewards={"task": TASK_WEIGHT, "style": STYLE_WEIGHT} if style else {"task": 1.0},
         monitor=("style",),
         style=StyleCfg(demo=DEMO, scale=1.0),
-        terminations=TerminationsCfg(a1.MIN_TRUNK_HEIGHT, a1.MAX_ROLL, a1.MAX_PITCH),
+        terminations={
+            "base_low": TermCfg("base_below", params={"min_height": a1.MIN_TRUNK_HEIGHT}),
+            "base_tilted": TermCfg("base_tilted", params={"max_roll": a1.MAX_ROLL, "max_pitch": a1.MAX_PITCH}),
+        },
     )
 
 

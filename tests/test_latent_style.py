@@ -177,7 +177,7 @@ def test_variants_are_registered_with_the_papers_settings():
     for base, w in expected_w.items():
         cfg = get_task(f"{base}_latent_style").make_cfg()
         assert cfg.actions.type == "latent" and cfg.actions.full_action_weight == w
-        assert cfg.rewards == {"task": 0.67, "style": 0.33} and cfg.observations.phase
+        assert cfg.rewards == {"task": 0.67, "style": 0.33} and "phase" in cfg.observations.policy
     speeds = {"a1_flat": 0.23, "a1_flat_x2": 0.46, "a1_flat_x3": 0.69, "a1_flat_x4": 0.92}
     for base, speed in speeds.items():
         assert get_task(f"{base}_latent").make_cfg().commands.speed == pytest.approx(speed)

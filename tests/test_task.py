@@ -39,7 +39,11 @@ def test_reward_weights_applied_and_zero_terms_skipped(fresh_a1, zero_action):
     task.step(zero_action + 0.3)
     valid = torch.ones(task.num_envs, dtype=torch.bool)
     total = manager.compute(valid)
-    expected = 0.5 * task.task() - 2.0 * task.torque_l2()
+    from lap_warp.mdp import rewards
+
+    # "torque_l2" is a generic term, evaluated on the task's robot: sum of the squared commands.
+    expected = 0.5 * task.task() - 2.0 * rewards.torque_l2(task, task.robot)
+    torch.testing.assert_close(rewards.torque_l2(task, task.robot), task.applied_action.square().sum(-1))
     torch.testing.assert_close(total, expected)
     assert "alive" not in manager.terms
 
@@ -59,8 +63,16 @@ def test_subclass_adds_and_overrides_terms():
             return torch.zeros(self.num_envs)
 
     terms = available_terms(Custom)
-    assert {"upright", "task", "alive"} <= set(terms)
+    assert {"upright", "task"} <= set(terms)
     assert terms["task"] is Custom.task
+
+
+def test_generic_terms_come_after_the_task_methods(fresh_a1):
+    from lap_warp.mdp import rewards
+
+    manager = RewardManager(fresh_a1, {"alive": 1.0, "joint_vel_l2": -0.1, "task": 1.0})
+    assert manager.terms["task"].__func__ is type(fresh_a1).task  # the task's own method
+    torch.testing.assert_close(manager.terms["joint_vel_l2"](), rewards.joint_vel_l2(fresh_a1, fresh_a1.robot))
 
 
 def test_task_reward_formula(fresh_a1):

@@ -1,0 +1,69 @@
+"""Evaluating the term lists of a ``TaskCfg``: observation groups and terminations."""
+
+from __future__ import annotations
+
+import torch
+
+from lap_warp.errors import LapWarpError
+from lap_warp.mdp.observations import OBSERVATIONS
+from lap_warp.mdp.terminations import TERMINATIONS
+
+
+def robot_of(task, name: str, where: str):
+    """The task's robot ``name``; '' names a one-robot task's only robot."""
+    if not name:
+        if len(task.robots) != 1:
+            raise LapWarpError(f"{where}: the task has robots {sorted(task.robots)}: name one (robot=...)")
+        return next(iter(task.robots.values()))
+    if name not in task.robots:
+        raise LapWarpError(f"{where}: unknown robot '{name}'; the task's robots: {sorted(task.robots)}")
+    return task.robots[name]
+
+
+class ObservationGroup:
+    """Observation terms side by side, in the order of the config, each scaled,
+    noised and clipped as its config says (the whole vector's clip is the task's)."""
+
+    def __init__(self, task, name: str, terms: dict):
+        self.task, self.name = task, name
+        self.terms = []
+        for term_name, cfg in terms.items():
+            where = f"observations.{name}.{term_name}"
+            fn = OBSERVATIONS.resolve(cfg.func, cfg.params, where)
+            self.terms.append((term_name, fn, robot_of(task, cfg.robot, where), cfg))
+
+    def compute(self) -> torch.Tensor:
+        """[N, dim]; no term: [N, 0]."""
+        if not self.terms:
+            return torch.zeros(self.task.num_envs, 0, device=self.task.device)
+        parts = []
+        for _, fn, robot, cfg in self.terms:
+            value = fn(self.task, robot)
+            if cfg.scale != 1.0:
+                value = value * cfg.scale
+            if cfg.noise > 0.0:
+                value = value + self.task._uniform(value.shape, cfg.noise)
+            if cfg.clip is not None:
+                value = value.clamp(-cfg.clip, cfg.clip)
+            parts.append(value)
+        return torch.cat(parts, dim=-1)
+
+    def uses(self, func: str) -> bool:
+        return any(cfg.func == func for _, _, _, cfg in self.terms)
+
+
+class Terminations:
+    """The episode ends in a fall where any term is true."""
+
+    def __init__(self, task, terms: dict):
+        self.task = task
+        self.terms = []
+        for term_name, cfg in terms.items():
+            where = f"terminations.{term_name}"
+            self.terms.append((TERMINATIONS.resolve(cfg.func, cfg.params, where), robot_of(task, cfg.robot, where)))
+
+    def compute(self) -> torch.Tensor:
+        fell = torch.zeros(self.task.num_envs, dtype=torch.bool, device=self.task.device)
+        for fn, robot in self.terms:
+            fell = fell | fn(self.task, robot)
+        return fell

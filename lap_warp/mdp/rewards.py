@@ -1,0 +1,52 @@
+"""Reward terms: each returns [N] for one robot of the task. A config's
+``rewards`` names them (a task's own ``@reward_term`` method of the same name
+comes first), with weights per step."""
+
+from __future__ import annotations
+
+import torch
+
+from lap_warp.math_utils import quat_to_rpy, wrap_to_pi
+from lap_warp.mdp.registry import TermTable
+
+REWARDS = TermTable("reward")
+term = REWARDS.term
+
+
+@term
+def planar_velocity_tracking(task, robot, sharpness: float = 5.0) -> torch.Tensor:
+    """exp(-sharpness * || v_xy - v_des ||): 1 for the commanded planar velocity exactly."""
+    error = torch.linalg.norm(robot.base.lin_vel_w[:, :2] - task.command_vel_w, dim=-1)
+    return torch.exp(-sharpness * error)
+
+
+@term
+def alive(task, robot) -> torch.Tensor:
+    """1 for every step not ending in a fall."""
+    return (~task.terminated).float()
+
+
+@term
+def torque_l2(task, robot) -> torch.Tensor:
+    """Squared norm of the robot's motor commands (use a negative weight)."""
+    return task.sim.ctrl[:, robot.actuator_ids].square().sum(-1)
+
+
+@term
+def joint_vel_l2(task, robot) -> torch.Tensor:
+    """Squared norm of the joint velocities (use a negative weight)."""
+    return robot.joint_vel.square().sum(-1)
+
+
+@term
+def style(task, robot, scale: float = 1.0) -> torch.Tensor:
+    """DeepMimic-style pose imitation: exp(-scale * || q - q_ref[phase] ||) over
+    base height, roll / pitch / yaw and the joint angles. The reference
+    heading is turned to the commanded direction, so a task with any
+    direction imitates the gait, not the demo's heading."""
+    ref = task.demo.target_pose(task.phase)
+    pose = torch.cat((robot.base.pos_w[:, 2:3], quat_to_rpy(robot.base.quat_w), robot.joint_pos), dim=-1)
+    diff = pose - ref
+    yaw_error = wrap_to_pi(diff[:, 3] - task.command_dir)
+    diff = torch.cat((diff[:, :3], yaw_error[:, None], diff[:, 4:]), dim=-1)
+    return torch.exp(-scale * torch.linalg.norm(diff, dim=-1))
