@@ -24,7 +24,7 @@ import mujoco
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_mul, quat_rotate, quat_rotate_inverse
+from lap_warp.math_utils import quat_mul, quat_rotate, quat_rotate_inverse, rpy_to_quat
 from lap_warp.task_cfg import RobotCfg
 
 _FREE, _SLIDE, _HINGE = mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
@@ -173,6 +173,28 @@ class Robot:
     @property
     def foot_forces(self) -> torch.Tensor:  # [N, feet]: normal contact force of each foot (N)
         return self.sim.sensordata[:, self.touch_ids]
+
+    # ----------------------------------------------------------- start states
+    def sample_start(self, n: int, uniform, init, default_qpos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Start coordinates of ``n`` worlds, (qpos [n, len(qpos_ids)], qvel
+        [n, len(dof_ids)]): the standing pose plus the noise of ``init``
+        (an ``InitStateCfg``), drawn with ``uniform(shape, half_width)``, the
+        base's planar position from ``default_qpos``. A free base only: a base
+        joined to another body starts where that body puts it."""
+        if self.base.kind != "free":
+            raise LapWarpError(f"robot base '{self.base.name}' is {self.base.kind}: its start follows the body "
+                               "it is joined to, not a sampled pose")
+        dev = self.standing_joint_pos.device
+        qpos = default_qpos[self.qpos_ids].expand(n, -1).clone()
+        qvel = torch.zeros(n, len(self.dof_ids), device=dev)
+        qpos[:, 2] = self.cfg.standing_height + uniform(n, init.height_noise)
+        rpy = torch.stack((uniform(n, init.rpy_noise), uniform(n, init.rpy_noise), uniform(n, init.yaw_range)), -1)
+        qpos[:, 3:7] = rpy_to_quat(rpy)
+        qpos[:, 7:] = self.standing_joint_pos + uniform((n, self.num_joints), init.joint_pos_noise)
+        qvel[:, 0:3] = uniform((n, 3), init.lin_vel_noise)
+        qvel[:, 3:6] = uniform((n, 3), init.ang_vel_noise)
+        qvel[:, 6:] = uniform((n, self.num_joints), init.joint_vel_noise)
+        return qpos, qvel
 
     # ----------------------------------------------------------------- writes
     def set_ctrl(self, ctrl: torch.Tensor) -> None:

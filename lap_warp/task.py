@@ -23,7 +23,6 @@ from tensordict import TensorDict
 
 from lap_warp.actions import make_action_term, pd_servos
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_to_rpy, rpy_to_quat
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.paths import resolve_path
@@ -154,10 +153,6 @@ class LeggedTask:
     def foot_forces(self) -> torch.Tensor:  # [N, feet]: normal contact force of each foot (N)
         return self.robot.foot_forces
 
-    def _read_state(self) -> None:
-        """Quantities several terms share, computed once per step."""
-        self.base_rpy = quat_to_rpy(self.base_quat_w)
-
     # ------------------------------------------------------------------- step
     def step(self, raw_action: torch.Tensor):
         """Advance every world by one control step; returns (obs, reward, done, extras)."""
@@ -171,7 +166,6 @@ class LeggedTask:
         self.episode_length_buf += 1
         self.episode_steps += 1
         self.phase = (self.phase + 1) % self.cycle_length
-        self._read_state()
         self.nonfinite = ~(torch.isfinite(self.sim.qpos).all(1) & torch.isfinite(self.sim.qvel).all(1))
         # A world that ran out of constraint rows has dropped some: its state is not to be trusted.
         self.capacity_overflow = self.sim.world_overflow()
@@ -222,7 +216,6 @@ class LeggedTask:
     # ----------------------------------------------------------------- resets
     def reset_all(self) -> TensorDict:
         self._reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
-        self._read_state()
         return self.compute_observations()
 
     def _uniform(self, shape, half_width: float) -> torch.Tensor:
@@ -234,15 +227,8 @@ class LeggedTask:
         n, ic, robot = self.num_envs, self.cfg.init_state, self.robot
         qpos = self.sim.default_qpos.expand(n, -1).clone()
         qvel = self.sim.default_qvel.expand(n, -1).clone()
+        qpos[:, robot.qpos_ids], qvel[:, robot.dof_ids] = robot.sample_start(n, self._uniform, ic, self.sim.default_qpos)
         r = robot.base.qpos_adr
-        qpos[:, r + 2] = self.cfg.robot.standing_height + self._uniform(n, ic.height_noise)
-        rpy = torch.stack((self._uniform(n, ic.rpy_noise), self._uniform(n, ic.rpy_noise), self._uniform(n, ic.yaw_range)), -1)
-        qpos[:, r + 3 : r + 7] = rpy_to_quat(rpy)
-        qpos[:, robot.joint_qpos_ids] = robot.standing_joint_pos + self._uniform((n, self.num_joints), ic.joint_pos_noise)
-        d = robot.base.dof_adr
-        qvel[:, d : d + 3] = self._uniform((n, 3), ic.lin_vel_noise)
-        qvel[:, d + 3 : d + 6] = self._uniform((n, 3), ic.ang_vel_noise)
-        qvel[:, robot.joint_dof_ids] = self._uniform((n, self.num_joints), ic.joint_vel_noise)
         phase = torch.zeros(n, dtype=torch.long, device=self.device)
         if self.demo is not None:
             phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)

@@ -30,7 +30,6 @@ def put_on_demo(task, phase: torch.Tensor) -> None:
     qpos, qvel = task.demo.start_states(phase, task.base_pos_w[:, :2].clone())
     task.sim.reset(torch.ones(task.num_envs, dtype=torch.bool), qpos, qvel)
     task.phase = phase.clone()
-    task._read_state()
 
 
 # ------------------------------------------------------------- latent actions
@@ -96,7 +95,6 @@ def test_style_is_one_on_the_reference_and_falls_with_distance(latent_style_task
         qpos, qvel = task.demo.start_states(phase, task.base_pos_w[:, :2].clone())
         qpos[:, task.robot.joint_qpos_ids[0]] += offset
         task.sim.reset(torch.ones(task.num_envs, dtype=torch.bool), qpos, qvel)
-        task._read_state()
         value = task.style()
         torch.testing.assert_close(value, torch.full_like(value, math.exp(-offset)), atol=1e-4, rtol=0)
         assert (value < previous).all()
