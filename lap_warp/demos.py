@@ -127,7 +127,7 @@ def load_demo(path, joint_names=None, nq: int | None = None, nv: int | None = No
     path = Path(path)
     if not path.is_file():
         raise LapWarpError(
-            f"demonstration file not found: {path} (make one with: python -m lap_warp.expert --robot a1 --out {path})"
+            f"demonstration file not found: {path} (each robot's expert makes one, e.g. python -m robots.a1.expert --out {path})"
         )
     try:
         with np.load(path, allow_pickle=False) as data:

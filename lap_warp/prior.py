@@ -264,7 +264,7 @@ def _plot(path: Path, pca: dict, losses: list[float], latent_dim: int) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Fit the latent action prior on a demonstration's actions.")
-    parser.add_argument("--demo", required=True, help="demonstration .npz (python -m lap_warp.expert)")
+    parser.add_argument("--demo", required=True, help="demonstration .npz (an expert's, e.g. python -m robots.a1.expert)")
     parser.add_argument("--latent-dim", type=int, default=6)
     parser.add_argument("--out", required=True, help="output decoder .pt (a .json report and .png plot go beside it)")
     parser.add_argument("--epochs", type=int, default=10_000)

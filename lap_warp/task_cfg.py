@@ -35,7 +35,7 @@ class RobotCfg:
     foot_touch_sensors: tuple[str, ...] = ()
     foot_geoms: tuple[str, ...] = ()  # the geoms whose friction is randomised
     standing_joint_pos: tuple[float, ...] = ()
-    standing_height: float = 0.3
+    standing_height: float = 0.0  # m, of the base when standing (set by the robot's config)
 
 
 @dataclass
@@ -56,7 +56,7 @@ class InitStateCfg:
 class CommandsCfg:
     """The desired planar velocity of the torso (world frame)."""
 
-    speed: float = 0.23  # m/s
+    speed: float = 0.0  # m/s (set by the task: the A1's is its expert's 0.23)
     direction: float = 0.0  # rad; heading of the desired velocity
     any_direction: bool = False  # draw the direction from the whole circle at each reset
 

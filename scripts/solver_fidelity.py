@@ -15,7 +15,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import warp as wp  # noqa: E402
 
-from lap_warp import expert  # noqa: E402
+from robots.a1 import expert  # noqa: E402
+from robots import a1  # noqa: E402
 from lap_warp.sim import SimCfg  # noqa: E402
 
 SETTINGS = {  # name -> SimCfg overrides
@@ -29,7 +30,7 @@ SHOWN = ("forward_speed_mps", "lateral_speed_mps", "yaw_rate_rad_s", "mean_heigh
 
 
 def main() -> None:
-    robot, params = expert._robot("a1"), expert.TrotParams()
+    robot, params = a1, expert.TrotParams()
     print("| settings | " + " | ".join(SHOWN) + " |")
     print("|---|" + "---:|" * len(SHOWN))
     with wp.ScopedDevice("cpu"):

@@ -11,7 +11,7 @@ import torch
 
 from lap_warp.demos import Demonstration, load_demo, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
-from lap_warp.expert import TrotController, TrotParams
+from robots.a1.expert import TrotController, TrotParams
 from robots import a1
 
 DEMO = a1.MODEL_XML.parent / "trot_demo.npz"
@@ -43,7 +43,9 @@ def test_committed_demo_is_one_trot_cycle(demo):
     assert np.all(np.abs(demo.trunk_rpy[:, 0]) < a1.MAX_ROLL)
     assert np.all(np.abs(demo.trunk_rpy[:, 1]) < a1.MAX_PITCH)
     assert demo.metadata["model_sha256"] == model_checksum(a1.MODEL_XML)
-    assert demo.metadata["command"].startswith("python -m lap_warp.expert")
+    # The file was made before the expert moved under robots/a1/: its command names the old module.
+    assert demo.metadata["command"].split()[:3] in (["python", "-m", "lap_warp.expert"],
+                                                    ["python", "-m", "robots.a1.expert"])
     # Derived arrays agree with the full states they were taken from.
     np.testing.assert_allclose(demo.trunk_height, demo.qpos[:, 2])
     np.testing.assert_allclose(demo.joint_pos, demo.qpos[:, 7:])

@@ -19,7 +19,7 @@ asymmetry (yaw correction) in one batched simulation and keeps the gait
 closest to the target speed that walks straight; without it the tuned
 defaults below are used. Deterministic: no random numbers anywhere.
 
-    python -m lap_warp.expert --robot a1 --out robots/a1/trot_demo.npz
+    python -m robots.a1.expert --out robots/a1/trot_demo.npz
 """
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ from lap_warp.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.sim import Sim, SimCfg
+from robots import a1
 
-ROBOTS = ("a1",)
 RECORD_RATE_HZ = 100.0
 TARGET_SPEED = 0.23  # m/s, the paper's A1 task speed (v_des = (0.23, 0))
 MEASURE_CYCLES = 4  # speed and drift are measured over this many cycles; the demo keeps the first
@@ -109,14 +109,6 @@ def trunk_rpy(qpos: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw [T, 3] of the free joint's quaternion, by the same helper
     (and convention) the tasks use, so demo and policy angles compare."""
     return quat_to_rpy(torch.from_numpy(qpos[:, 3:7])).numpy()
-
-
-def _robot(name: str):
-    if name not in ROBOTS:
-        raise LapWarpError(f"unknown robot '{name}'; the expert exists for: {', '.join(ROBOTS)}")
-    from robots import a1
-
-    return a1
 
 
 def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0, cfg: SimCfg | None = None) -> dict:
@@ -289,15 +281,14 @@ def make_demo(robot, params: TrotParams, command: str) -> tuple[Demonstration, d
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--robot", default="a1", help=f"robot ({', '.join(ROBOTS)})")
     parser.add_argument("--out", required=True, help="output .npz path")
     parser.add_argument("--search", action="store_true", help="tune amplitudes / asymmetry by a small grid first")
     args = parser.parse_args(argv)
-    command = f"python -m lap_warp.expert {shlex.join(sys.argv[1:] if argv is None else argv)}"
+    command = f"python -m robots.a1.expert {shlex.join(sys.argv[1:] if argv is None else argv)}"
     wp.config.quiet = True
     start = time.time()
     try:
-        robot = _robot(args.robot)
+        robot = a1
         params = TrotParams()
         with wp.ScopedDevice("cpu"):
             if args.search:
