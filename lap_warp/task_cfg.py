@@ -56,7 +56,7 @@ class InitStateCfg:
 class CommandsCfg:
     """The desired planar velocity of the torso (world frame)."""
 
-    speed: float = 0.0  # m/s (set by the task: the A1's is its expert's 0.23)
+    speed: float = 0.0  # m/s (set by the task)
     direction: float = 0.0  # rad; heading of the desired velocity
     any_direction: bool = False  # draw the direction from the whole circle at each reset
 
