@@ -26,22 +26,22 @@ import argparse
 import copy
 from pathlib import Path
 
-from lap_warp.render import GL_PACKAGES, choose_gl_backend
+from lap_warp.output.render import GL_PACKAGES, choose_gl_backend
 
 GL = choose_gl_backend()  # before anything imports mujoco
 
 import yaml  # noqa: E402
 
 import tasks  # noqa: E402, F401  (registers the built-in tasks)
-from lap_warp.classic import reference_solver, run_classic, solver_settings  # noqa: E402
+from lap_warp.output.classic import reference_solver, run_classic, solver_settings  # noqa: E402
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main  # noqa: E402
 from lap_warp.config import to_dict  # noqa: E402
 from lap_warp.errors import LapWarpError  # noqa: E402
-from lap_warp.export import export_policy, load_onnx, load_torchscript  # noqa: E402
-from lap_warp.render import render_video  # noqa: E402
+from lap_warp.output.export import export_policy, load_onnx, load_torchscript  # noqa: E402
+from lap_warp.output.render import render_video  # noqa: E402
 from lap_warp.files import atomic_path, write_json  # noqa: E402
-from lap_warp.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, runner_dict  # noqa: E402
-from lap_warp.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize  # noqa: E402
+from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, runner_dict  # noqa: E402
+from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize  # noqa: E402
 
 NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
 

@@ -15,7 +15,7 @@ the run after its iteration, with a checkpoint, and exits non-zero.
 
 import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.cli import run_main
-from lap_warp.training import main
+from lap_warp.learn.training import main
 
 if __name__ == "__main__":
     run_main(lambda: main(description=__doc__))

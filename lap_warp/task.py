@@ -21,15 +21,15 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
-from lap_warp.actions import make_action_term, pd_servos
+from lap_warp.mdp.actions import make_action_term, pd_servos
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.paths import resolve_path
-from lap_warp.rewards import RewardManager, reward_term
-from lap_warp.robot import Robot, actuator_ids
+from lap_warp.mdp.reward_manager import RewardManager, reward_term
+from lap_warp.sim.robot import Robot, actuator_ids
 from lap_warp.sim import Sim
-from lap_warp.streams import use_warp_stream
+from lap_warp.sim.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
 
 
@@ -117,7 +117,7 @@ class LeggedTask:
         self.demo = None
         self.cycle_length = 1
         if self.cfg.style.demo:
-            from lap_warp.reference import load_reference
+            from lap_warp.mdp.reference import load_reference
 
             self.demo = load_reference(resolve_path(self.cfg.style.demo), self)
             self.cycle_length = self.demo.length

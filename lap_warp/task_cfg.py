@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from lap_warp.actions import ActionsCfg
+from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.sim import SimCfg
 
 
@@ -124,7 +124,7 @@ class RandomizationCfg:
 
 @dataclass
 class RunnerCfg:
-    """rsl-rl PPO settings (see lap_warp.rl for how they map onto rsl-rl)."""
+    """rsl-rl PPO settings (see lap_warp.learn.rl for how they map onto rsl-rl)."""
 
     num_steps_per_env: int = 24
     max_iterations: int = 300
@@ -145,10 +145,10 @@ class RunnerCfg:
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
     init_at_random_ep_len: bool = True
-    # rsl-rl's PPO update reads the device four times a minibatch; lap_warp.ppo's
+    # rsl-rl's PPO update reads the device four times a minibatch; lap_warp.learn.ppo's
     # update, the same algorithm, reads it once an update.
     sync_free_update: bool = False
-    # lap_warp.ppo's update with each minibatch step one CUDA graph, and the
+    # lap_warp.learn.ppo's update with each minibatch step one CUDA graph, and the
     # collection step's policy one too (implies the sync-free update; on the
     # CPU the same steps run eagerly). Kernel launches, not arithmetic, bound
     # rsl-rl's update and policy on a GPU: graphed, training runs at about 0.86

@@ -16,7 +16,7 @@ always run alone. --time_limit bounds the whole run, so a call on a
 time-boxed machine returns with what finished. Merge a grid's files for
 the report:
 
-    python -m lap_warp.report --merge results/sweep_2m_*.json --plot docs/img/sweep_2m.png
+    python -m lap_warp.tools.report --merge results/sweep_2m_*.json --plot docs/img/sweep_2m.png
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from lap_warp import bench, sweep  # noqa: E402
+from lap_warp.tools import bench, sweep  # noqa: E402
 
 BASE = ["a1_flat", "a1_flat_latent", "a1_flat_style", "a1_flat_latent_style"]
 TRANSFER = ["a1_flat_x2", "a1_flat_x4", "a1_anydir"]  # each with and without the prior

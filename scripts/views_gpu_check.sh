@@ -18,7 +18,7 @@ base=${PYTHONPATH:-}  # the packages (the kit), without either tree: each run pu
 for repeat in 0 1 2; do
   for version in new old; do
     tree=$here; [ "$version" = old ] && tree=$(cd "$old" && pwd)
-    (cd "$tree" && PYTHONPATH="$base:$tree" "$python" -m lap_warp.bench --task a1_flat_latent --num_envs 4096 \
+    (cd "$tree" && PYTHONPATH="$base:$tree" "$python" -m lap_warp.tools.bench --task a1_flat_latent --num_envs 4096 \
       --json "$results/bench_${version}_$repeat.json") 2>&1 | tail -n 4 >> "$results/bench.log"
   done
 done

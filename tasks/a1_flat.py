@@ -18,9 +18,9 @@ import torch
 import robots.a1 as a1
 from lap_warp.registry import register_task
 from lap_warp.mdp import rewards
-from lap_warp.rewards import reward_term
+from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
-from lap_warp.actions import ActionsCfg
+from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task_cfg import (
     CommandsCfg, ObservationsCfg, ObsTermCfg, RobotCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
 )

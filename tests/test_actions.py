@@ -7,10 +7,10 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from lap_warp.actions import ActionGroup, LatentPriorAction, TorqueAction
+from lap_warp.mdp.actions import ActionGroup, LatentPriorAction, TorqueAction
 from lap_warp.errors import LapWarpError
-from lap_warp.prior import ActionAutoencoder
-from lap_warp.scene import attach, compile_scene, floor_scene, load_spec
+from lap_warp.learn.prior import ActionAutoencoder
+from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 
 A1 = "robots/a1/a1.xml"
 
@@ -41,7 +41,7 @@ def test_a_group_refuses_actuators_it_does_not_cover_once():
 def test_the_export_of_two_latent_terms_matches_the_pipeline(tmp_path):
     from rsl_rl.models import MLPModel
 
-    from lap_warp.export import export_policy, load_onnx, load_torchscript
+    from lap_warp.output.export import export_policy, load_onnx, load_torchscript
 
     scene = floor_scene(load_spec(A1))
     attach(scene, A1, "trunk", "a1_0/", (0.0, -0.5, 0.27))
@@ -83,7 +83,7 @@ def test_a_reference_torque_term_adds_the_demo_torque_of_the_phase(tmp_path):
 
     from rsl_rl.models import MLPModel
 
-    from lap_warp.export import export_policy
+    from lap_warp.output.export import export_policy
 
     obs = task.get_observations()
     policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,

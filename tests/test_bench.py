@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_bench_prints_table_and_writes_json(tmp_path):
     out = tmp_path / "bench.json"
     r = subprocess.run(
-        [sys.executable, "-m", "lap_warp.bench", "--task", "a1_flat_latent", "--device", "cpu",
+        [sys.executable, "-m", "lap_warp.tools.bench", "--task", "a1_flat_latent", "--device", "cpu",
          "--num_envs", "2", "3", "--repeats", "2", "--steps", "3", "--warmup_steps", "2", "--train_iterations", "1",
          "--set", "runner.num_steps_per_env=2", "runner.hidden_dims=[16, 16]", "--json", str(out)],
         capture_output=True, text=True, cwd=ROOT, timeout=600,
@@ -38,7 +38,7 @@ def test_bench_prints_table_and_writes_json(tmp_path):
 
 
 def test_spread_over_repeats():
-    from lap_warp.bench import spread
+    from lap_warp.tools.bench import spread
 
     rows = [{"num_envs": n, "env_steps_per_s": v, "train_steps_per_s": 2 * v, "physics_share": None,
              "train_over_env": 0.5} for n, v in ((8, 100.0), (16, 10.0), (8, 300.0))]

@@ -2,7 +2,7 @@
 
 import pytest
 
-from lap_warp.distributed import rank_setup
+from lap_warp.learn.distributed import rank_setup
 from lap_warp.errors import LapWarpError
 
 

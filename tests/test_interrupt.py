@@ -128,7 +128,7 @@ def test_a_second_ctrl_c_stops_at_once(tmp_path):
 AGREE = """
 import os, signal, sys
 import torch.distributed as dist
-from lap_warp.stopping import GracefulStop
+from lap_warp.learn.stopping import GracefulStop
 dist.init_process_group("gloo", rank=int(os.environ["RANK"]), world_size=2)
 stop = GracefulStop()
 answers = []

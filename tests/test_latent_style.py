@@ -8,9 +8,9 @@ import pytest
 import torch
 
 from conftest import make_task
-from lap_warp.actions import LatentPriorAction
+from lap_warp.mdp.actions import LatentPriorAction
 from lap_warp.errors import LapWarpError
-from lap_warp.prior import ActionAutoencoder, save_prior
+from lap_warp.learn.prior import ActionAutoencoder, save_prior
 from lap_warp.registry import get_task, task_names
 
 
@@ -57,7 +57,7 @@ def test_latent_task_applies_the_formula(latent_style_task):
 
 
 def test_ppo_update_leaves_decoder_unchanged(latent_style_task):
-    from lap_warp.rl import Runner, RslRlVecEnv, runner_dict
+    from lap_warp.learn.rl import Runner, RslRlVecEnv, runner_dict
     from lap_warp.config import to_dict
 
     task = latent_style_task

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.demos import model_checksum
+from lap_warp.learn.demos import model_checksum
 from lap_warp.errors import LapWarpError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,7 +64,7 @@ def _play_module():
 
 
 def test_every_file_written(played):
-    from lap_warp.rollout import OUTPUT_FILES
+    from lap_warp.output.rollout import OUTPUT_FILES
 
     assert sorted(p.name for p in played.iterdir()) == sorted(OUTPUT_FILES)  # and no temporary file left
     for name in OUTPUT_FILES:
@@ -72,7 +72,7 @@ def test_every_file_written(played):
 
 
 def test_overwrite_removes_the_earlier_export_only(tmp_path):
-    from lap_warp.rollout import prepare_out_dir
+    from lap_warp.output.rollout import prepare_out_dir
 
     out = tmp_path / "export"
     out.mkdir()
@@ -288,7 +288,7 @@ def _without_egl(folder: Path) -> dict:
 
 
 def test_gl_probe_names_why_a_backend_cannot_load(tmp_path):
-    from lap_warp.render import probe_gl_backend
+    from lap_warp.output.render import probe_gl_backend
 
     assert probe_gl_backend("egl") == ""  # this machine renders (the video test above)
     no_egl = probe_gl_backend("egl", _without_egl(tmp_path))
@@ -298,7 +298,7 @@ def test_gl_probe_names_why_a_backend_cannot_load(tmp_path):
 
 @pytest.mark.parametrize("backend", ["egl", "bogus"])
 def test_an_unloadable_backend_is_switched_off_before_mujoco_is_imported(backend, tmp_path):
-    code = ("from lap_warp.render import choose_gl_backend\n"
+    code = ("from lap_warp.output.render import choose_gl_backend\n"
             "choice = choose_gl_backend()\n"
             "import os, mujoco\n"
             "print(choice.backend, os.environ['MUJOCO_GL'], '|', choice.reason)\n")
@@ -309,7 +309,7 @@ def test_an_unloadable_backend_is_switched_off_before_mujoco_is_imported(backend
 
 
 def test_grid_frame():
-    from lap_warp.render import grid_frame
+    from lap_warp.output.render import grid_frame
 
     tiles = [np.full((4, 6, 3), i, dtype=np.uint8) for i in range(3)]
     grid = grid_frame(tiles)
@@ -317,7 +317,7 @@ def test_grid_frame():
 
 
 def test_export_check_rejects_a_difference():
-    from lap_warp.export import _check
+    from lap_warp.output.export import _check
 
     a = torch.zeros(3, 12)
     assert _check("policy.pt", a, a) == 0.0
@@ -335,9 +335,9 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
-    from lap_warp.actions import LatentPriorAction, PositionAction, TorqueAction
-    from lap_warp.export import export_policy, load_onnx, load_torchscript
-    from lap_warp.prior import ActionAutoencoder
+    from lap_warp.mdp.actions import LatentPriorAction, PositionAction, TorqueAction
+    from lap_warp.output.export import export_policy, load_onnx, load_torchscript
+    from lap_warp.learn.prior import ActionAutoencoder
 
     torch.manual_seed(0)
     mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from conftest import make_task
-from lap_warp.actions import pd_servos
-from lap_warp.rollout import ctrl_limits, run_rollout
+from lap_warp.mdp.actions import pd_servos
+from lap_warp.output.rollout import ctrl_limits, run_rollout
 from lap_warp.sim import Sim, SimCfg
 from robots.a1 import JOINT_NAMES, MODEL_XML, MOTOR_GEAR
 

@@ -1,4 +1,4 @@
-"""lap_warp.ppo's update is rsl-rl's PPO update, computed without host reads."""
+"""lap_warp.learn.ppo's update is rsl-rl's PPO update, computed without host reads."""
 
 import contextlib
 import copy
@@ -10,10 +10,10 @@ from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
 from lap_warp.config import to_dict
-from lap_warp import ppo as ppo_module
+from lap_warp.learn import ppo as ppo_module
 from lap_warp.errors import LapWarpError
-from lap_warp.ppo import GraphedPPO, SyncFreePPO
-from lap_warp.rl import RslRlVecEnv, Runner, runner_dict
+from lap_warp.learn.ppo import GraphedPPO, SyncFreePPO
+from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
 from lap_warp.task_cfg import RunnerCfg
 from tests.conftest import make_task
 
@@ -186,19 +186,19 @@ def test_captured_steps_equal_the_eager_ones(device, monkeypatch):
     if stand_in:
         device = "cpu"
         monkeypatch.setattr(ppo_module, "_captured", lambda what, step: StandInGraph(step))
-    # On a GPU, torch on a stream of its own, as training runs it (lap_warp.streams):
+    # On a GPU, torch on a stream of its own, as training runs it (lap_warp.sim.streams):
     # GraphedPPO refuses to capture on the legacy default stream.
     with torch.cuda.stream(torch.cuda.Stream()) if device == "cuda" else contextlib.nullcontext():
         check_captured_steps(device, stand_in)
 
 
 def check_captured_steps(device: str, stand_in: bool) -> None:
-    eager = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", device)
-    graphed = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
+    eager = synthetic_algorithm("lap_warp.learn.ppo:SyncFreePPO", device)
+    graphed = synthetic_algorithm("lap_warp.learn.ppo:GraphedPPO", device)
     graphed.graphs = graphed.graphs or stand_in
     assert torch.equal(params(eager), params(graphed))
     if device == "cuda":  # a step that synchronises cannot be captured: say where, eagerly, first
-        probe = synthetic_algorithm("lap_warp.ppo:GraphedPPO", device)
+        probe = synthetic_algorithm("lap_warp.learn.ppo:GraphedPPO", device)
         fill(probe.storage, seed=0)
         probe._load_rollout()["index"].copy_(torch.arange(probe._flat["index"].shape[0], device=device))
         probe._step_on_index()
@@ -248,7 +248,7 @@ def check_captured_steps(device: str, stand_in: bool) -> None:
 
 
 def test_a_failed_capture_is_an_error_that_names_the_setting(monkeypatch):
-    alg = synthetic_algorithm("lap_warp.ppo:GraphedPPO", "cpu", num_envs=64)
+    alg = synthetic_algorithm("lap_warp.learn.ppo:GraphedPPO", "cpu", num_envs=64)
 
     class FailingCapture:
         def __init__(self, graph, stream=None):
@@ -277,7 +277,7 @@ def test_a_capture_on_the_legacy_default_stream_is_refused_before_it_starts(monk
     """Torch's legacy default stream (where torch runs unless a task moved it
     onto Warp's stream) cannot take part in a capture: a clear error, and no
     capture begun."""
-    alg = synthetic_algorithm("lap_warp.ppo:GraphedPPO", "cpu", num_envs=64)
+    alg = synthetic_algorithm("lap_warp.learn.ppo:GraphedPPO", "cpu", num_envs=64)
     legacy = object()
     monkeypatch.setattr(torch.cuda, "current_stream", lambda *a: legacy)
     monkeypatch.setattr(torch.cuda, "default_stream", lambda *a: legacy)
@@ -291,7 +291,7 @@ def test_the_sample_of_act_is_rsl_rls_distribution_without_a_host_check():
     """SyncFreePPO.act draws mean + std * N(0, 1) instead of torch.normal (which
     reads the device to check its scale); everything else is rsl-rl's act."""
     theirs = synthetic_algorithm("rsl_rl.algorithms.PPO", "cpu")
-    ours = synthetic_algorithm("lap_warp.ppo:SyncFreePPO", "cpu")
+    ours = synthetic_algorithm("lap_warp.learn.ppo:SyncFreePPO", "cpu")
     obs = random_obs(3, "cpu")
     with torch.inference_mode():
         their_actions, our_actions = theirs.act(obs), ours.act(obs)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.demos import load_demo
+from lap_warp.learn.demos import load_demo
 from lap_warp.errors import LapWarpError
-from lap_warp.prior import (
+from lap_warp.learn.prior import (
     ActionAutoencoder,
     fit_prior,
     latent_norm_penalty,
@@ -118,8 +118,9 @@ def test_committed_prior_fits_committed_demo(actions):
     decoder, meta = load_decoder(COMMITTED_PRIOR, action_dim=12, joint_names=a1.JOINT_NAMES)
     assert meta["latent_dim"] == 6
     assert meta["final_mse"] < 1e-4
-    assert meta["command"].startswith("python -m lap_warp.prior")
-    from lap_warp.demos import file_checksum
+    # The file was fitted before the prior moved under lap_warp/learn/: its command names the old module.
+    assert meta["command"].split()[:3] in (["python", "-m", "lap_warp.prior"], ["python", "-m", "lap_warp.learn.prior"])
+    from lap_warp.learn.demos import file_checksum
 
     assert meta["demo_sha256"] == file_checksum(DEMO)
     # Decoded latents in [-1, 1] stay torque commands of sensible size.

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lap_warp import report
+from lap_warp.tools import report
 from lap_warp.errors import LapWarpError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -57,7 +57,7 @@ def test_merge_joins_parts_and_rejects_mismatches():
 
 
 def sweep(tmp_path, out, *args):
-    cmd = [sys.executable, "-m", "lap_warp.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--device", "cpu",
+    cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--device", "cpu",
            "--log_root", str(tmp_path / "logs"), "--out", str(out), *args,
            "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
@@ -76,7 +76,7 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
     assert Path(run["run_dir"], "model_1.pt").is_file()
 
     png = tmp_path / "grid.png"
-    shown = subprocess.run([sys.executable, "-m", "lap_warp.report", str(out), "--plot", str(png)],
+    shown = subprocess.run([sys.executable, "-m", "lap_warp.tools.report", str(out), "--plot", str(png)],
                            capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert shown.returncode == 0, shown.stderr[-3000:]
     assert "| a1_flat | 1 |" in shown.stdout and png.stat().st_size > 10_000
@@ -95,7 +95,7 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
 
 
 def test_sweep_rejects_a_bad_override_before_running(tmp_path):
-    cmd = [sys.executable, "-m", "lap_warp.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--max_iterations", "1",
+    cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--max_iterations", "1",
            "--device", "cpu", "--out", str(tmp_path / "g.json"), "--set", "runner.no_such_key=1"]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert done.returncode == 2 and "no_such_key" in done.stderr

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.rewards import RewardManager, available_terms, reward_term
+from lap_warp.mdp.reward_manager import RewardManager, available_terms, reward_term
 from tasks.a1_flat import A1Flat
 
 
@@ -178,7 +178,7 @@ def test_rollout_means_cover_every_world_and_step(fresh_a1, zero_action):
 
 
 def test_episode_logger_means_of_ended_episodes():
-    from lap_warp.rl import EpisodeLogger, runner_dict
+    from lap_warp.learn.rl import EpisodeLogger, runner_dict
     from lap_warp.task_cfg import RunnerCfg
 
     log = EpisodeLogger(log_dir=None, cfg=runner_dict(RunnerCfg()), env_cfg={}, num_envs=3,

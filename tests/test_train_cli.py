@@ -65,34 +65,27 @@ def test_list_tasks(tmp_path):
     assert r.returncode == 0 and "a1_flat" in r.stdout
 
 
-def test_user_module_registers_a_task(tmp_path):
+def readme_task_module() -> str:
+    """The README's "A task of your own" example, as written there."""
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("```python\n# my_tasks.py") + len("```python\n")
+    return readme[start : readme.index("```", start)]
+
+
+def test_the_readme_task_of_your_own_trains(tmp_path):
     module = tmp_path / "my_tasks.py"
-    module.write_text(
-        "import torch\n"
-        "from lap_warp.registry import register_task\n"
-        "from lap_warp.rewards import reward_term\n"
-        "from tasks.a1_flat import A1Flat, a1_flat_cfg\n"
-        "class A1Still(A1Flat):\n"
-        "    @reward_term\n"
-        "    def still(self):\n"
-        "        return torch.exp(-self.joint_vel.square().sum(-1))\n"
-        "def cfg():\n"
-        "    c = a1_flat_cfg()\n"
-        "    c.rewards = {'still': 1.0}\n"
-        "    return c\n"
-        "register_task('a1_still', A1Still, cfg)\n"
-    )
-    r = train("--import", str(module), "--task", "a1_still", "--max_iterations", "1", "--verbose", *FAST,
+    module.write_text(readme_task_module())
+    r = train("--import", str(module), "--task", "a1_tall", "--max_iterations", "1", "--verbose", *FAST,
               log_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "still" in r.stdout
+    assert "height" in r.stdout and "joint_vel_l2" in r.stdout  # the reward table lists both terms
     assert "Learning iteration 0/1" in r.stdout and "Mean episode length" in r.stdout  # rsl-rl's block
 
 
 def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):
     from concurrent.futures import ThreadPoolExecutor
 
-    from lap_warp.rl import new_run_dir
+    from lap_warp.learn.rl import new_run_dir
 
     # A sweep's parallel jobs start together and stamp the same second: each must log apart.
     with ThreadPoolExecutor(8) as pool:
@@ -225,7 +218,7 @@ def test_the_cpu_cap_applies_to_the_built_in_default_only(tmp_path, capsys):
 
 
 def test_compact_line():
-    from lap_warp.rl import compact_line
+    from lap_warp.learn.rl import compact_line
 
     values = {"task": 0.5123, "style": 0.30149, "length": 87.04, "falls": 0.92}
     assert compact_line(12, 300, 2345.4, 271.9, values) == (

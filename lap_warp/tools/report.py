@@ -1,6 +1,6 @@
-"""Tables and plots of a sweep (``lap_warp.sweep``'s JSON).
+"""Tables and plots of a sweep (``lap_warp.tools.sweep``'s JSON).
 
-    python -m lap_warp.report results/sweep_2m.json --plot docs/img/sweep_2m.png
+    python -m lap_warp.tools.report results/sweep_2m.json --plot docs/img/sweep_2m.png
 
 Per task: mean and standard deviation over seeds of the per-step task and
 style rewards at fixed fractions of the budget. Each value is the mean over
@@ -134,7 +134,7 @@ def plot(data: dict, path, title: str = "") -> None:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("sweeps", nargs="+", help="JSON files written by lap_warp.sweep")
+    parser.add_argument("sweeps", nargs="+", help="JSON files written by lap_warp.tools.sweep")
     parser.add_argument("--plot", help="PNG of the curves (one file per sweep: _<i> added if several)")
     parser.add_argument("--merge", action="store_true", help="report the files as one grid (same budget)")
     args = parser.parse_args(argv)

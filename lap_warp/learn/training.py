@@ -1,5 +1,5 @@
 """Training a registered task with rsl-rl PPO: the loop behind train.py and
-the sweeps (``lap_warp.sweep``), with everything a run does around it.
+the sweeps (``lap_warp.tools.sweep``), with everything a run does around it.
 
 Every input is checked before anything is written (task, overrides, device,
 the checkpoint's task and network shapes, the log folder); the run folder
@@ -23,11 +23,11 @@ import yaml
 
 from lap_warp.cli import add_task_args, resolve_task_cfg
 from lap_warp.config import to_dict
-from lap_warp.distributed import rank_setup, single_process
+from lap_warp.learn.distributed import rank_setup, single_process
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
-from lap_warp.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
-from lap_warp.stopping import GracefulStop
+from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
+from lap_warp.learn.stopping import GracefulStop
 
 
 def parse_args(argv=None, description: str = __doc__):

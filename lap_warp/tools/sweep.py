@@ -1,6 +1,6 @@
 """Run a grid of trainings (tasks x seeds) in one process and collect their curves.
 
-    python -m lap_warp.sweep --tasks a1_flat a1_flat_latent --seeds 0 1 2 \\
+    python -m lap_warp.tools.sweep --tasks a1_flat a1_flat_latent --seeds 0 1 2 \\
         --num_envs 256 --env_steps 2e6 --out results/sweep_2m.json
 
 Each run is an ordinary ``train.py`` run (its own folder under --log_root);
@@ -10,7 +10,7 @@ rollout and over the episodes that ended, falls, episode length, throughput) are
 from its TensorBoard file and the JSON is rewritten, so a grid cut short
 keeps every run it finished; ``--resume`` runs only what such a file lacks
 (an existing file is never overwritten without ``--resume`` or
-``--overwrite``). ``python -m lap_warp.report`` turns the JSON into tables
+``--overwrite``). ``python -m lap_warp.tools.report`` turns the JSON into tables
 and plots.
 """
 
@@ -81,7 +81,7 @@ def previous_runs(out: Path, meta: dict, resume: bool, overwrite: bool) -> list[
 
 
 def main(argv=None) -> None:
-    from lap_warp import training  # every run of the grid is an ordinary training run, as train.py's
+    from lap_warp.learn import training  # every run of the grid is an ordinary training run, as train.py's
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", required=True)

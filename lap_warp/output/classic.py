@@ -30,9 +30,9 @@ import mujoco
 import numpy as np
 import torch
 
-from lap_warp.actions import CommandAction
+from lap_warp.mdp.actions import CommandAction
 from lap_warp.errors import LapWarpError
-from lap_warp.rollout import OBS_GROUP, run_rollout
+from lap_warp.output.rollout import OBS_GROUP, run_rollout
 
 # Task state views that mirror classic MjData fields of the same meaning.
 _DERIVED = (("xpos_w", "xpos"), ("xquat_w", "xquat"), ("cvel", "cvel"),

@@ -1,6 +1,6 @@
 """Throughput benchmark: the physics ceiling, the task's env step, and training.
 
-    python -m lap_warp.bench --task a1_flat_latent --num_envs 4096 8192 16384 --json bench.json
+    python -m lap_warp.tools.bench --task a1_flat_latent --num_envs 4096 8192 16384 --json bench.json
 
 For each size, after warm-up (compilation and graph capture excluded):
   1. physics: device time of the physics sub-steps inside the real env step
@@ -26,7 +26,7 @@ from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
 from lap_warp.paths import source_commit
-from lap_warp.rl import Runner, RslRlVecEnv, runner_dict
+from lap_warp.learn.rl import Runner, RslRlVecEnv, runner_dict
 
 
 class Clock:

@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 import torch
 
-from lap_warp.demos import model_checksum
+from lap_warp.learn.demos import model_checksum
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.paths import resolve_path

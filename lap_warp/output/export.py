@@ -25,7 +25,7 @@ from torch import nn
 
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path
-from lap_warp.rollout import OBS_GROUP, ctrl_limits
+from lap_warp.output.rollout import OBS_GROUP, ctrl_limits
 
 CHECK_TOL = 1e-5  # largest |exported - torch pipeline| accepted
 CHECK_SAMPLES = 512  # random observations in the export check

@@ -7,7 +7,7 @@ frozen, then maps a policy's latent action z in [-1, 1]^L to full torques.
 The extra loss term keeps the latents inside [-1, 1] so a policy whose
 outputs are clipped to [-1, 1] can reach the whole manifold.
 
-    python -m lap_warp.prior --demo robots/a1/trot_demo.npz --latent-dim 6 \\
+    python -m lap_warp.learn.prior --demo robots/a1/trot_demo.npz --latent-dim 6 \\
         --out robots/a1/prior_decoder.pt
 
 writes the decoder (torch file), a JSON report and a PNG plot beside it.
@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from lap_warp.demos import file_checksum, load_demo
+from lap_warp.learn.demos import file_checksum, load_demo
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path
 
@@ -202,13 +202,13 @@ def load_decoder(path, action_dim: int, joint_names=None, device="cpu") -> tuple
     path = Path(path)
     if not path.is_file():
         raise LapWarpError(
-            f"prior decoder not found: {path} (make one with: python -m lap_warp.prior --demo <demo.npz> --out {path})"
+            f"prior decoder not found: {path} (make one with: python -m lap_warp.learn.prior --demo <demo.npz> --out {path})"
         )
     try:
         meta = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
         raise LapWarpError(
-            f"could not read prior decoder {path}: not a torch file saved by lap_warp.prior ({e})"
+            f"could not read prior decoder {path}: not a torch file saved by lap_warp.learn.prior ({e})"
         ) from None
     if not isinstance(meta, dict) or any(k not in meta for k in _META_KEYS):
         have = sorted(meta) if isinstance(meta, dict) else type(meta).__name__
@@ -271,7 +271,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log-every", type=int, default=1000)
     args = parser.parse_args(argv)
-    command = f"python -m lap_warp.prior {shlex.join(sys.argv[1:] if argv is None else argv)}"
+    command = f"python -m lap_warp.learn.prior {shlex.join(sys.argv[1:] if argv is None else argv)}"
     try:
         demo = load_demo(args.demo)
         if not 1 <= args.latent_dim <= demo.num_joints:

@@ -198,7 +198,7 @@ class ActionGroup(ActionTerm):
 def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path,
                      standing_joint_pos: torch.Tensor | None = None, reference=None) -> ActionTerm:
     """Build the configured action term; ``resolve_path`` turns config paths into
-    files, ``reference`` is the task's demonstration (``lap_warp.reference``)."""
+    files, ``reference`` is the task's demonstration (``lap_warp.mdp.reference``)."""
     if cfg.type == "torque":
         return TorqueAction(action_dim).to(device)
     if cfg.type == "position":
@@ -208,8 +208,8 @@ def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, reso
             raise LapWarpError("actions.type=reference_torque needs style.demo (the demonstration's torques)")
         return ReferenceTorqueAction(reference.actions).to(device)
     if not cfg.prior:
-        raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.prior)")
-    from lap_warp.prior import load_decoder
+        raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.learn.prior)")
+    from lap_warp.learn.prior import load_decoder
 
     decoder, meta = load_decoder(resolve_path(cfg.prior), action_dim=action_dim, joint_names=joint_names, device=device)
     return LatentPriorAction(decoder, int(meta["latent_dim"]), action_dim, cfg.full_action_weight).to(device)

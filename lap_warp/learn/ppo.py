@@ -314,7 +314,7 @@ def _captured(what: str, step) -> torch.cuda.CUDAGraph:
         # capturing one, and fail. A task puts torch on Warp's stream.
         raise LapWarpError(
             f"{what} cannot be captured with torch on CUDA's legacy default stream: run torch on a stream "
-            "of its own (lap_warp.streams.use_warp_stream(device), as every task does)\n"
+            "of its own (lap_warp.sim.streams.use_warp_stream(device), as every task does)\n"
             "or train without graphs: --set runner.graph_update=false"
         )
     graph = torch.cuda.CUDAGraph()

@@ -17,7 +17,7 @@ from rsl_rl.utils.logger import Logger
 
 from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path
-from lap_warp.stopping import GracefulStop
+from lap_warp.learn.stopping import GracefulStop
 from lap_warp.task_cfg import RunnerCfg
 
 
@@ -94,8 +94,8 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
 
 def _algorithm_class(cfg: RunnerCfg) -> str:
     if cfg.graph_update:
-        return "lap_warp.ppo:GraphedPPO"
-    return "lap_warp.ppo:SyncFreePPO" if cfg.sync_free_update else "rsl_rl.algorithms.PPO"
+        return "lap_warp.learn.ppo:GraphedPPO"
+    return "lap_warp.learn.ppo:SyncFreePPO" if cfg.sync_free_update else "rsl_rl.algorithms.PPO"
 
 
 def atomic_torch_save(obj, path: str | Path) -> None:

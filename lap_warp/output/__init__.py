@@ -1,0 +1,3 @@
+"""What a trained policy gives out: rollout records (``rollout``), the
+deployable network (``export``), videos (``render``) and the sim-to-sim run
+in classic MuJoCo (``classic``)."""

@@ -1,0 +1,2 @@
+"""Command-line tools: the benchmark (``bench``), experiment grids (``sweep``)
+and their tables and plots (``report``)."""
