@@ -21,6 +21,7 @@ import torch
 import warp as wp
 
 from lap_warp.errors import LapWarpError
+from lap_warp.sim.scene import read_model
 
 # Overflow bits that mean a capacity set at start-up was too small. mujoco_warp
 # sets the constraint bits in the world that overflowed (its rows are per world),
@@ -241,13 +242,7 @@ class Sim:
         """An MjModel from a model file (or the model itself), with one-line errors."""
         if isinstance(model, mujoco.MjModel):
             return model
-        path = Path(model)
-        if not path.is_file():
-            raise LapWarpError(f"model file not found: {path}")
-        try:
-            return mujoco.MjModel.from_xml_path(str(path))
-        except ValueError as e:
-            raise LapWarpError(f"could not load model {path}: {e}") from None
+        return read_model(model, mujoco.MjModel.from_xml_path)
 
     @staticmethod
     def _apply_options(mjm: mujoco.MjModel, cfg: SimCfg) -> None:

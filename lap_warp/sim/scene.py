@@ -11,14 +11,19 @@ import mujoco
 from lap_warp.errors import LapWarpError
 
 
-def load_spec(model: str | Path) -> mujoco.MjSpec:
+def read_model(model: str | Path, loader):
+    """``loader(path)`` of a model file (MjModel.from_xml_path, MjSpec.from_file), with one-line errors."""
     path = Path(model)
     if not path.is_file():
         raise LapWarpError(f"model file not found: {path}")
     try:
-        return mujoco.MjSpec.from_file(str(path))
+        return loader(str(path))
     except ValueError as e:
         raise LapWarpError(f"could not load model {path}: {e}") from None
+
+
+def load_spec(model: str | Path) -> mujoco.MjSpec:
+    return read_model(model, mujoco.MjSpec.from_file)
 
 
 def floor_scene(options_from: mujoco.MjSpec | None = None) -> mujoco.MjSpec:
