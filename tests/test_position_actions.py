@@ -62,6 +62,9 @@ def test_the_step_mean_force_is_the_mean_over_sub_steps():
     ids = list(range(mjm.nu))
     pd_servos(mjm, ids, KP, KD)
     assert (mjm.actuator_gear[:, 0] == 1).all() and (mjm.actuator_forcerange[:, 1] == MOTOR_GEAR).all()
+    from lap_warp.sim.robot import motor_torque_limits
+
+    assert motor_torque_limits(mjm, ids) == [MOTOR_GEAR] * len(ids)  # the servos keep the motors' limits
     three = Sim(mjm, 2, "cpu", SimCfg(decimation=3), track_force=True)
     one = Sim(mjm, 2, "cpu", SimCfg(decimation=1), track_force=True)
     target = torch.tensor(mjm.key_qpos[0, 7:], dtype=torch.float32) + 0.3

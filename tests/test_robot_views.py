@@ -55,6 +55,7 @@ def test_two_a1s_each_own_their_motors(two_a1s):
     assert sim.mjm.nu == 24 and left.actuator_ids.tolist() == list(range(12))
     assert right.actuator_ids.tolist() == list(range(12, 24))
     assert set(left.dof_ids.tolist()).isdisjoint(right.dof_ids.tolist())
+    assert (left.torque_limit == 34.0).all() and (right.torque_limit == 34.0).all()  # gear 34 x ctrl 1
     ones = torch.ones(WORLDS, dtype=torch.bool)
     for robot, y in ((left, -0.5), (right, 0.5)):
         robot.reset(ones, *standing(robot, WORLDS, (0.0, y)))

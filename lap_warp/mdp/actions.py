@@ -119,17 +119,15 @@ def pd_servos(mjm, actuator_ids: list[int], kp: float, kd: float) -> None:
     give (gear x its ctrl limit), and the gear becomes 1 (force in N m)."""
     import mujoco
 
+    from lap_warp.sim.core import motor_torque_limits
+
     if kp <= 0.0 or kd < 0.0:
         raise LapWarpError(f"position actions need actions.kp > 0 and actions.kd >= 0, got kp={kp}, kd={kd}")
     for a in actuator_ids:
         if mjm.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or mjm.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
             raise LapWarpError(f"actuator {a} is not a joint torque motor: it cannot be made a PD servo")
-        gear = float(mjm.actuator_gear[a, 0])
-        if mjm.actuator_ctrllimited[a]:
-            limit = gear * float(abs(mjm.actuator_ctrlrange[a]).max())
-        elif mjm.actuator_forcelimited[a]:
-            limit = gear * float(abs(mjm.actuator_forcerange[a]).max())
-        else:
+        (limit,) = motor_torque_limits(mjm, [a])
+        if limit == float("inf"):
             raise LapWarpError(f"actuator {a} has no torque limit to keep (neither ctrlrange nor forcerange)")
         joint = int(mjm.actuator_trnid[a, 0])
         mjm.actuator_gear[a] = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -135,6 +135,21 @@ def contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
     return ncon, nrows
 
 
+def motor_torque_limits(mjm: mujoco.MjModel, ids: list[int]) -> list[float]:
+    """The largest joint torque (N m) each actuator can apply: its force range
+    where limited (a PD servo's), else gear x its ctrl limit (a motor's), else inf."""
+    limits = []
+    for a in ids:
+        gear = abs(float(mjm.actuator_gear[a, 0]))
+        if mjm.actuator_forcelimited[a]:
+            limits.append(gear * float(abs(mjm.actuator_forcerange[a]).max()))
+        elif mjm.actuator_ctrllimited[a] and mjm.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE:
+            limits.append(gear * float(abs(mjm.actuator_ctrlrange[a]).max()))
+        else:
+            limits.append(float("inf"))
+    return limits
+
+
 @wp.kernel
 def _mean_force(force: wp.array2d(dtype=float), mean: wp.array2d(dtype=float), weight: float, first: int):
     world, actuator = wp.tid()

@@ -24,6 +24,7 @@ import mujoco
 import torch
 
 from lap_warp.errors import LapWarpError
+from lap_warp.sim.core import motor_torque_limits
 from lap_warp.math_utils import quat_mul, quat_rotate, quat_rotate_inverse, rpy_to_quat
 from lap_warp.task_cfg import RobotCfg
 
@@ -156,6 +157,7 @@ class Robot:
             raise LapWarpError(f"robot.standing_joint_pos needs {self.num_joints} values, "
                                f"got {len(cfg.standing_joint_pos)}")
         self.standing_joint_pos = torch.tensor(cfg.standing_joint_pos, device=dev)
+        self.torque_limit = torch.tensor(motor_torque_limits(mjm, self.actuator_ids.tolist()), device=dev)
         # The weight under the model's own gravity, the scale of the contact forces.
         self.weight = float(mjm.body_subtreemass[self.trunk_id]) * float(-mjm.opt.gravity[2])
         self.qpos_ids = torch.tensor(self.base.qpos_ids + self.joint_qpos_ids.tolist(), device=dev)
