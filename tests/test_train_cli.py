@@ -32,7 +32,7 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert state["iter"] == 1 and state["infos"]["task"] == "a1_flat"
     # One line per iteration, not rsl-rl's block
     assert [line[:8] for line in first.stdout.splitlines() if line.startswith("it ")] == ["it 0/2 |", "it 1/2 |"]
-    assert "Learning iteration" not in first.stdout
+    assert "Learning iteration" not in first.stdout and "Actor Model" not in first.stdout
 
     resumed = train("--task", "a1_flat", "--max_iterations", "2", "--resume", "latest", *FAST, log_root=tmp_path)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
@@ -80,6 +80,7 @@ def test_the_readme_task_of_your_own_trains(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert "height" in r.stdout and "joint_vel_l2" in r.stdout  # the reward table lists both terms
     assert "Learning iteration 0/1" in r.stdout and "Mean episode length" in r.stdout  # rsl-rl's block
+    assert "Actor Model" in r.stdout  # and its networks
 
 
 def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):

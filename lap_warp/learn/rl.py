@@ -202,7 +202,9 @@ class Runner(OnPolicyRunner):
     stop: GracefulStop | None = None
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
-        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
+        with contextlib.nullcontext() if verbose else contextlib.redirect_stdout(io.StringIO()):
+            super().__init__(env, train_cfg, log_dir=log_dir, device=device)
         self.logger = EpisodeLogger(
             log_dir=log_dir, cfg=self.cfg, env_cfg=self.env.cfg, num_envs=self.env.num_envs,
             is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
