@@ -108,6 +108,7 @@ def run_main(main: Callable[[], None]) -> None:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
     except Interrupted as e:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # what was to be saved is: another Ctrl-C changes nothing
         print(f"[lap-warp] {e}", file=sys.stderr)
         raise SystemExit(e.exit_code) from None
     except KeyboardInterrupt:  # Ctrl-C outside a training loop: nothing to save

@@ -115,6 +115,7 @@ def test_a_second_ctrl_c_stops_at_once(tmp_path):
     # Long iterations, so that the second Ctrl-C comes inside the one the first is waiting for.
     proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.num_steps_per_env=400")
     wait_for_line(proc, "it    0/1000")
+    time.sleep(1.0)  # into iteration 1 (4 s of collection on this CPU), past iteration 0's stop check
     proc.send_signal(signal.SIGINT)
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
