@@ -21,7 +21,7 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
-from lap_warp.mdp.actions import make_action_term, pd_servos
+from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
@@ -29,6 +29,7 @@ from lap_warp.paths import resolve_path
 from lap_warp.mdp.reward_manager import RewardManager, reward_term
 from lap_warp.sim.robot import Robot, actuator_ids
 from lap_warp.sim import Sim
+from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 from lap_warp.sim.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
 
@@ -38,7 +39,8 @@ _COUNT_KEYS = ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_res
 
 
 class LeggedTask:
-    """Batched episodes of one legged robot on flat ground."""
+    """Batched episodes of legged robots on flat ground: one (``cfg.robot``), or
+    several in one world (``cfg.robots``), acting through one policy."""
 
     def __init__(self, cfg: TaskCfg, device: str = "cpu"):
         self.cfg = cfg
@@ -47,9 +49,12 @@ class LeggedTask:
         self.max_episode_length = cfg.env.episode_length
         use_warp_stream(device)
         position = cfg.actions.type == "position"
-        mjm = Sim.load(resolve_path(cfg.robot.model))
+        # The robots by name, with the prefix their names have in the model.
+        self.robot_cfgs = {n: (rc, f"{n}/") for n, rc in cfg.robots.items()} or {cfg.robot.name: (cfg.robot, "")}
+        mjm = self._build_model()
         if position:  # the PD law runs in MuJoCo at every sub-step
-            pd_servos(mjm, actuator_ids(mjm, cfg.robot.joint_names), cfg.actions.kp, cfg.actions.kd)
+            for rc, prefix in self.robot_cfgs.values():
+                pd_servos(mjm, actuator_ids(mjm, [prefix + j for j in rc.joint_names]), cfg.actions.kp, cfg.actions.kd)
         self.sim = Sim(
             mjm,
             self.num_envs,
@@ -62,10 +67,12 @@ class LeggedTask:
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.env.seed)
         self._setup_robot()
         self._setup_reference()
-        self.action_term = make_action_term(
-            cfg.actions, self.num_joints, cfg.robot.joint_names, self.device, resolve_path,
-            standing_joint_pos=self.robot.standing_joint_pos, reference=self.demo,
-        )
+        terms = [make_action_term(cfg.actions, r.num_joints, r.cfg.joint_names, self.device, resolve_path,
+                                  standing_joint_pos=r.standing_joint_pos, reference=self.demo)
+                 for r in self.robots.values()]
+        # One robot: its term; several: one term each, side by side in the raw action.
+        self.action_term = terms[0] if len(terms) == 1 else ActionGroup(
+            terms, [r.actuator_ids.tolist() for r in self.robots.values()]).to(self.device)
         self.num_actions = self.action_term.raw_dim
 
         n, dev = self.num_envs, self.device
@@ -98,18 +105,35 @@ class LeggedTask:
         self.reset_all()
 
     # ----------------------------------------------------------------- set-up
+    def _build_model(self):
+        """The model: the robot's own file, or a scene of every robot's model,
+        each attached at its spawn position with its prefix."""
+        if not self.cfg.robots:
+            return Sim.load(resolve_path(self.cfg.robot.model))
+        (first, _), *_ = self.robot_cfgs.values()
+        scene = floor_scene(load_spec(resolve_path(first.model)))
+        for rc, prefix in self.robot_cfgs.values():
+            attach(scene, resolve_path(rc.model), rc.trunk_body, prefix, rc.spawn_pos)
+        return compile_scene(scene)
+
     def _setup_robot(self) -> None:
-        rc, mjm = self.cfg.robot, self.sim.mjm
-        self.robot = Robot(self.sim, rc)
-        self.robots = {rc.name: self.robot}  # one robot: the task's terms read it by name
-        self.num_joints = self.robot.num_joints
+        mjm = self.sim.mjm
+        self.robots = {n: Robot(self.sim, rc, prefix) for n, (rc, prefix) in self.robot_cfgs.items()}
+        self.robot = next(iter(self.robots.values()))  # the first: the base_* shortcuts read it
+        self.num_joints = sum(r.num_joints for r in self.robots.values())
         if mjm.nu != self.num_joints:
-            raise LapWarpError(f"model has {mjm.nu} actuators but robot.joint_names lists {self.num_joints} joints")
-        actuated = [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, int(mjm.actuator_trnid[i, 0])) for i in range(mjm.nu)]
-        if tuple(actuated) != tuple(rc.joint_names):
-            raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {list(rc.joint_names)}")
-        if self.robot.base.kind != "free":
-            raise LapWarpError(f"body '{rc.trunk_body}' has no free joint: the task needs a floating base")
+            raise LapWarpError(f"model has {mjm.nu} actuators but the robots' joint_names list {self.num_joints} joints")
+        if len(self.robots) == 1:  # several robots: the action group puts each command in its place
+            rc = self.robot.cfg
+            actuated = [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, int(mjm.actuator_trnid[i, 0]))
+                        for i in range(mjm.nu)]
+            if tuple(actuated) != tuple(rc.joint_names):
+                raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {list(rc.joint_names)}")
+        for name, robot in self.robots.items():
+            if robot.base.kind != "free":
+                raise LapWarpError(f"robot '{name}' (body '{robot.base.name}') has no free joint: "
+                                   "the task needs a floating base")
+        self.foot_geom_ids = [g for r in self.robots.values() for g in r.foot_geom_ids]
         self._base_friction = torch.tensor(mjm.geom_friction[:, 0], device=self.device)
 
     def _setup_reference(self) -> None:
@@ -189,8 +213,13 @@ class LeggedTask:
 
     @reward_term
     def style(self) -> torch.Tensor:
-        """DeepMimic-style pose imitation of the demonstration (``lap_warp.mdp.rewards.style``)."""
-        return mdp_rewards.style(self, self.robot, scale=self.cfg.style.scale)
+        """DeepMimic-style pose imitation of the demonstration (``lap_warp.mdp.rewards.style``);
+        with several robots, the mean over them."""
+        if len(self.robots) == 1:
+            return mdp_rewards.style(self, self.robot, scale=self.cfg.style.scale)
+        # Each robot against the demonstration, with the task's one phase: their mean.
+        return torch.stack([mdp_rewards.style(self, r, scale=self.cfg.style.scale)
+                            for r in self.robots.values()]).mean(0)
 
     # ---------------------------------------------------------- observations
     def compute_observations(self) -> TensorDict:
@@ -227,12 +256,15 @@ class LeggedTask:
         n, ic, robot = self.num_envs, self.cfg.init_state, self.robot
         qpos = self.sim.default_qpos.expand(n, -1).clone()
         qvel = self.sim.default_qvel.expand(n, -1).clone()
-        qpos[:, robot.qpos_ids], qvel[:, robot.dof_ids] = robot.sample_start(n, self._uniform, ic, self.sim.default_qpos)
+        for each in self.robots.values():
+            qpos[:, each.qpos_ids], qvel[:, each.dof_ids] = each.sample_start(n, self._uniform, ic, self.sim.default_qpos)
         r = robot.base.qpos_adr
         phase = torch.zeros(n, dtype=torch.long, device=self.device)
         if self.demo is not None:
             phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)
             if ic.from_demo_prob > 0:
+                if len(self.robots) > 1:
+                    raise LapWarpError("init_state.from_demo_prob: a demonstration state is one robot's")
                 use_demo = torch.rand(n, generator=self.generator, device=self.device) < ic.from_demo_prob
                 demo_qpos, demo_qvel = self.demo.start_states(phase, qpos[:, r : r + 2])
                 qpos = torch.where(use_demo[:, None], demo_qpos, qpos)
@@ -244,13 +276,14 @@ class LeggedTask:
         qpos, qvel, phase = self.sample_start_states()
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up
         # in one place, unless the state is not finite.
-        here = self.base_pos_w[:, :2]
-        r = self.robot.base.qpos_adr
-        qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
         rz = self.cfg.randomization
-        if rz.push_vel > 0:
-            d = self.robot.base.dof_adr
-            qvel[:, d : d + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
+        for robot in self.robots.values():
+            here = robot.base.pos_w[:, :2]
+            r = robot.base.qpos_adr
+            qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
+            if rz.push_vel > 0:
+                d = robot.base.dof_adr
+                qvel[:, d : d + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
         self.sim.reset(mask, qpos, qvel)
         self.episode_length_buf.masked_fill_(mask, 0)
         self.episode_steps.masked_fill_(mask, 0)
@@ -271,7 +304,7 @@ class LeggedTask:
         lo, hi = self.cfg.randomization.friction_range
         scale = lo + (hi - lo) * torch.rand(self.num_envs, generator=self.generator, device=self.device)
         self._friction_scale = torch.where(mask, scale, self._friction_scale)
-        feet = self.robot.foot_geom_ids
+        feet = self.foot_geom_ids
         self.sim.set_geom_friction(feet, self._base_friction[feet] * self._friction_scale[:, None])
 
     # ---------------------------------------------------------------- logging

@@ -36,6 +36,7 @@ class RobotCfg:
     foot_geoms: tuple[str, ...] = ()  # the geoms whose friction is randomised
     standing_joint_pos: tuple[float, ...] = ()
     standing_height: float = 0.0  # m, of the base when standing (set by the robot's config)
+    spawn_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where a scene of several robots puts this one
 
 
 @dataclass
@@ -161,6 +162,9 @@ class TaskCfg:
     env: EnvCfg = field(default_factory=EnvCfg)
     sim: SimCfg = field(default_factory=SimCfg)
     robot: RobotCfg = field(default_factory=RobotCfg)
+    # Several robots in one world instead (each model attached with the prefix "<name>/"):
+    # the task's robots by name; ``robot`` is then unused.
+    robots: dict[str, RobotCfg] = field(default_factory=dict)
     init_state: InitStateCfg = field(default_factory=InitStateCfg)
     commands: CommandsCfg = field(default_factory=CommandsCfg)
     actions: ActionsCfg = field(default_factory=ActionsCfg)

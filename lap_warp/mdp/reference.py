@@ -61,6 +61,9 @@ class Reference:
 def load_reference(path, task) -> Reference:
     """Load and check ``path`` against ``task``'s robot (joints by name, model
     sizes, rate)."""
-    mjm = task.sim.mjm
-    demo = load_demo(path, joint_names=task.cfg.robot.joint_names, nq=mjm.nq, nv=mjm.nv)
-    return Reference(demo, task.control_dt, task.robot.base.qpos_adr, task.device)
+    mjm, robot = task.sim.mjm, task.robot
+    # The demo is one robot's: its full states fit the model only where that robot is alone in it.
+    alone = len(task.robots) == 1
+    demo = load_demo(path, joint_names=robot.cfg.joint_names, nq=mjm.nq if alone else None,
+                     nv=mjm.nv if alone else None)
+    return Reference(demo, task.control_dt, robot.base.qpos_adr, task.device)

@@ -143,12 +143,15 @@ class Recorder:
             if v.dtype == np.float64:
                 out[k] = v.astype(np.float32)
         mjm = t.sim.mjm
-        out["joint_names"] = np.array(t.cfg.robot.joint_names, dtype=np.str_)
+        # The actuated joints in actuator order (with their robot's prefix where a scene has several).
+        joints = t.sim.names(mujoco.mjtObj.mjOBJ_JOINT, mjm.njnt)
+        out["joint_names"] = np.array([joints[int(j)] for j in mjm.actuator_trnid[:, 0]], dtype=np.str_)
         out["body_names"] = np.array(t.sim.names(mujoco.mjtObj.mjOBJ_BODY, mjm.nbody), dtype=np.str_)
         out["reward_terms"] = np.array(self.terms, dtype=np.str_)
-        out["model_sha256"] = np.array(model_checksum(resolve_path(t.cfg.robot.model)))
+        out["model_sha256"] = np.array(model_checksum(resolve_path(t.robot.cfg.model)))
         out["control_dt"] = np.float64(t.control_dt)
-        meta = metadata | {"reward_weights": t.rewards.weights, "trunk_body": t.cfg.robot.trunk_body,
+        meta = metadata | {"reward_weights": t.rewards.weights, "trunk_body": t.robot.prefix + t.robot.cfg.trunk_body,
+                           "robots": sorted(t.robots),
                            "torque_units": "command: torque / gear in ctrlrange; torque: N m"}
         out["metadata"] = np.array(json.dumps(meta, sort_keys=True))
         return out
