@@ -21,7 +21,7 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
-from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos
+from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
@@ -74,6 +74,7 @@ class LeggedTask:
         self.action_term = terms[0] if len(terms) == 1 else ActionGroup(
             terms, [r.actuator_ids.tolist() for r in self.robots.values()]).to(self.device)
         self.num_actions = self.action_term.raw_dim
+        self._phase_terms = phase_terms(self.action_term)
 
         n, dev = self.num_envs, self.device
         # episode_length_buf drives time-outs (rsl-rl may randomise it at the start);
@@ -181,8 +182,8 @@ class LeggedTask:
     def step(self, raw_action: torch.Tensor):
         """Advance every world by one control step; returns (obs, reward, done, extras)."""
         self.raw_action = raw_action
-        if getattr(self.action_term, "needs_phase", False):
-            self.action_term.phase = self.phase  # the phase of the state acted on
+        for term in self._phase_terms:
+            term.phase = self.phase  # the phase of the state acted on
         self.applied_action = self.action_term(raw_action)
         self.sim.ctrl.copy_(self.applied_action)
         self.sim.step()

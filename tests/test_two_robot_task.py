@@ -68,3 +68,27 @@ def test_it_rolls_out_with_resets_and_records_both(task):
     assert list(record["joint_names"][:2]) == ["left/FR_hip_joint", "left/FR_thigh_joint"]
     assert list(record["joint_names"][12:13]) == ["right/FR_hip_joint"]
     assert 0.0 <= record["reward_style"].min() and record["reward_style"].max() <= 1.0
+
+
+def test_a_group_of_reference_terms_gets_the_phase_and_refuses_export(tmp_path):
+    from rsl_rl.models import MLPModel
+
+    from lap_warp.errors import LapWarpError
+    from lap_warp.output.export import export_policy
+
+    cfg = two_a1_cfg()
+    cfg.actions.type = "reference_torque"
+    task = A1Flat(cfg, "cpu")
+    task.reset_all()
+    phase = task.phase.clone()
+    raw = 1.5 * torch.randn(task.num_envs, task.num_actions)
+    task.step(raw)
+    torques = task.demo.actions[phase]
+    for k, robot in enumerate(task.robots.values()):  # each robot's slice, biased at the phase it acted in
+        want = (raw[:, 12 * k : 12 * (k + 1)].clamp(-1, 1) + torques).clamp(-1, 1)
+        assert torch.equal(task.sim.ctrl[:, robot.actuator_ids], want)
+    policy = MLPModel(task.get_observations(), {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    with pytest.raises(LapWarpError, match="depends on the phase"):
+        export_policy(policy, task, tmp_path)
+    assert not any(tmp_path.iterdir())

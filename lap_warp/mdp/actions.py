@@ -42,7 +42,20 @@ class ActionsCfg:
 
 class ActionTerm(nn.Module):
     """The protocol: the ints ``raw_dim`` and ``action_dim``, set by each term,
-    and ``forward(raw [N, raw_dim]) -> [N, action_dim]`` (scriptable)."""
+    and ``forward(raw [N, raw_dim]) -> [N, action_dim]`` (scriptable). A term
+    that reads the task's phase sets ``needs_phase``: the task hands it
+    ``phase`` before each step (inside a group too, see ``phase_terms``)."""
+
+    needs_phase = False
+
+    def export_problem(self) -> str | None:
+        """Why this term cannot be exported as it is, or None."""
+        return None
+
+
+def phase_terms(term: nn.Module) -> list[ActionTerm]:
+    """The terms in ``term`` (itself or the members of a group) that read the phase."""
+    return [m for m in term.modules() if getattr(m, "needs_phase", False)]
 
 
 class TorqueAction(ActionTerm):
@@ -161,6 +174,12 @@ class ReferenceTorqueAction(ActionTerm):
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
         return (raw.clamp(-1.0, 1.0) + self.table[self.phase]).clamp(-1.0, 1.0)
 
+    def export_problem(self) -> str | None:
+        if self.table.shape[0] > 1:
+            return (f"the action depends on the phase (a reference torque table of {self.table.shape[0]} rows): "
+                    "the deployed network has no phase input")
+        return None
+
 
 class ActionGroup(ActionTerm):
     """Several terms side by side, one per robot: term k reads its slice of the
@@ -183,6 +202,9 @@ class ActionGroup(ActionTerm):
         self.action_dim = len(order)
         # Position in the concatenated commands of each actuator, in the model's order.
         self.register_buffer("ctrl_order", torch.argsort(torch.tensor(order)))
+
+    def export_problem(self) -> str | None:
+        return next((p for p in (t.export_problem() for t in self.terms) if p), None)
 
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
         commands = []

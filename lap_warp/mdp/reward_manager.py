@@ -18,6 +18,7 @@ from typing import Callable
 import torch
 
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.rewards import REWARDS
 
 _MARK = "_lap_reward_term"
 
@@ -51,8 +52,6 @@ class RewardManager:
     clears those of the worlds that start again)."""
 
     def __init__(self, task, weights: dict[str, float], monitor=()):
-        from lap_warp.mdp.rewards import REWARDS
-
         robots = getattr(task, "robots", {})
         terms = {name: _on_only_robot(fn, robots) for name, fn in REWARDS.functions.items()} if len(robots) == 1 else {}
         terms |= available_terms(type(task))

@@ -55,10 +55,9 @@ def build_policy_command(policy, task) -> PolicyCommand:
     actor = policy.as_jit().cpu().eval()
     if not isinstance(task.action_term, nn.Module):
         raise LapWarpError(f"cannot export the action term {type(task.action_term).__name__}: it is not a module")
-    table = getattr(task.action_term, "table", None)
-    if table is not None and table.shape[0] > 1:
-        raise LapWarpError("cannot export a policy whose action depends on the phase (a reference torque "
-                           f"table of {table.shape[0]} rows): the deployed network has no phase input")
+    problem = task.action_term.export_problem() if hasattr(task.action_term, "export_problem") else None
+    if problem:
+        raise LapWarpError(f"cannot export the policy: {problem}")
     action = copy.deepcopy(task.action_term).cpu().float().eval()
     low, high = ctrl_limits(task)
     module = PolicyCommand(actor, action, low, high)
