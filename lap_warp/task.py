@@ -27,7 +27,7 @@ from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.paths import resolve_path
 from lap_warp.mdp.reward_manager import RewardManager, reward_term
-from lap_warp.sim.robot import Robot, actuator_ids
+from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height, sample_root_start
 from lap_warp.sim import Sim
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 from lap_warp.sim.streams import use_warp_stream
@@ -107,15 +107,21 @@ class LeggedTask:
 
     # ----------------------------------------------------------------- set-up
     def _build_model(self):
-        """The model: the robot's own file, or a scene of every robot's model,
-        each attached at its spawn position with its prefix."""
+        """The model: the robot's own file, or the scene of ``build_scene``."""
         if not self.cfg.robots:
             return Sim.load(resolve_path(self.cfg.robot.model))
+        return compile_scene(self.build_scene())
+
+    def build_scene(self) -> mujoco.MjSpec:
+        """The world of a task of several robots (``cfg.robots``): a floor and
+        every robot's model attached at its spawn position, its names prefixed
+        ``<name>/``. A task that joins its robots to a scene body (the rod)
+        overrides this; the robots' names must keep their prefixes."""
         (first, _), *_ = self.robot_cfgs.values()
         scene = floor_scene(load_spec(resolve_path(first.model)))
         for rc, prefix in self.robot_cfgs.values():
             attach(scene, resolve_path(rc.model), rc.trunk_body, prefix, rc.spawn_pos)
-        return compile_scene(scene)
+        return scene
 
     def _setup_robot(self) -> None:
         mjm = self.sim.mjm
@@ -128,12 +134,21 @@ class LeggedTask:
             rc = self.robot.cfg
             actuated = [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, int(mjm.actuator_trnid[i, 0]))
                         for i in range(mjm.nu)]
-            if tuple(actuated) != tuple(rc.joint_names):
-                raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {list(rc.joint_names)}")
+            named = [self.robot.prefix + j for j in rc.joint_names]
+            if actuated != named:
+                raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {named}")
         for name, robot in self.robots.items():
-            if robot.base.kind != "free":
-                raise LapWarpError(f"robot '{name}' (body '{robot.base.name}') has no free joint: "
-                                   "the task needs a floating base")
+            if robot.base.kind == "planar":
+                raise LapWarpError(f"robot '{name}' (body '{robot.base.name}') has a planar base: "
+                                   "a legged task needs a free base, or hinges to a free body")
+        # Robots that hang from one free body (the rod) start where it puts them.
+        self.joined_root = joined_root(self.sim, self.robots.values())
+        hinged = [r for r in self.robots.values() if r.base.kind == "hinged"]
+        self._root_height = root_standing_height(self.sim, self.joined_root, hinged[0]) if hinged else 0.0
+        self._needs_refresh = any(r.base.needs_refresh for r in self.robots.values())
+        # The free bodies whose planar position a reset keeps.
+        self.start_bases = [r.base for r in self.robots.values() if r.base.kind == "free"]
+        self.start_bases += [self.joined_root] if self.joined_root is not None else []
         self.foot_geom_ids = [g for r in self.robots.values() for g in r.foot_geom_ids]
         self._base_friction = torch.tensor(mjm.geom_friction[:, 0], device=self.device)
 
@@ -187,6 +202,7 @@ class LeggedTask:
         self.applied_action = self.action_term(raw_action)
         self.sim.ctrl.copy_(self.applied_action)
         self.sim.step()
+        self._refresh_bodies()
 
         self.episode_length_buf += 1
         self.episode_steps += 1
@@ -201,12 +217,18 @@ class LeggedTask:
         done = self.terminated | self.time_out
         self._record_episodes(done)
         self._reset(done)
+        self._refresh_bodies()
         obs = self.compute_observations()
 
         self._steps += 1
         if self._steps % self.cfg.env.capacity_check_interval == 0:
             self.sim.check_capacity(worlds=False)  # overflowed worlds are reset above
         return obs, reward, done, {"time_outs": self.time_out}
+
+    def _refresh_bodies(self) -> None:
+        """Hinged bases read body kinematics, which a physics step or a reset leaves behind."""
+        if self._needs_refresh:
+            self.sim.refresh_bodies()
 
     def check_terminations(self) -> torch.Tensor:
         """Falls: any of the config's termination terms (``cfg.terminations``)."""
@@ -246,6 +268,7 @@ class LeggedTask:
     # ----------------------------------------------------------------- resets
     def reset_all(self) -> TensorDict:
         self._reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+        self._refresh_bodies()
         return self.compute_observations()
 
     def _uniform(self, shape, half_width: float) -> torch.Tensor:
@@ -259,14 +282,18 @@ class LeggedTask:
         qvel = self.sim.default_qvel.expand(n, -1).clone()
         for each in self.robots.values():
             qpos[:, each.qpos_ids], qvel[:, each.dof_ids] = each.sample_start(n, self._uniform, ic, self.sim.default_qpos)
-        r = robot.base.qpos_adr
+        root = self.joined_root
+        if root is not None:
+            qpos[:, root.qpos_ids], qvel[:, root.dof_ids] = sample_root_start(
+                root, n, self._uniform, ic, self._root_height, self.sim.default_qpos)
         phase = torch.zeros(n, dtype=torch.long, device=self.device)
         if self.demo is not None:
             phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)
             if ic.from_demo_prob > 0:
-                if len(self.robots) > 1:
-                    raise LapWarpError("init_state.from_demo_prob: a demonstration state is one robot's")
+                if len(self.robots) > 1 or robot.base.kind != "free":
+                    raise LapWarpError("init_state.from_demo_prob: a demonstration state is one free robot's")
                 use_demo = torch.rand(n, generator=self.generator, device=self.device) < ic.from_demo_prob
+                r = robot.base.qpos_adr
                 demo_qpos, demo_qvel = self.demo.start_states(phase, qpos[:, r : r + 2])
                 qpos = torch.where(use_demo[:, None], demo_qpos, qpos)
                 qvel = torch.where(use_demo[:, None], demo_qvel, qvel)
@@ -278,12 +305,12 @@ class LeggedTask:
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up
         # in one place, unless the state is not finite.
         rz = self.cfg.randomization
-        for robot in self.robots.values():
-            here = robot.base.pos_w[:, :2]
-            r = robot.base.qpos_adr
+        for base in self.start_bases:
+            here = base.pos_w[:, :2]
+            r = base.qpos_adr
             qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
             if rz.push_vel > 0:
-                d = robot.base.dof_adr
+                d = base.dof_adr
                 qvel[:, d : d + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
         self.sim.reset(mask, qpos, qvel)
         self.episode_length_buf.masked_fill_(mask, 0)

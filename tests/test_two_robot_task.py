@@ -92,3 +92,19 @@ def test_a_group_of_reference_terms_gets_the_phase_and_refuses_export(tmp_path):
     with pytest.raises(LapWarpError, match="depends on the phase"):
         export_policy(policy, task, tmp_path)
     assert not any(tmp_path.iterdir())
+
+
+def test_generic_reward_terms_per_robot_and_their_mean(task):
+    from lap_warp.mdp.reward_manager import RewardManager
+
+    task.reset_all()
+    manager = RewardManager(task, {"torque_l2": -1.0, "left/torque_l2": -1.0, "right/torque_l2": -1.0})
+    ctrl = torch.zeros(task.num_envs, 24)
+    ctrl[:, :12] = 0.5  # the left robot's motors only
+    task.sim.ctrl.copy_(ctrl)
+    left, right, mean = (manager.terms[n]() for n in ("left/torque_l2", "right/torque_l2", "torque_l2"))
+    torch.testing.assert_close(left, torch.full((task.num_envs,), 3.0))
+    torch.testing.assert_close(right, torch.zeros(task.num_envs))
+    torch.testing.assert_close(mean, (left + right) / 2)
+    with pytest.raises(Exception, match="unknown reward term.*middle/torque_l2"):
+        RewardManager(task, {"middle/torque_l2": 1.0})

@@ -27,7 +27,7 @@ _RATE_TOL = 1e-6
 class Reference:
     """A demonstration on the task's device, ready to be indexed by phase."""
 
-    def __init__(self, demo, control_dt: float, root_qpos: int, device):
+    def __init__(self, demo, control_dt: float, root_qpos: int | None, device):
         rate = 1.0 / control_dt
         if abs(demo.rate_hz - rate) > _RATE_TOL * rate:
             raise LapWarpError(
@@ -52,7 +52,8 @@ class Reference:
     def start_states(self, phase: torch.Tensor, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Full (qpos, qvel) of the demonstration at ``phase``, moved to the
         planar positions ``xy`` [N, 2] (the demo's own x, y are where the
-        expert happened to be)."""
+        expert happened to be). Only where the demo's states fit the model
+        (``root_qpos`` is known)."""
         qpos = self.qpos[phase].clone()
         qpos[:, self.root_qpos : self.root_qpos + 2] = xy
         return qpos, self.qvel[phase].clone()
@@ -62,8 +63,8 @@ def load_reference(path, task) -> Reference:
     """Load and check ``path`` against ``task``'s robot (joints by name, model
     sizes, rate)."""
     mjm, robot = task.sim.mjm, task.robot
-    # The demo is one robot's: its full states fit the model only where that robot is alone in it.
-    alone = len(task.robots) == 1
+    # The demo is one free robot's: its full states fit the model only where that robot is alone in it.
+    alone = len(task.robots) == 1 and robot.base.kind == "free"
     demo = load_demo(path, joint_names=robot.cfg.joint_names, nq=mjm.nq if alone else None,
                      nv=mjm.nv if alone else None)
-    return Reference(demo, task.control_dt, robot.base.qpos_adr, task.device)
+    return Reference(demo, task.control_dt, robot.base.qpos_adr if alone else None, task.device)

@@ -3,7 +3,9 @@
 A reward term returns a tensor [num_envs] from the task's current state. It
 is either a method of the task marked with ``@reward_term`` (its name is the
 method's), or a generic function of ``lap_warp.mdp.rewards`` (tracking,
-alive, penalties, style), evaluated on the task's robot. The task's config
+alive, penalties, style): on a one-robot task, evaluated on its robot; with
+several robots, ``name`` is the mean over them and ``<robot>/name`` is one
+robot's. The task's config
 maps names to weights (``rewards.task=0.67``): the weighted sum is the reward
 of one control step (weights are per step, not per second). A method comes
 before a function of the same name; zero weights are skipped, an unknown
@@ -41,10 +43,19 @@ def available_terms(task_class: type) -> dict[str, Callable]:
     return terms
 
 
-def _on_only_robot(fn: Callable, robots: dict) -> Callable:
-    """A generic term as a task method: ``fn(task, robot)`` on the task's one robot."""
-    robot = next(iter(robots.values()))
-    return lambda task: fn(task, robot)
+def generic_terms(robots: dict) -> dict[str, Callable]:
+    """The generic terms as task methods ``fn(task)``: each robot's under
+    ``<robot>/<term>``, and under ``<term>`` the only robot's, or the mean over
+    the robots."""
+    terms: dict[str, Callable] = {}
+    for name, fn in REWARDS.functions.items():
+        for robot_name, robot in robots.items():
+            terms[f"{robot_name}/{name}"] = lambda task, fn=fn, robot=robot: fn(task, robot)
+        if len(robots) == 1:
+            terms[name] = terms[f"{robot_name}/{name}"]
+        else:
+            terms[name] = lambda task, fn=fn: torch.stack([fn(task, r) for r in robots.values()]).mean(0)
+    return terms
 
 
 class RewardManager:
@@ -52,8 +63,7 @@ class RewardManager:
     clears those of the worlds that start again)."""
 
     def __init__(self, task, weights: dict[str, float], monitor=()):
-        robots = getattr(task, "robots", {})
-        terms = {name: _on_only_robot(fn, robots) for name, fn in REWARDS.functions.items()} if len(robots) == 1 else {}
+        terms = generic_terms(getattr(task, "robots", {}))
         terms |= available_terms(type(task))
         unknown = sorted((set(weights) | set(monitor)) - set(terms))
         if unknown:

@@ -18,8 +18,9 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
   done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
   nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
-  command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir)
-  joint_names [J], body_names [nbody], reward_terms, model_sha256, metadata (JSON)
+  command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir; the robots' mean)
+  joint_names [J], body_names [nbody], reward_terms, model_sha256 (of each robot's model file,
+  in the robots' order, joined by ","), metadata (JSON)
 """
 
 from __future__ import annotations
@@ -113,7 +114,8 @@ class Recorder:
         self._add("episode_step", t.episode_steps)
         self._add("command_dir", t.command_dir)
         heading = torch.stack((torch.cos(t.command_dir), torch.sin(t.command_dir)), -1)
-        self._add("forward_speed", (t.base_lin_vel_w[:, :2] * heading).sum(-1))
+        speeds = [(r.base.lin_vel_w[:, :2] * heading).sum(-1) for r in t.robots.values()]
+        self._add("forward_speed", torch.stack(speeds).mean(0))
 
     def after_step(self, raw_action: torch.Tensor | None, reward: torch.Tensor, done: torch.Tensor) -> None:
         """Record a_t, r_t and the flags of the step just taken."""
@@ -148,10 +150,11 @@ class Recorder:
         out["joint_names"] = np.array([joints[int(j)] for j in mjm.actuator_trnid[:, 0]], dtype=np.str_)
         out["body_names"] = np.array(t.sim.names(mujoco.mjtObj.mjOBJ_BODY, mjm.nbody), dtype=np.str_)
         out["reward_terms"] = np.array(self.terms, dtype=np.str_)
-        out["model_sha256"] = np.array(model_checksum(resolve_path(t.robot.cfg.model)))
+        out["model_sha256"] = np.array(",".join(model_checksum(resolve_path(r.cfg.model)) for r in t.robots.values()))
         out["control_dt"] = np.float64(t.control_dt)
-        meta = metadata | {"reward_weights": t.rewards.weights, "trunk_body": t.robot.prefix + t.robot.cfg.trunk_body,
-                           "robots": sorted(t.robots),
+        meta = metadata | {"reward_weights": t.rewards.weights,
+                           "trunk_bodies": {n: r.prefix + r.cfg.trunk_body for n, r in t.robots.items()},
+                           "robots": list(t.robots),
                            "torque_units": "command: torque / gear in ctrlrange; torque: N m"}
         out["metadata"] = np.array(json.dumps(meta, sort_keys=True))
         return out

@@ -180,22 +180,30 @@ class Robot:
     def sample_start(self, n: int, uniform, init, default_qpos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Start coordinates of ``n`` worlds, (qpos [n, len(qpos_ids)], qvel
         [n, len(dof_ids)]): the standing pose plus the noise of ``init``
-        (an ``InitStateCfg``), drawn with ``uniform(shape, half_width)``, the
-        base's planar position from ``default_qpos``. A free base only: a base
-        joined to another body starts where that body puts it."""
-        if self.base.kind != "free":
-            raise LapWarpError(f"robot base '{self.base.name}' is {self.base.kind}: its start follows the body "
-                               "it is joined to, not a sampled pose")
+        (an ``InitStateCfg``), drawn with ``uniform(shape, half_width)``. A free
+        base stands at its standing height, its planar position from
+        ``default_qpos``; a hinged base's hinges get the roll / pitch noise
+        about their default angles, and the body it hangs from is placed by
+        ``sample_root_start``."""
+        if self.base.kind == "planar":
+            raise LapWarpError(f"robot base '{self.base.name}' is planar: a legged task starts free or hinged bases")
         dev = self.standing_joint_pos.device
         qpos = default_qpos[self.qpos_ids].expand(n, -1).clone()
         qvel = torch.zeros(n, len(self.dof_ids), device=dev)
-        qpos[:, 2] = self.cfg.standing_height + uniform(n, init.height_noise)
-        rpy = torch.stack((uniform(n, init.rpy_noise), uniform(n, init.rpy_noise), uniform(n, init.yaw_range)), -1)
-        qpos[:, 3:7] = rpy_to_quat(rpy)
-        qpos[:, 7:] = self.standing_joint_pos + uniform((n, self.num_joints), init.joint_pos_noise)
-        qvel[:, 0:3] = uniform((n, 3), init.lin_vel_noise)
-        qvel[:, 3:6] = uniform((n, 3), init.ang_vel_noise)
-        qvel[:, 6:] = uniform((n, self.num_joints), init.joint_vel_noise)
+        b = len(self.base.dof_ids)  # the base's coordinates come first
+        if self.base.kind == "free":
+            qpos[:, 2] = self.cfg.standing_height + uniform(n, init.height_noise)
+            rpy = torch.stack((uniform(n, init.rpy_noise), uniform(n, init.rpy_noise), uniform(n, init.yaw_range)), -1)
+            qpos[:, 3:7] = rpy_to_quat(rpy)
+        else:
+            qpos[:, :b] += uniform((n, b), init.rpy_noise)
+        qpos[:, -self.num_joints:] = self.standing_joint_pos + uniform((n, self.num_joints), init.joint_pos_noise)
+        if self.base.kind == "free":
+            qvel[:, 0:3] = uniform((n, 3), init.lin_vel_noise)
+            qvel[:, 3:6] = uniform((n, 3), init.ang_vel_noise)
+        else:
+            qvel[:, :b] = uniform((n, b), init.ang_vel_noise)
+        qvel[:, b:] = uniform((n, self.num_joints), init.joint_vel_noise)
         return qpos, qvel
 
     # ----------------------------------------------------------------- writes
@@ -228,6 +236,41 @@ def actuator_ids(mjm: mujoco.MjModel, joint_names) -> list[int]:
             raise LapWarpError(f"joint '{name}' has no actuator")
         ids.append(motor_of[joint])
     return ids
+
+
+def joined_root(sim, robots) -> BodyView | None:
+    """The free body that hinged robots hang from (the rod), or None where every base is free."""
+    roots = {r.base._root for r in robots if r.base.kind == "hinged"}
+    if not roots:
+        return None
+    if len(roots) > 1:
+        raise LapWarpError("hinged robots hang from different bodies: a task joins them to one free body")
+    view = BodyView(sim, mujoco.mj_id2name(sim.mjm, mujoco.mjtObj.mjOBJ_BODY, roots.pop()))
+    if view.kind != "free":
+        raise LapWarpError(f"body '{view.name}', which the hinged robots hang from, has no free joint")
+    return view
+
+
+def root_standing_height(sim, root: BodyView, robot: Robot) -> float:
+    """The height of ``root`` that puts ``robot``'s trunk at its standing height,
+    with every joint at its default (the model's qpos0, hinges level)."""
+    data = mujoco.MjData(sim.mjm)
+    mujoco.mj_kinematics(sim.mjm, data)
+    drop = float(data.xpos[root.body_id, 2] - data.xpos[robot.trunk_id, 2])
+    return robot.cfg.standing_height + drop
+
+
+def sample_root_start(root: BodyView, n: int, uniform, init, height: float,
+                      default_qpos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Start coordinates (qpos [n, 7], qvel [n, 6]) of the free body robots hang
+    from: ``height`` with the height noise, the roll / pitch noise and the yaw
+    range of ``init`` applied to its model orientation, the velocity noise."""
+    qpos = default_qpos[root.qpos_ids].expand(n, -1).clone()
+    qpos[:, 2] = height + uniform(n, init.height_noise)
+    rpy = torch.stack((uniform(n, init.rpy_noise), uniform(n, init.rpy_noise), uniform(n, init.yaw_range)), -1)
+    qpos[:, 3:7] = quat_mul(rpy_to_quat(rpy), qpos[:, 3:7])
+    qvel = torch.cat((uniform((n, 3), init.lin_vel_noise), uniform((n, 3), init.ang_vel_noise)), -1)
+    return qpos, qvel
 
 
 def _qpos_width(jnt_type) -> int:
