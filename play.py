@@ -10,7 +10,9 @@
                            with the normaliser, the actor's mean, the latent decoder and the clips
   rollout.npz              per step and world: states, actions, torques, reward terms, flags
   rollout.mp4              world 0 (or --video_worlds tiles) from the model's "track" camera
-  summary.json             rewards, forward speed, episode lengths and falls per engine
+  summary.json             per engine: the first episode of each world in the paper's metric (task and
+                           style returns, fall and time-out shares; --steps at least the episode
+                           length scores every world), per-step rewards, forward speed, falls
 --engine mujoco also runs the exported policy in classic MuJoCo (rollout_mujoco.npz),
 with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
 --mujoco_iterations / --mujoco_ls_iterations say otherwise).
@@ -172,9 +174,18 @@ def main(argv=None) -> None:
 
 def engine_line(engine: str, s: dict) -> str:
     """One engine's results, with the solver it ran and MuJoCo's warnings."""
-    fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731  (no style term: None)
+    fmt = lambda v, spec=".3f": "-" if v is None else format(v, spec)  # noqa: E731  (no style term: None)
     solver = s["solver"]
-    line = (f"[lap-warp] {engine:>6}: task reward/step {fmt(s['task_reward_per_step'])}, style/step "
+    e = s["first_episodes"]
+    if e.get("episodes"):
+        walks = ", walks" if e["walks"] else ""
+        running = f", {e['running']} still running" if e["running"] else ""
+        scored = (f"first episodes: task return {fmt(e['task_return'], '.1f')}, style return "
+                  f"{fmt(e['style_return'], '.1f')}, falls {100 * e['fall_share']:.1f} % of {e['episodes']}"
+                  f"{running}{walks}; ")
+    else:
+        scored = f"first episodes: none ended in {s['steps']} steps; "
+    line = (f"[lap-warp] {engine:>6}: {scored}task reward/step {fmt(s['task_reward_per_step'])}, style/step "
             f"{fmt(s['style_reward_per_step'])}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}; "
             f"solver {solver['iterations']} / {solver['ls_iterations']} iterations, tolerance {solver['tolerance']:g}")
     if "mujoco_warnings" in s:

@@ -266,8 +266,10 @@ class LeggedTask:
         return self.compute_observations()
 
     # ----------------------------------------------------------------- resets
-    def reset_all(self) -> TensorDict:
-        self._reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+    def reset_all(self, keep_place: bool = True) -> TensorDict:
+        """Reset every world; ``keep_place=False`` also puts each back at the
+        model's origin (evaluations start from states that depend on the seed alone)."""
+        self._reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), keep_place)
         self._refresh_bodies()
         return self.compute_observations()
 
@@ -299,7 +301,7 @@ class LeggedTask:
                 qvel = torch.where(use_demo[:, None], demo_qvel, qvel)
         return qpos, qvel, phase
 
-    def _reset(self, mask: torch.Tensor) -> None:
+    def _reset(self, mask: torch.Tensor, keep_place: bool = True) -> None:
         """Reset the worlds where ``mask`` is true; the others are untouched."""
         qpos, qvel, phase = self.sample_start_states()
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up
@@ -308,7 +310,8 @@ class LeggedTask:
         for base in self.start_bases:
             here = base.pos_w[:, :2]
             r = base.qpos_adr
-            qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
+            if keep_place:
+                qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
             if rz.push_vel > 0:
                 d = base.dof_adr
                 qvel[:, d : d + 2] += self._uniform((self.num_envs, 2), rz.push_vel)

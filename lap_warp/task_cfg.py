@@ -158,6 +158,17 @@ class RunnerCfg:
 
 
 @dataclass
+class EvalCfg:
+    """Evaluations during training in the paper's metric (``lap_warp.learn.evaluation``):
+    whole episodes of the policy's mean action on worlds of their own."""
+
+    num_envs: int = 256  # worlds, one episode each (0: no evaluation)
+    at: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0)  # fractions of the run's iterations
+    every: int = 0  # also after every k-th iteration (train.py --eval_every)
+    seed_offset: int = 10_000  # the evaluation worlds draw their starts with env.seed + this
+
+
+@dataclass
 class TaskCfg:
     env: EnvCfg = field(default_factory=EnvCfg)
     sim: SimCfg = field(default_factory=SimCfg)
@@ -175,3 +186,4 @@ class TaskCfg:
     style: StyleCfg = field(default_factory=StyleCfg)
     randomization: RandomizationCfg = field(default_factory=RandomizationCfg)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
+    eval: EvalCfg = field(default_factory=EvalCfg)

@@ -16,7 +16,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 FAST = ["--task", "a1_flat", "--device", "cpu", "--num_envs", "4",
-        "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
+        "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0"]
 
 
 def start(log_root: Path, *args) -> subprocess.Popen:

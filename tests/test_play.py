@@ -18,6 +18,7 @@ from lap_warp.errors import LapWarpError
 ROOT = Path(__file__).resolve().parent.parent
 TASK = "a1_flat_latent"
 ENVS, STEPS, VIDEO_WORLDS = 2, 40, 2
+EPISODE = 30  # control steps: every world's first episode ends within the rollout
 FPS = 50  # every 2nd step of the 100 Hz control
 W, H = 160, 120
 
@@ -33,7 +34,8 @@ def log_root(tmp_path_factory):
     """A run of one PPO iteration with small networks (its config.yaml names the sizes)."""
     root = tmp_path_factory.mktemp("logs")
     r = _run("train.py", "--task", TASK, "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
-             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "--log_root", str(root), cwd=ROOT)
+             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0",
+             "--log_root", str(root), cwd=ROOT)
     assert r.returncode == 0, r.stderr[-3000:]
     return root
 
@@ -51,7 +53,7 @@ def played(log_root, tmp_path_factory):
              "--video_fps", str(FPS), "--video_worlds", str(VIDEO_WORLDS), "--video_size", str(W), str(H),
              # A converged solver, so that the two engines' steps can be compared (below): with fewer
              # iterations each engine stops at its own unconverged answer.
-             "--set", "sim.iterations=10", "sim.ls_iterations=20", cwd=ROOT)
+             "--set", "sim.iterations=10", "sim.ls_iterations=20", f"env.episode_length={EPISODE}", cwd=ROOT)
     assert r.returncode == 0, r.stderr[-3000:]
     return out
 
@@ -363,3 +365,22 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
         want = term(policy(TensorDict({"policy": x}, batch_size=[50]))).clamp(-1, 1)
     np.testing.assert_allclose(load_torchscript(tmp_path / "policy.pt")(x).numpy(), want.numpy(), atol=1e-5)
     np.testing.assert_allclose(load_onnx(tmp_path / "policy.onnx")(x).numpy(), want.numpy(), atol=1e-5)
+
+
+def test_summary_scores_each_worlds_first_episode(played):
+    """The paper's metric in the summary, recomputed by hand from rollout.npz."""
+    rec = np.load(played / "rollout.npz")
+    got = json.loads((played / "summary.json").read_text())["warp"]["first_episodes"]
+    returns, falls, lengths = [], 0, []
+    for n in range(rec["done"].shape[1]):
+        ends = np.flatnonzero(rec["done"][:, n])
+        if not len(ends):
+            continue
+        end = ends[0]
+        returns.append(rec["reward_task"][: end + 1, n].sum())
+        lengths.append(end + 1)
+        falls += bool(rec["terminated"][end, n] and not rec["nonfinite"][end, n])
+    assert got["episodes"] == len(returns) == ENVS and got["running"] == 0
+    assert got["task_return"] == pytest.approx(np.mean(returns), rel=1e-5)
+    assert got["fall_share"] == pytest.approx(falls / len(returns))
+    assert got["episode_length"] == pytest.approx(np.mean(lengths))

@@ -59,7 +59,8 @@ def test_merge_joins_parts_and_rejects_mismatches():
 def sweep(tmp_path, out, *args):
     cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--device", "cpu",
            "--log_root", str(tmp_path / "logs"), "--out", str(out), *args,
-           "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
+           "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=2",
+           "env.episode_length=10"]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
 
 
@@ -74,12 +75,16 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
     task = run["curves"]["task_per_step"]
     assert [i for i, _ in task] == [0, 1] and all(0.0 < v <= 1.0 for _, v in task)
     assert Path(run["run_dir"], "model_1.pt").is_file()
+    # Its whole-episode evaluations: at 10, 25 and 50 % (all iteration 0 of 2) and at the end.
+    assert [e["iteration"] for e in run["evals"]] == [0, 1]
+    assert all(e["episodes"] == 2 and 0 < e["task_return"] <= 10 for e in run["evals"])
 
     png = tmp_path / "grid.png"
     shown = subprocess.run([sys.executable, "-m", "lap_warp.tools.report", str(out), "--plot", str(png)],
                            capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert shown.returncode == 0, shown.stderr[-3000:]
     assert "| a1_flat | 1 |" in shown.stdout and png.stat().st_size > 10_000
+    assert shown.stdout.index("task return per episode") < shown.stdout.index("task_per_step (training")
 
     # A grid file is never overwritten by accident; --resume runs only what it lacks.
     again = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "2")
@@ -100,3 +105,29 @@ def test_sweep_rejects_a_bad_override_before_running(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert done.returncode == 2 and "no_such_key" in done.stderr
     assert not (tmp_path / "g.json").exists()
+
+
+def with_evals(run, walks_from=None, returns=None):
+    """``run`` with an evaluation at each point of its budget; it walks from the evaluation ``walks_from`` on."""
+    points = sorted({max(1, round(p * run["iterations"])) - 1 for p in report.POINTS})
+    returns = returns or [100.0 * (k + 1) for k in range(len(points))]
+    run["evals"] = [{"iteration": it, "env_steps": (it + 1) * run["steps_per_iteration"], "train_time_s": 2.0 * (it + 1),
+                     "task_return": returns[k], "style_return": returns[k] / 2, "fall_share": 0.5 if k < 2 else 0.0,
+                     "walks": walks_from is not None and k >= walks_from}
+                    for k, it in enumerate(points)]
+    return run
+
+
+def test_report_tables_the_returns_and_marks_the_walking_point():
+    runs = [with_evals(fake_run("t", 0, [0.1] * 20), walks_from=2),
+            with_evals(fake_run("t", 1, [0.1] * 20), walks_from=None, returns=[300.0, 400.0, 500.0, 600.0])]
+    data = {"meta": {"num_envs": 8}, "runs": runs}
+    cells = [c.strip() for c in report.eval_table(data, "task_return").splitlines()[2].split("|")[1:-1]]
+    # The points of 20 iterations are iterations 1, 4, 9 and 19; seed 0 scores 100..400, seed 1 300..600.
+    assert cells[:2] == ["t", "2"] and cells[2] == "200.0 ± 100.0" and cells[5] == "500.0 ± 100.0"
+    falls = report.eval_table(data, "fall_share", 100.0).splitlines()[2]
+    assert "50.0 ± 0.0" in falls and falls.rstrip(" |").endswith("0.0 ± 0.0")
+    walk = report.walk_table(data).splitlines()[2]
+    # Seed 0 first walks at its third evaluation: iteration 9, 10 x 32 env steps, 20 s of training.
+    assert "| 1 of 2 |" in walk and "s0: 9 / 0.00 / 20" in walk and "s1: never" in walk
+    assert report.first_walk(runs[0])["iteration"] == 9 and report.first_walk(runs[1]) is None

@@ -11,7 +11,7 @@ import torch
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
-FAST = ["--device", "cpu", "--num_envs", "4", "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]"]
+FAST = ["--device", "cpu", "--num_envs", "4", "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0"]
 
 
 def train(*args, log_root):

@@ -200,6 +200,7 @@ class Runner(OnPolicyRunner):
 
     task_name: str = ""
     stop: GracefulStop | None = None
+    evaluator = None  # a lap_warp.learn.evaluation.Evaluator, on the rank that logs
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
         # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
@@ -218,12 +219,16 @@ class Runner(OnPolicyRunner):
         self.logger.log_dir = None if log_dir is None else str(log_dir)
 
     def _after_iteration(self, it: int) -> None:
+        if self.evaluator is not None:
+            self.evaluator(it, self)
         if self.stop is not None:
             signum = self.stop.agreed(self.is_distributed, self.device)
             if signum:
                 raise _StopNow(signum)
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+        if self.evaluator is not None:
+            self.evaluator.plan(self.current_learning_iteration, num_learning_iterations)
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
         except _StopNow as stop:

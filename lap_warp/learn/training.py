@@ -24,6 +24,7 @@ import yaml
 from lap_warp.cli import add_task_args, resolve_task_cfg
 from lap_warp.config import to_dict
 from lap_warp.learn.distributed import rank_setup, single_process
+from lap_warp.learn.evaluation import Evaluator
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
@@ -40,6 +41,9 @@ def parse_args(argv=None, description: str = __doc__):
     parser.add_argument("--distributed", action="store_true",
                         help="one rank per GPU under torchrun; --num_envs is per GPU, rank 0 logs and saves")
     parser.add_argument("--verbose", action="store_true", help="rsl-rl's full block per iteration, not one line")
+    parser.add_argument("--eval_every", type=int, metavar="K",
+                        help="also evaluate whole episodes after every K-th iteration (eval.every); "
+                             "they run at 10, 25, 50 and 100 %% of the iterations anyway (eval.at)")
     return parser.parse_args(argv)
 
 
@@ -65,6 +69,10 @@ def main(argv=None, description: str = __doc__) -> Path:
         if args.max_iterations < 1:
             raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
         cfg.runner.max_iterations = args.max_iterations
+    if args.eval_every is not None:
+        if args.eval_every < 1:
+            raise LapWarpError(f"--eval_every must be >= 1, got {args.eval_every}")
+        cfg.eval.every = args.eval_every
     log_root = Path(args.log_root)
     checkpoint = find_checkpoint(args.resume, log_root, task_name) if args.resume else None
     if checkpoint is not None:
@@ -78,11 +86,18 @@ def main(argv=None, description: str = __doc__) -> Path:
     print(f"[lap-warp] simulation ready in {time.time() - started:.1f} s "
           f"(nconmax {task.sim.nconmax}, njmax {task.sim.njmax} per world)")
     print(task.rewards.table())
+    evaluator = None
+    if ranks.is_main and Evaluator.wanted(cfg):  # its own worlds, so training's are never disturbed
+        evaluator = Evaluator(task_class, cfg, device)
+        print(f"[lap-warp] evaluation: {cfg.eval.num_envs} worlds x one {cfg.env.episode_length}-step episode "
+              f"of the mean action, at {', '.join(f'{f:.0%}' for f in cfg.eval.at) or 'no fixed point'}"
+              f"{f' and every {cfg.eval.every} iterations' if cfg.eval.every else ''}")
 
     torch.manual_seed(cfg.env.seed)  # the networks' initial weights and PPO's sampling
     env = RslRlVecEnv(task, to_dict(cfg))
     runner = Runner(env, runner_dict(cfg.runner, args.run_name), device=device, verbose=args.verbose)
     runner.task_name = task_name
+    runner.evaluator = evaluator
     if checkpoint is not None:
         start = runner.load_checkpoint(checkpoint)  # refuses networks of other shapes
         print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
@@ -100,6 +115,8 @@ def main(argv=None, description: str = __doc__) -> Path:
         if ranks.is_main:
             write_config(log_dir / "config.yaml", task_name, device, cfg)
             runner.set_log_dir(log_dir)
+            if evaluator is not None:
+                evaluator.log_dir = log_dir
         print(f"[lap-warp] run folder {log_dir}", flush=True)
         try:
             runner.learn(cfg.runner.max_iterations,

@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from lap_warp.learn.demos import model_checksum
+from lap_warp.learn.evaluation import scores_of_record
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.paths import resolve_path
@@ -185,12 +186,16 @@ def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
 
 # ------------------------------------------------------------------ summary
 def summarize(record: dict, style_term: str = "style") -> dict:
-    """Per-step means and episode statistics of one record (numpy arrays)."""
+    """The paper's metric on the first episode of each world (``first_episodes``:
+    task and style returns, fall share; episodes still running at the end are
+    not scored), then per-step means and statistics of every episode of one
+    record (numpy arrays)."""
     done, time_out = record["done"], record["time_out"]
     falls = record["terminated"] & ~record["nonfinite"] & ~record["capacity_overflow"]
     lengths = (record["episode_step"][done] + 1).astype(int)
     steps, worlds = done.shape
     summary = {
+        "first_episodes": scores_of_record(record),
         "steps": int(steps),
         "num_envs": int(worlds),
         "reward_per_step": float(record["reward"].mean()),

@@ -2,11 +2,15 @@
 
     python -m lap_warp.tools.report results/sweep_2m.json --plot docs/img/sweep_2m.png
 
-Per task: mean and standard deviation over seeds of the per-step task and
-style rewards at fixed fractions of the budget. Each value is the mean over
-the iterations in a window around that point (the episode metrics of one
-iteration are the few episodes that ended in it: noisy), so a point is
-"about 10 % of the budget", not one iteration.
+First, the paper's metric: per task, the mean and standard deviation over
+seeds of the task and style returns of whole evaluation episodes and their
+fall share, at the evaluation points (10, 25, 50 and 100 % of the budget),
+and the first evaluation at which each run walks (at least 95 % of its
+episodes reach the time-out): iteration, env steps and training time.
+Then, as a secondary view, the per-step task and style rewards of training,
+each the mean over the iterations in a window around the point (the episode
+metrics of one iteration are the few episodes that ended in it: noisy), so
+a point is "about 10 % of the budget", not one iteration.
 """
 
 from __future__ import annotations
@@ -22,6 +26,10 @@ from lap_warp.errors import LapWarpError
 POINTS = (0.1, 0.25, 0.5, 1.0)  # fractions of the budget reported
 WINDOW = 0.05  # half-width of the averaging window, as a fraction of the budget
 METRICS = ("task_per_step", "style_per_step")
+# The evaluations' figures, returns first: (key in an evaluation, heading, scale, format).
+EVAL_METRICS = (("task_return", "task return per episode", 1.0, ".1f"),
+                ("style_return", "style return per episode", 1.0, ".1f"),
+                ("fall_share", "fall share (%)", 100.0, ".1f"))
 
 
 def load(path) -> dict:
@@ -84,6 +92,59 @@ def table(data: dict, metric: str) -> str:
     return "\n".join(rows)
 
 
+def eval_at(run: dict, fraction: float) -> dict | None:
+    """The run's evaluation at ``fraction`` of its budget (as the trainer places them), if it has one."""
+    it = max(1, round(fraction * run["iterations"])) - 1
+    return next((e for e in run.get("evals", []) if e["iteration"] == it), None)
+
+
+def _cell(values: list, spec: str) -> str:
+    v = np.array([np.nan if x is None else x for x in values], dtype=float)
+    if not len(v) or np.isnan(v).all():
+        return "-"
+    return f"{np.nanmean(v):{spec}} ± {np.nanstd(v):{spec}}" if len(v) > 1 else f"{v[0]:{spec}}"
+
+
+def eval_table(data: dict, key: str, scale: float = 1.0, spec: str = ".1f") -> str:
+    """Markdown: one row per task, mean +- std over seeds of an evaluation figure at each point."""
+    budget = data["runs"][0]["iterations"] * data["runs"][0]["steps_per_iteration"]
+    head = "| task | seeds | " + " | ".join(f"{p:.0%} ({p * budget / 1e6:.2g}M)" for p in POINTS) + " |"
+    rows = [head, "|" + "---|" * (len(POINTS) + 2)]
+    for task, runs in by_task(data).items():
+        cells = []
+        for p in POINTS:
+            evals = [eval_at(r, p) for r in runs]
+            cells.append(_cell([None if e is None or e.get(key) is None else scale * e[key] for e in evals], spec))
+        rows.append(f"| {task} | {len(runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def first_walk(run: dict) -> dict | None:
+    """The first evaluation of ``run`` at which it walks, or None."""
+    return next((e for e in sorted(run.get("evals", []), key=lambda e: e["iteration"]) if e.get("walks")), None)
+
+
+def walk_table(data: dict) -> str:
+    """Markdown: per task, each seed's first walking evaluation (iteration, env steps,
+    training time without the evaluations), and how many seeds walk at the end."""
+    rows = ["| task | walks at the end | first walks (iteration / M env steps / training s), per seed |",
+            "|---|---|---|"]
+    for task, runs in by_task(data).items():
+        firsts = []
+        for run in sorted(runs, key=lambda r: r["seed"]):
+            w = first_walk(run)
+            firsts.append(f"s{run['seed']}: never" if w is None else
+                          f"s{run['seed']}: {w['iteration']} / {w['env_steps'] / 1e6:.2f} / {w['train_time_s']:.0f}")
+        at_end = [eval_at(r, 1.0) for r in runs]
+        walking = sum(1 for e in at_end if e is not None and e.get("walks"))
+        rows.append(f"| {task} | {walking} of {len(runs)} | " + "; ".join(firsts) + " |")
+    return "\n".join(rows)
+
+
+def has_evals(data: dict) -> bool:
+    return any(r.get("evals") for r in data["runs"])
+
+
 def throughput(data: dict) -> str:
     rows = ["| task | env steps/s (rsl-rl, mean of runs) | wall s per run |", "|---|---|---|"]
     for task, runs in by_task(data).items():
@@ -100,31 +161,51 @@ def smooth(values: np.ndarray, width: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
+def eval_curve(run: dict, key: str, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps, value) of one run's evaluations."""
+    evals = sorted((e for e in run.get("evals", []) if e.get(key) is not None), key=lambda e: e["iteration"])
+    return np.array([e["env_steps"] for e in evals], dtype=float), np.array([scale * e[key] for e in evals])
+
+
+def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool) -> None:
+    for task, runs in by_task(data).items():
+        curves = [c for c in (series(r) for r in runs) if len(c[0])]
+        if not curves:
+            continue
+        n = min(len(c[0]) for c in curves)
+        steps = curves[0][0][:n]
+        width = max(1, n // 30) if smooth_it else 1
+        values = np.stack([smooth(c[1][:n], width) for c in curves])
+        mean, std = values.mean(0), values.std(0)
+        ax.plot(steps / 1e6, mean, marker="" if smooth_it else "o",
+                label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
+        ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2)
+    ax.set_xlabel("env steps (millions)")
+    ax.set_ylabel(ylabel)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.grid(alpha=0.3)
+
+
 def plot(data: dict, path, title: str = "") -> None:
+    """The evaluations' returns and fall share (where the runs have them), then the per-step curves."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(6 * len(METRICS), 4.2))
-    for ax, metric in zip(axes, METRICS):
-        for task, runs in by_task(data).items():
-            curves = [curve(r, metric) for r in runs]
-            curves = [c for c in curves if len(c[0])]
-            if not curves:
-                continue
-            n = min(len(c[0]) for c in curves)
-            steps = curves[0][0][:n]
-            width = max(1, n // 30)
-            values = np.stack([smooth(c[1][:n], width) for c in curves])
-            mean, std = values.mean(0), values.std(0)
-            ax.plot(steps / 1e6, mean, label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
-            ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2)
-        ax.set_xlabel("env steps (millions)")
-        ax.set_ylabel(metric.replace("_", " "))
-        ax.set_ylim(0, 1)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    panels = []
+    if has_evals(data):
+        for key, label, scale, _ in EVAL_METRICS:
+            if any(e.get(key) is not None for r in data["runs"] for e in r.get("evals", [])):
+                panels.append((lambda r, k=key, s=scale: eval_curve(r, k, s), f"eval: {label}",
+                               (0, 100) if key == "fall_share" else (0, None), False))
+    panels += [(lambda r, m=metric: curve(r, m), f"training: {metric.replace('_', ' ')}", (0, 1), True)
+               for metric in METRICS]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.2), squeeze=False)
+    for ax, (series, label, ylim, smooth_it) in zip(axes[0], panels):
+        _panel(ax, data, series, label, ylim, smooth_it)
+    axes[0][0].legend(fontsize=8)
     fig.suptitle(title or f"{data['meta']['num_envs']} envs, mean ± std over seeds")
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -143,8 +224,15 @@ def main(argv=None) -> None:
         loaded, args.sweeps = [merge(loaded, args.sweeps)], [" + ".join(args.sweeps)]
     for i, (path, data) in enumerate(zip(args.sweeps, loaded)):
         print(f"## {path}: {data['meta']['num_envs']} envs\n")
+        if has_evals(data):
+            for key, label, scale, spec in EVAL_METRICS:
+                print(f"{label} (whole evaluation episodes of the mean action, mean ± std over seeds):\n\n"
+                      f"{eval_table(data, key, scale, spec)}\n")
+            print(f"walking (at least 95 % of the evaluation episodes reach the time-out):\n\n{walk_table(data)}\n")
+        else:
+            print("(no whole-episode evaluations in this grid: per-step figures only)\n")
         for metric in METRICS:
-            print(f"{metric} (per step, mean ± std over seeds):\n\n{table(data, metric)}\n")
+            print(f"{metric} (training, per step, mean ± std over seeds):\n\n{table(data, metric)}\n")
         print(throughput(data) + "\n")
         if args.plot:
             target = Path(args.plot)

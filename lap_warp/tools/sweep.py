@@ -7,7 +7,8 @@ Each run is an ordinary ``train.py`` run (its own folder under --log_root);
 one process for the whole grid compiles the kernels once. After every run
 the curves (per iteration: the per-step task and style rewards over the
 rollout and over the episodes that ended, falls, episode length, throughput) are read back
-from its TensorBoard file and the JSON is rewritten, so a grid cut short
+from its TensorBoard file, its whole-episode evaluations (the paper's metric,
+``lap_warp.learn.evaluation``) from its eval.jsonl, and the JSON is rewritten, so a grid cut short
 keeps every run it finished; ``--resume`` runs only what such a file lacks
 (an existing file is never overwritten without ``--resume`` or
 ``--overwrite``). ``python -m lap_warp.tools.report`` turns the JSON into tables
@@ -28,6 +29,7 @@ from lap_warp.cli import run_main
 from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
+from lap_warp.learn.evaluation import read_evals
 from lap_warp.paths import source_commit
 from lap_warp.registry import get_task
 
@@ -131,7 +133,7 @@ def main(argv=None) -> None:
             results["runs"].append({
                 "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
                 "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,
-                "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)),
+                "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)), "evals": read_evals(Path(run_dir)),
             })
             write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one

@@ -1,0 +1,213 @@
+"""Results in the paper's metric: whole episodes of the policy's mean action.
+
+From a reset, each world runs one episode, to its time-out or to the step
+that ends it early; what comes after that step (the world restarts at once)
+is not counted. An episode's task return is the sum of its unweighted
+``task`` term (at most the episode length, 1000, for a term in [0, 1]), and
+its style return that of ``style``: an early fall costs every step it did
+not take. Beside them, the per-step means over the same steps.
+
+During training, ``Evaluator`` runs this on a task instance of its own (the
+training worlds are not touched) at fixed fractions of the run's iterations
+(``eval.at``) and every ``eval.every`` iterations, with the start states of
+one seed each time, and writes TensorBoard's ``Eval/...`` and one JSON line
+per evaluation to ``eval.jsonl`` in the run folder.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+
+from lap_warp.errors import LapWarpError
+
+# A policy walks when at least this share of its evaluation episodes reach the time-out.
+WALKS_SHARE = 0.95
+EVAL_FILE = "eval.jsonl"
+
+
+class EpisodeScores:
+    """The first episode of each of ``n`` worlds, accumulated step by step on the device."""
+
+    def __init__(self, n: int, device):
+        zeros = lambda dtype=torch.float32: torch.zeros(n, dtype=dtype, device=device)  # noqa: E731
+        self.running = torch.ones(n, dtype=torch.bool, device=device)
+        self.task_return, self.style_return, self.reward_return = zeros(), zeros(), zeros()
+        self.length = zeros(torch.long)
+        self.fell, self.timed_out, self.diverged = (zeros(torch.bool) for _ in range(3))
+        self.has_task = self.has_style = False
+
+    def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None) -> None:
+        """One step of every world ([n] each); a world counts until its episode's first end."""
+        live = self.running
+        self.length += live.long()
+        self.reward_return += torch.where(live, reward, 0.0)
+        if task is not None:
+            self.has_task = True
+            self.task_return += torch.where(live, task, 0.0)
+        if style is not None:
+            self.has_style = True
+            self.style_return += torch.where(live, style, 0.0)
+        self.fell |= live & fell
+        self.timed_out |= live & time_out
+        self.diverged |= live & diverged
+        self.running = live & ~done
+
+    def add_task_step(self, task, reward, done) -> None:
+        """The step ``task`` has just taken, read from its flags and reward terms."""
+        values = task.rewards.last_values
+        diverged = task.nonfinite | task.capacity_overflow
+        self.add(done=done, fell=task.terminated & ~diverged, time_out=task.time_out, diverged=diverged,
+                 reward=reward, task=values.get("task"), style=values.get("style"))
+
+    def result(self) -> dict:
+        """Means over the episodes that ended (one host read); ``None`` where a term is absent."""
+        ended = ~self.running
+        n = int(ended.sum())
+        out = {"episodes": n, "running": int(self.running.sum())}
+        if n == 0:
+            return out
+        e = ended.float()
+        steps = float((self.length * ended).sum())
+
+        def mean_std(values):
+            picked = values[ended].double()
+            return float(picked.mean()), float(picked.std(unbiased=False))
+
+        task_mean, task_std = mean_std(self.task_return) if self.has_task else (None, None)
+        style_mean, style_std = mean_std(self.style_return) if self.has_style else (None, None)
+        time_out_share = float((self.timed_out.float() * e).sum()) / n
+        out |= {
+            "task_return": task_mean, "task_return_std": task_std,
+            "style_return": style_mean, "style_return_std": style_std,
+            "return": mean_std(self.reward_return)[0],
+            "fall_share": float((self.fell.float() * e).sum()) / n,
+            "time_out_share": time_out_share,
+            "diverged_share": float((self.diverged.float() * e).sum()) / n,
+            "episode_length": steps / n,
+            "task_per_step": float((self.task_return * e).sum()) / steps if self.has_task else None,
+            "style_per_step": float((self.style_return * e).sum()) / steps if self.has_style else None,
+            "walks": time_out_share >= WALKS_SHARE,
+        }
+        return out
+
+
+def scores_of_record(record: dict) -> dict:
+    """The first episode of each world of a recorded rollout (``lap_warp.output.rollout``)."""
+    done = torch.as_tensor(record["done"])
+    scores = EpisodeScores(done.shape[1], "cpu")
+    diverged = torch.as_tensor(record["nonfinite"] | record["capacity_overflow"])
+    for t in range(done.shape[0]):
+        at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
+        scores.add(done=done[t], fell=torch.as_tensor(record["terminated"][t]) & ~diverged[t],
+                   time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
+                   task=at("reward_task"), style=at("reward_style"))
+    return scores.result()
+
+
+def evaluate(task, act, seed: int) -> dict:
+    """One whole episode in every world of ``task`` from its resets, drawn with
+    ``seed``, with ``act(obs) -> raw action``; the scores and the time taken."""
+    started = time.time()
+    task.generator.manual_seed(seed)
+    obs = task.reset_all(keep_place=False)
+    scores = EpisodeScores(task.num_envs, task.device)
+    with torch.no_grad():
+        for _ in range(task.max_episode_length):  # every episode has ended by its time-out
+            obs, reward, done, _ = task.step(act(obs))
+            scores.add_task_step(task, reward, done)
+    return scores.result() | {"num_envs": task.num_envs, "time_s": time.time() - started}
+
+
+def eval_iterations(start: int, count: int, fractions, every: int) -> set[int]:
+    """Indices (rsl-rl's, from 0) of the iterations after which a run of
+    ``count`` iterations from ``start`` is evaluated."""
+    last = start + count - 1
+    points = {start + max(1, round(f * count)) - 1 for f in fractions}
+    if every > 0:
+        points |= {it for it in range(start, last + 1) if (it + 1) % every == 0}
+    return {it for it in points if start <= it <= last}
+
+
+class Evaluator:
+    """Evaluations of a training run's policy on worlds of their own."""
+
+    def __init__(self, task_class, cfg, device: str):
+        self.cfg = cfg.eval
+        eval_cfg = copy.deepcopy(cfg)
+        eval_cfg.env.num_envs = cfg.eval.num_envs
+        self.seed = cfg.env.seed + cfg.eval.seed_offset
+        eval_cfg.env.seed = self.seed
+        self.task = task_class(eval_cfg, device)
+        self.iterations: set[int] = set()
+        self.log_dir: Path | None = None
+        self.total_time_s = 0.0
+
+    @staticmethod
+    def wanted(cfg) -> bool:
+        """Whether ``cfg`` asks for evaluations; a bad ``eval`` setting is an error here."""
+        e = cfg.eval
+        if e.num_envs < 0 or e.every < 0:
+            raise LapWarpError(f"eval.num_envs and eval.every must be >= 0, got {e.num_envs} and {e.every}")
+        bad = [f for f in e.at if not 0.0 < f <= 1.0]
+        if bad:
+            raise LapWarpError(f"eval.at holds fractions of the run's iterations in (0, 1], got {bad}")
+        return e.num_envs > 0 and (bool(e.at) or e.every > 0)
+
+    def plan(self, start: int, count: int) -> None:
+        self.iterations = eval_iterations(start, count, self.cfg.at, self.cfg.every)
+
+    def __call__(self, it: int, runner) -> dict | None:
+        """Evaluate after iteration ``it`` if it is one of the planned ones."""
+        if it not in self.iterations:
+            return None
+        policy = runner.alg.get_policy()
+        result = evaluate(self.task, policy, self.seed)
+        self.total_time_s += result["time_s"]
+        logger = runner.logger
+        steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size
+        result |= {"iteration": it, "env_steps": steps, "train_time_s": float(logger.tot_time),
+                   "eval_time_total_s": self.total_time_s}
+        if logger.writer is not None:
+            for key, value in result.items():
+                if isinstance(value, (int, float)) and key not in ("iteration", "num_envs") and \
+                        not (isinstance(value, float) and math.isnan(value)):
+                    logger.writer.add_scalar(f"Eval/{key}", float(value), it)
+        if self.log_dir is not None:
+            with open(self.log_dir / EVAL_FILE, "a") as f:  # a crash loses at most the line being written
+                f.write(json.dumps(result) + "\n")
+        print(eval_line(result), flush=True)
+        return result
+
+
+def eval_line(r: dict) -> str:
+    """``eval it 29: task return 812.3 ± 40.1, style return 501.2 ± 30.0 | falls 3.1 %, time-outs 96.9 % (walks) | 2.1 s``"""
+    def ret(name):
+        return "-" if r.get(name) is None else f"{r[name]:.1f} ± {r[name + '_std']:.1f}"
+
+    if not r.get("episodes"):
+        return f"eval it {r.get('iteration', '-')}: no episode ended"
+    walks = " (walks)" if r["walks"] else ""
+    return (f"eval it {r.get('iteration', '-')}: task return {ret('task_return')}, style return {ret('style_return')} "
+            f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %, "
+            f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f} | "
+            f"{r.get('time_s', 0.0):.1f} s")
+
+
+def read_evals(run_dir: Path) -> list[dict]:
+    """The evaluations of one run, in order (a last line cut by a crash is skipped)."""
+    path = Path(run_dir) / EVAL_FILE
+    if not path.is_file():
+        return []
+    evals = []
+    for line in path.read_text().splitlines():
+        try:
+            evals.append(json.loads(line))
+        except ValueError:
+            continue
+    return evals

@@ -1,0 +1,125 @@
+"""Whole-episode evaluation in the paper's metric: returns on constructed
+episodes, the evaluation of a task's mean action, and a training run's
+evaluations (which leave its training untouched)."""
+
+import json
+
+import pytest
+import torch
+
+import tasks  # noqa: F401  (registers the built-in tasks)
+from lap_warp.errors import LapWarpError
+from lap_warp.learn.evaluation import EVAL_FILE, EpisodeScores, Evaluator, eval_iterations, evaluate, read_evals
+from lap_warp.registry import get_task
+
+F, T = False, True
+
+
+def test_returns_of_constructed_episodes_equal_hand_sums():
+    """World 0 reaches its time-out at step 4; world 1 falls at step 2 and is reset;
+    world 2 diverges at step 1; world 3 is still running at the end. What a world
+    does after its first episode ends is never counted."""
+    task = torch.tensor([[1.0, 0.5, 0.2, 0.3], [1.0, 0.5, 0.2, 0.3], [1.0, 0.5, 0.2, 0.3],
+                         [1.0, 0.9, 0.2, 0.3], [1.0, 0.9, 0.2, 0.3], [7.0, 7.0, 7.0, 7.0]])
+    style = task / 2
+    done = torch.tensor([[F, F, F, F], [F, F, T, F], [F, T, F, F], [F, F, F, F], [T, F, F, F], [T, T, T, F]])
+    fell = torch.tensor([[F, F, F, F], [F, F, F, F], [F, T, F, F], [F, F, F, F], [F, F, F, F], [F, T, F, F]])
+    time_out = torch.tensor([[F] * 4, [F] * 4, [F] * 4, [F] * 4, [T, F, F, F], [T, F, T, F]])
+    diverged = torch.tensor([[F] * 4, [F, F, T, F], [F] * 4, [F] * 4, [F] * 4, [F] * 4])
+    scores = EpisodeScores(4, "cpu")
+    for t in range(6):
+        scores.add(done=done[t], fell=fell[t], time_out=time_out[t], diverged=diverged[t], reward=2 * task[t],
+                   task=task[t], style=style[t])
+    r = scores.result()
+    returns = [1.0 * 5, 0.5 * 3, 0.2 * 2]  # worlds 0, 1, 2: steps up to and including the end
+    lengths = [5, 3, 2]
+    assert r["episodes"] == 3 and r["running"] == 1
+    assert r["task_return"] == pytest.approx(sum(returns) / 3)
+    assert r["task_return_std"] == pytest.approx(float(torch.tensor(returns).std(unbiased=False)))
+    assert r["style_return"] == pytest.approx(sum(returns) / 6)
+    assert r["return"] == pytest.approx(2 * sum(returns) / 3)
+    assert r["fall_share"] == pytest.approx(1 / 3) and r["time_out_share"] == pytest.approx(1 / 3)
+    assert r["diverged_share"] == pytest.approx(1 / 3)
+    assert r["episode_length"] == pytest.approx(sum(lengths) / 3)
+    assert r["task_per_step"] == pytest.approx(sum(returns) / sum(lengths))
+    assert r["walks"] is False
+
+
+def test_walks_needs_95_percent_time_outs():
+    for time_outs, walks in ((19, True), (18, False)):
+        scores = EpisodeScores(20, "cpu")
+        reached = torch.arange(20) < time_outs
+        scores.add(done=torch.ones(20, dtype=torch.bool), fell=~reached, time_out=reached,
+                   diverged=torch.zeros(20, dtype=torch.bool), reward=torch.ones(20))
+        r = scores.result()
+        assert r["walks"] is walks and r["task_return"] is None  # no task term given
+
+
+def test_evaluation_points():
+    assert eval_iterations(0, 300, (0.1, 0.25, 0.5, 1.0), 0) == {29, 74, 149, 299}
+    assert eval_iterations(0, 300, (1.0,), 100) == {99, 199, 299}
+    assert eval_iterations(300, 10, (0.1, 0.5, 1.0), 0) == {300, 304, 309}  # a resumed run: its own iterations
+    assert eval_iterations(0, 2, (0.1, 0.25), 0) == {0}  # at least one iteration in
+
+
+@pytest.fixture(scope="module")
+def small_cfg():
+    cfg = get_task("a1_flat_latent_style").make_cfg()
+    cfg.env.num_envs = 3
+    cfg.env.episode_length = 25
+    cfg.eval.num_envs = 4
+    return cfg
+
+
+def test_evaluation_is_deterministic_and_runs_whole_episodes(small_cfg):
+    task = get_task("a1_flat_latent_style").task_class(small_cfg, "cpu")
+    torch.manual_seed(0)
+    policy = torch.nn.Linear(task.get_observations()["policy"].shape[1], task.num_actions)
+    act = lambda obs: 3.0 * policy(obs["policy"])  # noqa: E731  (strong enough for some falls)
+    first, second = evaluate(task, act, seed=5), evaluate(task, act, seed=5)
+    first.pop("time_s"), second.pop("time_s")
+    assert first == second
+    assert first["episodes"] == task.num_envs and first["running"] == 0
+    assert first["fall_share"] + first["time_out_share"] + first["diverged_share"] == pytest.approx(1.0)
+    assert 0 < first["episode_length"] <= 25 and 0 < first["task_return"] <= first["episode_length"]
+    other = evaluate(task, act, seed=6)
+    assert other["task_return"] != first["task_return"]  # other start states
+
+
+def test_bad_eval_settings_are_one_line_errors(small_cfg):
+    import copy
+
+    cfg = copy.deepcopy(small_cfg)
+    cfg.eval.at = (0.5, 1.5)
+    with pytest.raises(LapWarpError, match=r"eval.at .* \(0, 1\], got \[1.5\]"):
+        Evaluator.wanted(cfg)
+    cfg.eval.at, cfg.eval.num_envs = (), 4
+    assert not Evaluator.wanted(cfg)
+
+
+def test_training_with_evaluations_learns_as_without(tmp_path):
+    """The evaluations go to eval.jsonl and TensorBoard, and change nothing of
+    training: the checkpoints of a run with them equal those of one without."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from lap_warp.learn import training
+
+    base = ["--task", "a1_flat", "--device", "cpu", "--num_envs", "4", "--max_iterations", "3",
+            "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "env.episode_length=12",
+            "eval.num_envs=3", "eval.at=[0.5, 1.0]"]
+    with_eval = training.main([*base, "--eval_every", "1", "--log_root", str(tmp_path / "a")])
+    without = training.main([*base, "eval.num_envs=0", "--log_root", str(tmp_path / "b")])
+    evals = read_evals(with_eval)
+    assert [e["iteration"] for e in evals] == [0, 1, 2]
+    assert evals[-1]["env_steps"] == 3 * 4 * 4 and evals[0]["num_envs"] == 3
+    assert all(e["episodes"] == 3 and e["episode_length"] <= 12 for e in evals)
+    assert evals[-1]["eval_time_total_s"] == pytest.approx(sum(e["time_s"] for e in evals))
+    assert not (without / EVAL_FILE).exists()
+    acc = EventAccumulator(str(with_eval))
+    acc.Reload()
+    assert [e.step for e in acc.Scalars("Eval/task_return")] == [0, 1, 2]
+    assert "Eval/fall_share" in acc.Tags()["scalars"]
+    a, b = (torch.load(d / "model_2.pt", weights_only=False) for d in (with_eval, without))
+    for key in a["actor_state_dict"]:
+        torch.testing.assert_close(a["actor_state_dict"][key], b["actor_state_dict"][key], rtol=0, atol=0)
+    json.dumps(evals)  # plain JSON all through
