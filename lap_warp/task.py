@@ -96,8 +96,9 @@ class LeggedTask:
         self.obs_policy = ObservationGroup(self, "policy", cfg.observations.policy)
         self.obs_privileged = ObservationGroup(self, "privileged", cfg.observations.privileged)
         self.terminations = Terminations(self, cfg.terminations)
-        if self.demo is None and (self.obs_policy.uses("phase") or self.obs_privileged.uses("phase")):
-            raise LapWarpError("the phase observation needs style.demo (a demonstration file)")
+        if self.cycle_length == 1 and (self.obs_policy.uses("phase") or self.obs_privileged.uses("phase")):
+            raise LapWarpError("the phase observation needs a gait cycle: style.demo (a demonstration file) "
+                               "or env.phase_cycle")
         if "style" in self.rewards.terms and self.demo is None:
             raise LapWarpError("the 'style' reward term needs style.demo (a demonstration file)")
         self._log_sums: dict[str, torch.Tensor] = {}
@@ -155,7 +156,7 @@ class LeggedTask:
     def _setup_reference(self) -> None:
         """The demonstration that drives the phase, the style reward and demo resets."""
         self.demo = None
-        self.cycle_length = 1
+        self.cycle_length = max(1, self.cfg.env.phase_cycle)  # a clock of its own, where no demo sets it
         if self.cfg.style.demo:
             from lap_warp.mdp.reference import load_reference
 
@@ -289,9 +290,9 @@ class LeggedTask:
             qpos[:, root.qpos_ids], qvel[:, root.dof_ids] = sample_root_start(
                 root, n, self._uniform, ic, self._root_height, self.sim.default_qpos)
         phase = torch.zeros(n, dtype=torch.long, device=self.device)
-        if self.demo is not None:
+        if self.cycle_length > 1:
             phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)
-            if ic.from_demo_prob > 0:
+            if ic.from_demo_prob > 0 and self.demo is not None:
                 if len(self.robots) > 1 or robot.base.kind != "free":
                     raise LapWarpError("init_state.from_demo_prob: a demonstration state is one free robot's")
                 use_demo = torch.rand(n, generator=self.generator, device=self.device) < ic.from_demo_prob

@@ -21,6 +21,9 @@ class EnvCfg:
     episode_length: int = 1000  # control steps per episode (time-out)
     seed: int = 0
     capacity_check_interval: int = 200  # control steps between checks of the contact / row capacities
+    # Control steps of one gait cycle where no demonstration sets the phase (an expert's
+    # own clock); a style demo's length overrides it. 0: no phase.
+    phase_cycle: int = 0
 
 
 @dataclass

@@ -35,8 +35,8 @@ class ActionsCfg:
     full_action_weight: float = 0.1  # latent: w in (1 - w) * decoder(z) + w * a_full
     # position: joint targets standing pose + position_scale * clip(raw), held by a PD law
     # tau = kp (target - q) - kd qd at every physics sub-step, clipped to the motors' torque limits.
-    kp: float = 0.0  # N m / rad
-    kd: float = 0.0  # N m s / rad
+    kp: float | tuple[float, ...] = 0.0  # N m / rad: one for every joint, or one per joint in joint order
+    kd: float | tuple[float, ...] = 0.0  # N m s / rad
     position_scale: float = 1.0  # rad of target offset per unit of raw output
 
 
@@ -125,18 +125,26 @@ class PositionAction(ActionTerm):
         return self.standing + self.scale * raw.clamp(-1.0, 1.0)
 
 
-def pd_servos(mjm, actuator_ids: list[int], kp: float, kd: float) -> None:
+def pd_servos(mjm, actuator_ids: list[int], kp, kd) -> None:
     """Turn the torque motors ``actuator_ids`` of ``mjm`` (in place) into PD
     position servos: ctrl is the joint target (within the joint's range),
     the force ``kp (ctrl - q) - kd qd`` is clipped to the torque the motor could
-    give (gear x its ctrl limit), and the gear becomes 1 (force in N m)."""
+    give (gear x its ctrl limit), and the gear becomes 1 (force in N m).
+    ``kp`` and ``kd``: one gain for every servo, or one per servo."""
     import mujoco
 
     from lap_warp.sim.core import motor_torque_limits
 
-    if kp <= 0.0 or kd < 0.0:
+    n = len(actuator_ids)
+    gains = []
+    for name, value in (("kp", kp), ("kd", kd)):
+        values = [float(v) for v in value] if isinstance(value, (list, tuple)) else [float(value)] * n
+        if len(values) != n:
+            raise LapWarpError(f"actions.{name} has {len(values)} gains for {n} joints: give one, or one per joint")
+        gains.append(values)
+    if min(gains[0]) <= 0.0 or min(gains[1]) < 0.0:
         raise LapWarpError(f"position actions need actions.kp > 0 and actions.kd >= 0, got kp={kp}, kd={kd}")
-    for a in actuator_ids:
+    for a, kp, kd in zip(actuator_ids, *gains):
         if mjm.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or mjm.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
             raise LapWarpError(f"actuator {a} is not a joint torque motor: it cannot be made a PD servo")
         (limit,) = motor_torque_limits(mjm, [a])

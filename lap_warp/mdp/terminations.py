@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from lap_warp.math_utils import quat_to_rpy
+from lap_warp.math_utils import quat_to_rpy, wrap_to_pi
 from lap_warp.mdp.registry import TermTable
 
 TERMINATIONS = TermTable("termination")
@@ -22,3 +22,20 @@ def base_tilted(task, robot, max_roll: float, max_pitch: float) -> torch.Tensor:
     """The base is rolled or pitched beyond the limits (rad)."""
     rpy = quat_to_rpy(robot.base.quat_w)
     return (rpy[:, 0].abs() > max_roll) | (rpy[:, 1].abs() > max_pitch)
+
+
+@term
+def base_height_outside(task, robot, low: float, high: float) -> torch.Tensor:
+    """The base height is outside [low, high] (m)."""
+    z = robot.base.pos_w[:, 2]
+    return (z < low) | (z > high)
+
+
+@term
+def base_rpy_outside(task, robot, roll: tuple, pitch: tuple, max_yaw: float) -> torch.Tensor:
+    """Roll or pitch of the base outside [low, high] (rad), or its yaw further than
+    ``max_yaw`` (rad) from the commanded direction."""
+    rpy = quat_to_rpy(robot.base.quat_w)
+    yaw_error = wrap_to_pi(rpy[:, 2] - task.command_dir)
+    return ((rpy[:, 0] < roll[0]) | (rpy[:, 0] > roll[1]) | (rpy[:, 1] < pitch[0]) | (rpy[:, 1] > pitch[1])
+            | (yaw_error.abs() > max_yaw))

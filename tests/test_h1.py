@@ -1,0 +1,114 @@
+"""The H1 humanoid: its model, a PD hold that keeps it standing, its tasks
+stepping and resetting, its fall limits and the expert's gait clock."""
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+import robots.h1 as h1
+import tasks  # noqa: F401  (registers the built-in tasks)
+from lap_warp.math_utils import rpy_to_quat
+from lap_warp.registry import get_task
+from tasks.h1_walk import GAIT_CYCLE, STANCE_SHARE
+
+
+def test_model_has_the_papers_motors_and_masses():
+    m = mujoco.MjModel.from_xml_path(str(h1.MODEL_XML))
+    actuated = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.actuator_trnid[a, 0])) for a in range(m.nu)]
+    assert tuple(actuated) == h1.JOINT_NAMES and m.nu == 11
+    np.testing.assert_array_equal(m.actuator_gear[:, 0], h1.MOTOR_GEAR)
+    assert (m.actuator_ctrlrange == [-1.0, 1.0]).all()
+    # A free base and the 11 motor joints: the arms are held, their mass kept (51.4 kg in all).
+    assert m.njnt == 12 and m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+    assert m.body("left_elbow_link").mass[0] == pytest.approx(0.669)
+    assert m.body_subtreemass[m.body(h1.TRUNK_BODY).id] == pytest.approx(51.437, abs=1e-3)
+    assert all(m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH for g in range(m.ngeom))
+    assert m.camera("track").id >= 0
+
+
+def make(name):
+    entry = get_task(name)
+    cfg = entry.make_cfg()
+    cfg.env.num_envs = 3
+    return entry.task_class, cfg
+
+
+def test_a_pd_hold_keeps_it_standing_for_a_second():
+    task_class, cfg = make("h1_expert")
+    cfg.actions = dataclasses.replace(cfg.actions, kp=h1.HOLD_KP, kd=h1.HOLD_KD)
+    cfg.init_state = dataclasses.replace(cfg.init_state, joint_pos_noise=0.0, joint_vel_noise=0.0, rpy_noise=0.0,
+                                         lin_vel_noise=0.0, ang_vel_noise=0.0)
+    task = task_class(cfg, "cpu")
+    task.reset_all()
+    hold = torch.zeros(task.num_envs, task.num_actions)  # the targets are the standing pose
+    for _ in range(100):  # 1 s at 100 Hz
+        _, _, done, _ = task.step(hold)
+        assert not done.any()
+    z = task.robot.base.pos_w[:, 2]
+    assert ((z - h1.STANDING_HEIGHT).abs() < 0.02).all()
+    assert (task.robot.base.quat_w[:, 0] > math.cos(0.05 / 2)).all()  # tilted less than 0.05 rad
+    assert task.foot_contact().all()
+
+
+@pytest.mark.parametrize("name", ["h1_walk", "h1_expert"])
+def test_tasks_step_and_reset(name):
+    task_class, cfg = make(name)
+    if name == "h1_walk":  # the style term needs the expert's demo, made on a GPU
+        cfg.style.demo, cfg.monitor = None, ()
+    task = task_class(cfg, "cpu")
+    obs = task.reset_all()
+    per_robot = 1 + 4 + 11 + 17 + 2 + (2 if name == "h1_expert" else 0)
+    assert obs["policy"].shape == (3, per_robot) and task.num_actions == 11
+    gen = torch.Generator().manual_seed(0)
+    ended = torch.zeros(3, dtype=torch.bool)
+    for _ in range(60):
+        obs, reward, done, _ = task.step(torch.rand(3, 11, generator=gen) * 2 - 1)
+        ended |= done
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
+    assert ended.any()  # random actions topple it; the world started again
+    assert (task.episode_steps < 60).any()
+
+
+def test_fall_limits_on_constructed_states():
+    task_class, cfg = make("h1_walk")
+    cfg.style.demo, cfg.monitor = None, ()
+    task = task_class(cfg, "cpu")
+    task.reset_all()
+    base = task.robot.base.qpos_adr
+    rad = math.radians
+    cases = [  # (height, roll, pitch, yaw) -> falls
+        ((h1.STANDING_HEIGHT, 0.0, 0.0, 0.0), False),
+        ((h1.STANDING_HEIGHT - 0.29, 0.0, 0.0, 0.0), False),
+        ((h1.STANDING_HEIGHT - 0.31, 0.0, 0.0, 0.0), True),
+        ((h1.STANDING_HEIGHT + 0.11, 0.0, 0.0, 0.0), True),
+        ((h1.STANDING_HEIGHT, 0.0, rad(38), 0.0), False),  # leaning forward
+        ((h1.STANDING_HEIGHT, 0.0, rad(42), 0.0), True),
+        ((h1.STANDING_HEIGHT, 0.0, rad(-17), 0.0), True),  # leaning back
+        ((h1.STANDING_HEIGHT, rad(20), 0.0, 0.0), False),
+        ((h1.STANDING_HEIGHT, rad(-17), 0.0, 0.0), True),
+        ((h1.STANDING_HEIGHT, 0.0, 0.0, rad(25)), True),
+    ]
+    for (z, roll, pitch, yaw), falls in cases:
+        q = task.sim.qpos.clone()
+        q[:, base + 2] = z
+        q[:, base + 3 : base + 7] = rpy_to_quat(torch.tensor([[roll, pitch, yaw]])).expand(3, 4)
+        task.sim.qpos.copy_(q)
+        assert task.check_terminations().tolist() == [falls] * 3, (z, roll, pitch, yaw)
+
+
+def test_the_experts_gait_clock():
+    task_class, cfg = make("h1_expert")
+    task = task_class(cfg, "cpu")
+    assert task.cycle_length == GAIT_CYCLE
+    schedule = []
+    for p in range(GAIT_CYCLE):
+        task.phase = torch.full((3,), p)
+        schedule.append(task.stance_expected()[0].tolist())
+    schedule = np.array(schedule)
+    assert schedule.mean(0) == pytest.approx([STANCE_SHARE, STANCE_SHARE], abs=1 / GAIT_CYCLE)
+    np.testing.assert_array_equal(np.roll(schedule[:, 0], GAIT_CYCLE // 2), schedule[:, 1])  # half a cycle apart
+    assert (schedule.any(1)).all()  # never both feet in the air
