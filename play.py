@@ -32,21 +32,16 @@ from lap_warp.output.render import GL_PACKAGES, choose_gl_backend
 
 GL = choose_gl_backend()  # before anything imports mujoco
 
-import yaml  # noqa: E402
 
 import tasks  # noqa: E402, F401  (registers the built-in tasks)
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings  # noqa: E402
 from lap_warp.cli import add_task_args, resolve_task_cfg, run_main  # noqa: E402
-from lap_warp.config import to_dict  # noqa: E402
 from lap_warp.errors import LapWarpError  # noqa: E402
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript  # noqa: E402
 from lap_warp.output.render import render_video  # noqa: E402
 from lap_warp.files import atomic_path, write_json  # noqa: E402
-from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, runner_dict  # noqa: E402
+from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner  # noqa: E402
 from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize  # noqa: E402
-
-NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
-
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -73,19 +68,6 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
-    """Network sizes from the run's saved config (config.yaml beside the
-    checkpoint), so a run trained with other sizes loads; --set wins."""
-    saved = checkpoint.parent / "config.yaml"
-    if not saved.is_file():
-        return
-    runner = (yaml.safe_load(saved.read_text()) or {}).get("runner") or {}
-    for name in NETWORK_FIELDS:
-        if name in runner and not any(s.startswith(f"runner.{name}=") for s in overrides):
-            value = runner[name]
-            setattr(cfg.runner, name, tuple(value) if isinstance(value, list) else value)
-
-
 def check_arguments(args) -> dict:
     """Checks what needs no task; returns the classic engine's solver."""
     for name in ("steps", "mujoco_envs", "video_worlds"):
@@ -94,16 +76,6 @@ def check_arguments(args) -> dict:
     if args.video_fps <= 0 or min(args.video_size) < 16:
         raise LapWarpError("--video_fps must be > 0 and --video_size at least 16 x 16")
     return reference_solver(args.mujoco_iterations, args.mujoco_ls_iterations)
-
-
-def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
-    """The task and a runner holding the checkpoint's networks, as train.py builds them."""
-    task = task_class(cfg, device)
-    env = RslRlVecEnv(task, to_dict(cfg))
-    runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
-    runner.task_name = task_name
-    runner.load_checkpoint(checkpoint)
-    return task, runner
 
 
 def record_warp(task, policy, args, out: Path, meta: dict) -> dict:

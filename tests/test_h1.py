@@ -112,3 +112,34 @@ def test_the_experts_gait_clock():
     assert schedule.mean(0) == pytest.approx([STANCE_SHARE, STANCE_SHARE], abs=1 / GAIT_CYCLE)
     np.testing.assert_array_equal(np.roll(schedule[:, 0], GAIT_CYCLE // 2), schedule[:, 1])  # half a cycle apart
     assert (schedule.any(1)).all()  # never both feet in the air
+
+
+def test_the_demo_cycle_starts_at_phase_zero_after_settling():
+    from robots.h1.expert import cut_cycle, phase_index
+
+    cycle, steps = 8, 40
+    phase = (np.arange(steps)[:, None] + np.array([3, 5])) % cycle  # two worlds on their own clocks
+    angle = 2 * math.pi * phase / cycle
+    record = {"obs": np.stack((np.zeros_like(angle), np.sin(angle), np.cos(angle)), -1),
+              "done": np.zeros((steps, 2), dtype=bool)}
+    np.testing.assert_array_equal(phase_index(record["obs"][..., 1:], cycle), phase)
+    cut = cut_cycle(record, 1, 10, cycle, slice(1, 3))
+    assert cut == slice(11, 19) and phase[11, 1] == 0
+    record["done"][13, 1] = True  # an episode ended inside that cycle: the next one
+    assert cut_cycle(record, 1, 10, cycle, slice(1, 3)) == slice(19, 27)
+    with pytest.raises(Exception, match="no whole gait cycle"):
+        cut_cycle(record, 1, 35, cycle, slice(1, 3))
+
+
+def test_the_recorder_refuses_an_expert_that_does_not_walk(tmp_path):
+    from lap_warp.learn import training
+    from robots.h1 import expert
+
+    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
+                         "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
+                         "--log_root", str(tmp_path)])
+    out = tmp_path / "demo.npz"
+    with pytest.raises(Exception, match="the expert does not walk|the expert walks at"):
+        expert.main(["--checkpoint", str(run), "--out", str(out), "--device", "cpu", "--worlds", "2",
+                     "--steps", "120", "--settle", "20"])
+    assert not out.exists()

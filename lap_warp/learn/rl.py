@@ -11,10 +11,12 @@ import signal
 from pathlib import Path
 
 import torch
+import yaml
 from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
+from lap_warp.config import to_dict
 from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path
 from lap_warp.learn.stopping import GracefulStop
@@ -318,6 +320,32 @@ def new_run_dir(parent: Path, name: str) -> Path:
         except FileExistsError:
             continue
     raise LapWarpError(f"no free run folder for {name} under {parent} (999 taken)")
+
+
+NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
+
+
+def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
+    """Network sizes from the run's saved config (config.yaml beside the
+    checkpoint), so a run trained with other sizes loads; --set wins."""
+    saved = checkpoint.parent / "config.yaml"
+    if not saved.is_file():
+        return
+    runner = (yaml.safe_load(saved.read_text()) or {}).get("runner") or {}
+    for name in NETWORK_FIELDS:
+        if name in runner and not any(s.startswith(f"runner.{name}=") for s in overrides):
+            value = runner[name]
+            setattr(cfg.runner, name, tuple(value) if isinstance(value, list) else value)
+
+
+def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
+    """The task and a runner holding the checkpoint's networks, as train.py builds them."""
+    task = task_class(cfg, device)
+    env = RslRlVecEnv(task, to_dict(cfg))
+    runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
+    runner.task_name = task_name
+    runner.load_checkpoint(checkpoint)
+    return task, runner
 
 
 def find_checkpoint(spec: str, log_root: Path, task_name: str) -> Path:

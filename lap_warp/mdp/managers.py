@@ -48,6 +48,14 @@ class ObservationGroup:
             parts.append(value)
         return torch.cat(parts, dim=-1)
 
+    def slices(self) -> dict[str, slice]:
+        """Where each term sits in the group's vector, by term name (each term evaluated once)."""
+        out, at = {}, 0
+        for name, fn, robot, _ in self.terms:
+            width = fn(self.task, robot).shape[-1]
+            out[name], at = slice(at, at + width), at + width
+        return out
+
     def uses(self, func: str) -> bool:
         return any(cfg.func == func for _, _, _, cfg in self.terms)
 
