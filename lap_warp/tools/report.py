@@ -202,9 +202,13 @@ def plot(data: dict, path, title: str = "") -> None:
                                (0, 100) if key == "fall_share" else (0, None), False))
     panels += [(lambda r, m=metric: curve(r, m), f"training: {metric.replace('_', ' ')}", (0, 1), True)
                for metric in METRICS]
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.2), squeeze=False)
-    for ax, (series, label, ylim, smooth_it) in zip(axes[0], panels):
+    cols = min(3, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4.0 * rows), squeeze=False)
+    for ax, (series, label, ylim, smooth_it) in zip(axes.flat, panels):
         _panel(ax, data, series, label, ylim, smooth_it)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
     axes[0][0].legend(fontsize=8)
     fig.suptitle(title or f"{data['meta']['num_envs']} envs, mean ± std over seeds")
     fig.tight_layout()
