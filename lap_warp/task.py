@@ -352,12 +352,18 @@ class LeggedTask:
             "Episode/nonfinite_reset": self.nonfinite.float().sum(),
             "Episode/capacity_reset": self.capacity_overflow.float().sum(),
         }
+        stats |= {f"Episode/{k}": (d * v.float()).sum() for k, v in self.episode_outcomes(done).items()}
         for name, sums in self.rewards.episode_sums.items():
             weight = self.rewards.weights.get(name, 0.0)
             stats[f"Episode_Reward/{name}"] = (d * sums * weight).sum()
             stats[f"Episode_Metric/{name}_per_step"] = (d * sums / length).sum()
         for key, value in stats.items():
             self._log_sums[key] = self._log_sums.get(key, 0.0) + value
+
+    def episode_outcomes(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
+        """A task's own outcomes of the episodes that end now ([N] each, e.g. a
+        success), logged as ``Episode/<name>``: their share of the ended episodes."""
+        return {}
 
     def pop_episode_log(self) -> dict[str, torch.Tensor]:
         """The statistics since the last call, then start counting afresh:

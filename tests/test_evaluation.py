@@ -55,6 +55,18 @@ def test_walks_needs_95_percent_time_outs():
         assert r["walks"] is walks and r["task_return"] is None  # no task term given
 
 
+def test_a_tasks_success_is_counted_once_per_episode():
+    scores = EpisodeScores(3, "cpu")
+    no = torch.zeros(3, dtype=torch.bool)
+    ends = torch.tensor([True, True, False])
+    scores.add(done=ends, fell=no, time_out=ends, diverged=no, reward=torch.ones(3), success=torch.tensor([T, F, F]))
+    scores.add(done=torch.ones(3, dtype=torch.bool), fell=no, time_out=torch.ones(3, dtype=torch.bool), diverged=no,
+               reward=torch.ones(3), success=torch.tensor([F, T, T]))  # world 1 is past its first episode
+    r = scores.result()
+    assert r["episodes"] == 3 and r["success_share"] == pytest.approx(2 / 3)
+    assert EpisodeScores(1, "cpu").result() == {"episodes": 0, "running": 1}
+
+
 def test_evaluation_points():
     assert eval_iterations(0, 300, (0.1, 0.25, 0.5, 1.0), 0) == {29, 74, 149, 299}
     assert eval_iterations(0, 300, (1.0,), 100) == {99, 199, 299}

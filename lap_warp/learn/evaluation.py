@@ -40,9 +40,10 @@ class EpisodeScores:
         self.task_return, self.style_return, self.reward_return = zeros(), zeros(), zeros()
         self.length = zeros(torch.long)
         self.fell, self.timed_out, self.diverged = (zeros(torch.bool) for _ in range(3))
-        self.has_task = self.has_style = False
+        self.succeeded = zeros(torch.bool)
+        self.has_task = self.has_style = self.has_success = False
 
-    def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None) -> None:
+    def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None, success=None) -> None:
         """One step of every world ([n] each); a world counts until its episode's first end."""
         live = self.running
         self.length += live.long()
@@ -53,6 +54,9 @@ class EpisodeScores:
         if style is not None:
             self.has_style = True
             self.style_return += torch.where(live, style, 0.0)
+        if success is not None:  # a task's own success, where an episode ends now
+            self.has_success = True
+            self.succeeded |= live & success
         self.fell |= live & fell
         self.timed_out |= live & time_out
         self.diverged |= live & diverged
@@ -63,7 +67,8 @@ class EpisodeScores:
         values = task.rewards.last_values
         diverged = task.nonfinite | task.capacity_overflow
         self.add(done=done, fell=task.terminated & ~diverged, time_out=task.time_out, diverged=diverged,
-                 reward=reward, task=values.get("task"), style=values.get("style"))
+                 reward=reward, task=values.get("task"), style=values.get("style"),
+                 success=getattr(task, "last_success", None))
 
     def result(self) -> dict:
         """Means over the episodes that ended (one host read); ``None`` where a term is absent."""
@@ -93,6 +98,7 @@ class EpisodeScores:
             "task_per_step": float((self.task_return * e).sum()) / steps if self.has_task else None,
             "style_per_step": float((self.style_return * e).sum()) / steps if self.has_style else None,
             "walks": time_out_share >= WALKS_SHARE,
+            "success_share": float((self.succeeded.float() * e).sum()) / n if self.has_success else None,
         }
         return out
 
@@ -106,7 +112,7 @@ def scores_of_record(record: dict) -> dict:
         at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
         scores.add(done=done[t], fell=torch.as_tensor(record["terminated"][t]) & ~diverged[t],
                    time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
-                   task=at("reward_task"), style=at("reward_style"))
+                   task=at("reward_task"), style=at("reward_style"), success=at("success"))
     return scores.result()
 
 
@@ -193,6 +199,8 @@ def eval_line(r: dict) -> str:
     if not r.get("episodes"):
         return f"eval it {r.get('iteration', '-')}: no episode ended"
     walks = " (walks)" if r["walks"] else ""
+    if r.get("success_share") is not None:
+        walks += f", success {100 * r['success_share']:.1f} %"
     return (f"eval it {r.get('iteration', '-')}: task return {ret('task_return')}, style return {ret('style_return')} "
             f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %, "
             f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f} | "

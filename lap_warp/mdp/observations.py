@@ -56,3 +56,21 @@ def foot_contact_forces(task, robot) -> torch.Tensor:
     if task.cfg.sim.reset_refresh != "full":
         forces = forces * (task.episode_steps > 0).unsqueeze(-1)
     return forces
+
+
+@term
+def base_lin_vel(task, robot) -> torch.Tensor:
+    """Linear velocity of the base in the world frame [N, 3]."""
+    return robot.base.lin_vel_w
+
+
+@term
+def base_ang_vel(task, robot) -> torch.Tensor:
+    """Angular velocity of the base in its own frame [N, 3]."""
+    return robot.base.ang_vel_b
+
+
+@term
+def joint_vel(task, robot) -> torch.Tensor:
+    """Joint velocities [N, J]."""
+    return robot.joint_vel

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy, wrap_to_pi
 from lap_warp.mdp.registry import TermTable
 
@@ -39,3 +40,11 @@ def base_rpy_outside(task, robot, roll: tuple, pitch: tuple, max_yaw: float) -> 
     yaw_error = wrap_to_pi(rpy[:, 2] - task.command_dir)
     return ((rpy[:, 0] < roll[0]) | (rpy[:, 0] > roll[1]) | (rpy[:, 1] < pitch[0]) | (rpy[:, 1] > pitch[1])
             | (yaw_error.abs() > max_yaw))
+
+
+@term
+def base_height_differs(task, robot, other: str, max_difference: float) -> torch.Tensor:
+    """The base heights of ``robot`` and the task's robot ``other`` differ by more than ``max_difference`` (m)."""
+    if other not in task.robots:
+        raise LapWarpError(f"base_height_differs: no robot named '{other}'; the task's robots: {sorted(task.robots)}")
+    return (robot.base.pos_w[:, 2] - task.robots[other].base.pos_w[:, 2]).abs() > max_difference

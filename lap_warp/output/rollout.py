@@ -18,6 +18,7 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
   done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
   nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
+  success [T, N]              where the task has one: the episode ends now in a success
   command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir; the robots' mean)
   joint_names [J], body_names [nbody], reward_terms, model_sha256 (of each robot's model file,
   in the robots' order, joined by ","), metadata (JSON)
@@ -137,6 +138,8 @@ class Recorder:
         self._add("terminated", t.terminated)
         self._add("nonfinite", t.nonfinite)
         self._add("capacity_overflow", t.capacity_overflow)
+        if hasattr(t, "last_success"):  # a task with its own success (the rod task)
+            self._add("success", t.last_success)
 
     def arrays(self, metadata: dict) -> dict:
         """The record as numpy arrays (one host transfer), with names and metadata."""

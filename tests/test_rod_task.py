@@ -1,0 +1,105 @@
+"""The two-A1 rod task: targets, its reward, success, the joint fall rule and
+the target as the policy sees it."""
+
+import math
+
+import pytest
+import torch
+
+import tasks  # noqa: F401  (registers the built-in tasks)
+from lap_warp.math_utils import rpy_to_quat
+from lap_warp.registry import get_task
+from robots import a1
+from tasks.a1x2_rod import SUCCESS_RADIUS, TARGET_ANGLE, TARGET_DISTANCE
+
+WORLDS = 6
+
+
+@pytest.fixture(scope="module")
+def task():
+    entry = get_task("a1x2_rod_latent_style")
+    cfg = entry.make_cfg()
+    cfg.env.num_envs = WORLDS
+    return entry.task_class(cfg, "cpu")
+
+
+def place_rod(task, xy=None, rpy=(0.0, 0.0, 0.0)):
+    """Put the rod (and the robots under it) at ``xy`` with orientation ``rpy``, all hinges level."""
+    q = task.sim.qpos.clone()
+    adr = task.rod_view.qpos_adr
+    if xy is not None:
+        q[:, adr : adr + 2] = torch.as_tensor(xy, dtype=torch.float32)
+    q[:, adr + 2] = a1.STANDING_HEIGHT + 0.1
+    q[:, adr + 3 : adr + 7] = rpy_to_quat(torch.tensor([rpy], dtype=torch.float32)).expand(WORLDS, 4)
+    for robot in task.robots.values():
+        q[:, robot.base.qpos_ids] = 0.0
+    task.sim.qpos.copy_(q)
+    task.sim.refresh_bodies()
+
+
+def test_one_policy_for_24_motors_and_the_papers_network(task):
+    assert task.sim.mjm.nu == 24 and task.num_actions == 2 * (6 + 12)
+    assert task.cfg.runner.hidden_dims == (362, 362) and task.joined_root.name == "rod"
+    assert task.rewards.weights == {"task": 0.67, "style": 0.33}
+
+
+def test_targets_are_a_metre_away_within_45_degrees(task):
+    task.reset_all()
+    offset = task.target_xy - task.rod_view.pos_w[:, :2]
+    assert torch.allclose(torch.linalg.norm(offset, dim=-1), torch.full((WORLDS,), TARGET_DISTANCE), atol=1e-5)
+    angle = torch.atan2(offset[:, 1], offset[:, 0])
+    assert (angle.abs() <= TARGET_ANGLE).all() and angle.std() > 0.05
+    before = task.target_xy.clone()
+    mask = torch.zeros(WORLDS, dtype=torch.bool)
+    mask[2] = True
+    task._reset(mask)
+    assert torch.equal(task.target_xy[~mask], before[~mask]) and not torch.equal(task.target_xy[2], before[2])
+
+
+def test_reward_success_and_reached_on_constructed_states(task):
+    task.reset_all()
+    target = task.target_xy.clone()
+    place_rod(task, target - torch.tensor([[0.5, 0.0]]))
+    torch.testing.assert_close(task.task(), torch.full((WORLDS,), math.exp(-0.5)))
+    # World 0 at the target, world 1 just inside the radius, world 2 just outside; worlds 0-2 time out
+    # now, world 3 is at the target but falls, worlds 4 and 5 go on.
+    xy = target.clone()
+    xy[1, 0] -= 0.9 * SUCCESS_RADIUS
+    xy[2, 0] -= 1.1 * SUCCESS_RADIUS
+    xy[4:, 0] -= 0.5
+    place_rod(task, xy)
+    task.time_out = torch.tensor([True, True, True, False, False, False])
+    done = torch.tensor([True, True, True, True, False, False])
+    out = task.episode_outcomes(done)
+    assert out["success"].tolist() == [True, True, False, False, False, False]
+    assert out["reached"].tolist() == [True, True, False, True, False, False]
+
+
+def test_the_trunks_heights_apart_end_the_episode(task):
+    task.reset_all()
+    for roll, falls in ((math.asin(0.09), False), (math.asin(0.11), True)):
+        place_rod(task, rpy=(roll, 0.0, 0.0))  # one end up, the other down: the trunks follow, level hinges
+        a, b = (task.robots[n].base.pos_w[:, 2] for n in ("a", "b"))
+        assert ((a - b).abs() - math.sin(roll)).abs().max() < 1e-4
+        assert task.check_terminations().tolist() == [falls] * WORLDS
+
+
+def test_the_policy_sees_the_target_in_the_rods_heading_frame(task):
+    from tasks.a1x2_rod import target_in_rod_frame
+
+    task.reset_all()
+    place_rod(task, (0.0, 0.0), rpy=(0.0, 0.0, math.pi / 2))  # the rod's heading turned to +y
+    task.target_xy = torch.tensor([[1.0, 0.0]]).expand(WORLDS, 2).clone()
+    torch.testing.assert_close(target_in_rod_frame(task, None), torch.tensor([[0.0, -1.0]]).expand(WORLDS, 2),
+                               atol=1e-5, rtol=0)
+    obs = task.compute_observations()["policy"]
+    assert torch.isfinite(obs).all() and obs.shape == (WORLDS, 2 * 35 + 11 + 2 + 2)
+
+
+def test_it_steps_resets_and_logs_its_outcomes(task):
+    task.reset_all()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(40):
+        task.step(torch.rand(WORLDS, task.num_actions, generator=gen) * 4 - 2)
+    log = task.pop_episode_log()
+    assert log["Episode/count"] > 0 and 0.0 <= float(log["Episode/success"]) <= 1.0 and "Episode/reached" in log
