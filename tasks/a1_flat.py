@@ -7,8 +7,8 @@ rewarded or not, so that all methods can be compared on it.
 
 Variants are configurations of the one task class:
   a1_flat[_style|_latent|_latent_style]        0.23 m/s straight ahead
-  a1_flat_x2|_x3|_x4[_latent|_latent_style]    0.46 / 0.69 / 0.92 m/s
-  a1_anydir[_latent|_latent_style]             a direction drawn from the whole circle
+  a1_flat_x2|_x3|_x4[_style|_latent|_latent_style]    0.46 / 0.69 / 0.92 m/s
+  a1_anydir[_style|_latent|_latent_style]             a direction drawn from the whole circle
 """
 
 from __future__ import annotations
@@ -96,6 +96,7 @@ for _name, _kwargs, _w in (
 ):
     _what = f"{_kwargs['speed']:.2f} m/s" if "speed" in _kwargs else "0.23 m/s in any direction"
     _register(_name, f"A1 at {_what}, torque control (PPO)", **_kwargs)
+    _register(f"{_name}_style", f"A1 at {_what}, torque control, style reward", style=True, **_kwargs)
     _register(f"{_name}_latent", f"A1 at {_what}, latent prior", latent=True, full_action_weight=_w, **_kwargs)
     _register(
         f"{_name}_latent_style", f"A1 at {_what}, latent prior + style reward",

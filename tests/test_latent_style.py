@@ -169,8 +169,11 @@ def test_demo_rate_must_match_control_rate():
 def test_variants_are_registered_with_the_papers_settings():
     names = set(task_names())
     for base in ("a1_flat", "a1_flat_x2", "a1_flat_x3", "a1_flat_x4", "a1_anydir"):
-        assert {base, f"{base}_latent", f"{base}_latent_style"} <= names
-    assert "a1_flat_style" in names
+        assert {base, f"{base}_style", f"{base}_latent", f"{base}_latent_style"} <= names
+        style = get_task(f"{base}_style").make_cfg()
+        assert style.actions.type == "torque" and style.rewards == {"task": 0.67, "style": 0.33}
+        assert "phase" in style.observations.policy
+        assert style.commands == get_task(base).make_cfg().commands
     expected_w = {"a1_flat": 0.1, "a1_flat_x2": 0.1, "a1_flat_x3": 0.3, "a1_flat_x4": 0.5, "a1_anydir": 0.2}
     for base, w in expected_w.items():
         cfg = get_task(f"{base}_latent_style").make_cfg()
