@@ -7,6 +7,7 @@ rewarded or not, so that all methods can be compared on it.
 
 Variants are configurations of the one task class:
   a1_flat[_style|_latent|_latent_style]        0.23 m/s straight ahead
+  a1_flat_reftorque_style                      the refTorques baseline: the standing hold's torques as a bias
   a1_flat_x2|_x3|_x4[_style|_latent|_latent_style]    0.46 / 0.69 / 0.92 m/s
   a1_anydir[_style|_latent|_latent_style]             a direction drawn from the whole circle
 """
@@ -51,6 +52,8 @@ def a1_robot_cfg() -> RobotCfg:
 BASE_SPEED = 0.23  # m/s, the expert's speed
 DEMO = "robots/a1/trot_demo.npz"
 PRIOR = "robots/a1/prior_decoder.pt"
+# The torques that hold the standing pose under the expert's PD gains (python -m lap_warp.tools.standing_torques).
+STANDING_TORQUES = "robots/a1/standing_torques.json"
 # The paper's task / style weights when the style reward is used.
 TASK_WEIGHT, STYLE_WEIGHT = 0.67, 0.33
 
@@ -61,13 +64,21 @@ def a1_flat_cfg(
     latent: bool = False,
     style: bool = False,
     full_action_weight: float = 0.1,
+    reference_torques: bool = False,
 ) -> TaskCfg:
     """The A1 task; ``latent`` acts through the prior, ``style`` adds the
-    imitation reward and the phase observation."""
+    imitation reward and the phase observation, ``reference_torques`` biases
+    the torque command by the standing hold's (the refTorques baseline)."""
+    if latent:
+        actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight)
+    elif reference_torques:
+        actions = ActionsCfg(type="reference_torque", reference_torques=STANDING_TORQUES)
+    else:
+        actions = ActionsCfg()
     return TaskCfg(
         robot=a1_robot_cfg(),
         commands=CommandsCfg(speed=speed, any_direction=any_direction),
-        actions=ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight) if latent else ActionsCfg(),
+        actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
         rewards={"task": TASK_WEIGHT, "style": STYLE_WEIGHT} if style else {"task": 1.0},
         monitor=("style",),
@@ -85,6 +96,8 @@ def _register(name: str, description: str, **kwargs) -> None:
 
 _register("a1_flat", "A1 at 0.23 m/s, torque control (PPO)")
 _register("a1_flat_style", "A1 at 0.23 m/s, torque control, style reward", style=True)
+_register("a1_flat_reftorque_style", "A1 at 0.23 m/s, torque biased by the standing hold's, style reward (baseline)",
+          style=True, reference_torques=True)
 for _suffix, _w, _what in (("_latent", 0.1, "latent prior"), ("_latent_style", 0.1, "latent prior + style reward")):
     _register(f"a1_flat{_suffix}", f"A1 at 0.23 m/s, {_what}", latent=True, style="style" in _suffix, full_action_weight=_w)
 # Transfer tasks: the prior and demo of the 0.23 m/s trot, other targets; w as in the paper.

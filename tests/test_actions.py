@@ -1,5 +1,6 @@
 """Action terms as one protocol: a group of terms, one per robot, and its export."""
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,6 +12,8 @@ from lap_warp.mdp.actions import ActionGroup, LatentPriorAction, TorqueAction
 from lap_warp.errors import LapWarpError
 from lap_warp.learn.prior import ActionAutoencoder
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
 
 A1 = "robots/a1/a1.xml"
 
@@ -91,3 +94,41 @@ def test_a_reference_torque_term_adds_the_demo_torque_of_the_phase(tmp_path):
     with pytest.raises(LapWarpError, match="depends on the phase"):
         export_policy(policy, task, tmp_path)
     assert not any(tmp_path.iterdir())
+
+
+def test_the_standing_torques_file_is_reproduced_and_biases_the_baseline(tmp_path):
+    """robots/a1/standing_torques.json is what the tool measures; the refTorques
+    baseline adds it to every command, and its export matches the pipeline."""
+    import json
+
+    from conftest import make_task
+    from lap_warp.output.export import export_policy
+    from lap_warp.tools import standing_torques
+    from rsl_rl.models import MLPModel
+
+    saved = json.loads((ROOT / "robots/a1/standing_torques.json").read_text())
+    again = standing_torques.measure("a1_flat", saved["kp"], saved["kd"], saved["seconds"])
+    np.testing.assert_allclose(again["command"], saved["command"], atol=1e-6)
+    calf = [saved["joint_names"].index(f"{leg}_calf_joint") for leg in ("FR", "FL", "RR", "RL")]
+    assert min(saved["command"][i] for i in calf) > 0.05  # the knees carry the weight
+
+    task = make_task("a1_flat_reftorque_style", num_envs=3)
+    bias = torch.tensor(saved["command"])
+    raw = 1.5 * torch.randn(task.num_envs, task.num_actions)
+    task.step(raw)
+    assert torch.equal(task.applied_action, (raw.clamp(-1, 1) + bias).clamp(-1, 1))
+    obs = task.get_observations()
+    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    report = export_policy(policy, task, tmp_path)
+    assert report["torchscript_max_abs_error"] <= 1e-5 and report["onnx_max_abs_error"] <= 1e-5
+
+
+def test_the_standing_torques_tool_writes_nothing_for_a_robot_that_falls(tmp_path):
+    from lap_warp.tools import standing_torques
+
+    out = tmp_path / "t.json"
+    with pytest.raises(LapWarpError, match="falls under the PD hold"):
+        standing_torques.main(["--task", "a1_flat", "--kp", "0.5", "--kd", "0.01", "--seconds", "1.5",
+                               "--out", str(out)])
+    assert not out.exists()

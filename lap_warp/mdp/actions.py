@@ -38,6 +38,9 @@ class ActionsCfg:
     kp: float | tuple[float, ...] = 0.0  # N m / rad: one for every joint, or one per joint in joint order
     kd: float | tuple[float, ...] = 0.0  # N m s / rad
     position_scale: float = 1.0  # rad of target offset per unit of raw output
+    # reference_torque: a constant bias from this JSON file (the torques that hold the standing
+    # pose, python -m lap_warp.tools.standing_torques) instead of the demo's torques at the phase.
+    reference_torques: str | None = None
 
 
 class ActionTerm(nn.Module):
@@ -180,7 +183,8 @@ class ReferenceTorqueAction(ActionTerm):
         self.phase = torch.zeros(1, dtype=torch.long, device=table.device)
 
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
-        return (raw.clamp(-1.0, 1.0) + self.table[self.phase]).clamp(-1.0, 1.0)
+        bias = self.table[0] if self.table.shape[0] == 1 else self.table[self.phase]
+        return (raw.clamp(-1.0, 1.0) + bias).clamp(-1.0, 1.0)
 
     def export_problem(self) -> str | None:
         if self.table.shape[0] > 1:
@@ -223,6 +227,22 @@ class ActionGroup(ActionTerm):
         return torch.cat(commands, dim=-1).index_select(1, self.ctrl_order)
 
 
+def load_reference_torques(path, joint_names, device) -> torch.Tensor:
+    """The constant torque commands [J] of a JSON file ``{"joint_names": [...], "command": [...]}``,
+    in the order of ``joint_names`` (matched by name)."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise LapWarpError(f"reference torques not found: {path} (python -m lap_warp.tools.standing_torques makes them)")
+    data = json.loads(path.read_text())
+    saved = dict(zip(data["joint_names"], data["command"]))
+    if set(saved) != set(joint_names):
+        raise LapWarpError(f"{path} names joints {sorted(saved)}, the robot's are {sorted(joint_names)}")
+    return torch.tensor([saved[j] for j in joint_names], dtype=torch.float32, device=device)
+
+
 def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path,
                      standing_joint_pos: torch.Tensor | None = None, reference=None) -> ActionTerm:
     """Build the configured action term; ``resolve_path`` turns config paths into
@@ -231,6 +251,9 @@ def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, reso
         return TorqueAction(action_dim).to(device)
     if cfg.type == "position":
         return PositionAction(standing_joint_pos, cfg.position_scale).to(device)
+    if cfg.type == "reference_torque" and cfg.reference_torques:
+        return ReferenceTorqueAction(load_reference_torques(resolve_path(cfg.reference_torques), joint_names,
+                                                            device)[None]).to(device)
     if cfg.type == "reference_torque":
         if reference is None:
             raise LapWarpError("actions.type=reference_torque needs style.demo (the demonstration's torques)")
