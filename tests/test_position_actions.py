@@ -90,3 +90,55 @@ def test_servos_need_gains_and_torque_motors():
     with pytest.raises(LapWarpError, match="not a joint torque motor"):
         pd_servos(mjm, [0], KP, KD)  # already a servo
     assert mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, int(mjm.actuator_trnid[0, 0])) == JOINT_NAMES[0]
+
+
+def test_the_position_baseline_with_a_joint_position_prior(tmp_path):
+    """Targets standing + scale x clip((1 - w) decoder(z) + w a_full), the prior
+    fitted on the demo's positions normalised with the task's own pose and scale;
+    the export matches the pipeline; a torque prior or another scale is refused."""
+    from rsl_rl.models import MLPModel
+
+    from lap_warp.errors import LapWarpError
+    from lap_warp.learn.prior import load_decoder
+    from lap_warp.output.export import export_policy
+    from robots import a1
+
+    task = make_task("a1_flat_position_latent", num_envs=3)
+    assert task.num_actions == 6 + 12
+    decoder, meta = load_decoder("robots/a1/position_prior_decoder.pt", 12)
+    assert meta["field"] == "joint_pos" and meta["normalisation"]["scale"] == list(a1.POSITION_SCALE)
+    raw = 2.0 * torch.randn(3, task.num_actions)
+    task.step(raw)
+    clipped = raw.clamp(-1, 1)
+    w = task.cfg.actions.full_action_weight
+    u = ((1 - w) * decoder(clipped[:, :6]) + w * clipped[:, 6:]).clamp(-1, 1)
+    want = task.robot.standing_joint_pos + torch.tensor(a1.POSITION_SCALE) * u
+    torch.testing.assert_close(task.applied_action, want)
+    obs = task.get_observations()
+    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    report = export_policy(policy, task, tmp_path)
+    assert report["torchscript_max_abs_error"] <= 1e-5 and report["onnx_max_abs_error"] <= 1e-5
+
+    with pytest.raises(LapWarpError, match="fitted on the demo's actions"):
+        make_task("a1_flat_position_latent", num_envs=1, actions={"prior": "robots/a1/prior_decoder.pt"})
+    with pytest.raises(LapWarpError, match="normalised joint positions by offset"):
+        make_task("a1_flat_position_latent", num_envs=1, actions={"position_scale": 0.3})
+    with pytest.raises(LapWarpError, match="fitted on the demo's joint_pos"):
+        make_task("a1_flat_latent", num_envs=1, actions={"prior": "robots/a1/position_prior_decoder.pt"})
+
+
+def test_the_prior_tool_checks_the_position_normalisation(tmp_path, capsys):
+    from lap_warp.learn import prior
+
+    demo, out = "robots/a1/trot_demo.npz", str(tmp_path / "p.pt")
+    assert prior.main(["--demo", demo, "--field", "joint_pos", "--out", out]) == 2
+    assert "needs --offset" in capsys.readouterr().err
+    assert prior.main(["--demo", demo, "--field", "joint_pos", "--offset", "0", "0.9", "-1.8", "--scale", "0.2",
+                       "--out", out]) == 2
+    assert "one value or 12" in capsys.readouterr().err
+    standing = ["0", "0.9", "-1.8"] * 4
+    assert prior.main(["--demo", demo, "--field", "joint_pos", "--offset", *standing, "--scale", "0.15",
+                       "--out", out]) == 2  # the thighs swing 0.217 rad: beyond 0.15
+    assert "widen --scale" in capsys.readouterr().err
+    assert not (tmp_path / "p.pt").exists()

@@ -262,6 +262,26 @@ def _plot(path: Path, pca: dict, losses: list[float], latent_dim: int) -> None:
     plt.close(fig)
 
 
+def _field(demo, field: str, offset, scale) -> tuple[np.ndarray, dict | None]:
+    """The demo's data the prior encodes, and how positions were normalised."""
+    if field == "actions":
+        if offset or scale:
+            raise LapWarpError("--offset and --scale are for --field joint_pos")
+        return demo.actions, None
+    if not offset or not scale:
+        raise LapWarpError("--field joint_pos needs --offset (the standing pose) and --scale (the position scale)")
+    n = demo.num_joints
+    off, sc = (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if len(v) in (1, n) else None
+               for v in (offset, scale))
+    if off is None or sc is None or (sc <= 0).any():
+        raise LapWarpError(f"--offset and --scale take one value or {n} (scales > 0)")
+    u = (demo.joint_pos - off) / sc
+    if np.abs(u).max() > 1.0:
+        raise LapWarpError(f"the demo's joint positions reach {np.abs(u).max():.2f} x --scale from --offset: "
+                           "a policy's targets within [-1, 1] x scale could not reproduce them; widen --scale")
+    return u, {"offset": off.tolist(), "scale": sc.tolist()}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Fit the latent action prior on a demonstration's actions.")
     parser.add_argument("--demo", required=True, help="demonstration .npz (an expert's, e.g. python -m robots.a1.expert)")
@@ -270,23 +290,31 @@ def main(argv=None) -> int:
     parser.add_argument("--epochs", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log-every", type=int, default=1000)
+    parser.add_argument("--field", choices=("actions", "joint_pos"), default="actions",
+                        help="what the prior encodes: the expert's torque commands, or its joint positions "
+                             "(for position control), normalised as (q - offset) / scale")
+    parser.add_argument("--offset", type=float, nargs="+", help="joint_pos: per joint (or one), the standing pose")
+    parser.add_argument("--scale", type=float, nargs="+", help="joint_pos: per joint (or one), the position scale")
     args = parser.parse_args(argv)
     command = f"python -m lap_warp.learn.prior {shlex.join(sys.argv[1:] if argv is None else argv)}"
     try:
         demo = load_demo(args.demo)
         if not 1 <= args.latent_dim <= demo.num_joints:
             raise LapWarpError(f"--latent-dim must be in [1, {demo.num_joints}], got {args.latent_dim}")
-        pca = pca_report(demo.actions)
-        print(f"PCA of {demo.num_steps} actions x {demo.num_joints} joints:")
+        data, normalisation = _field(demo, args.field, args.offset, args.scale)
+        pca = pca_report(data)
+        print(f"PCA of {demo.num_steps} {args.field} x {demo.num_joints} joints:")
         print(" comp  ratio   cumulative")
         for i, (r, c) in enumerate(zip(pca["explained_variance_ratio"], pca["cumulative"]), 1):
             print(f" {i:4d}  {r:.4f}  {c:.4f}")
         print(f"{pca['components_for_target']} components explain >= {100 * PCA_TARGET:.0f} % of the variance")
         start = time.time()
-        model, hist = fit_prior(demo.actions, args.latent_dim, args.epochs, seed=args.seed, log_every=args.log_every)
+        model, hist = fit_prior(data, args.latent_dim, args.epochs, seed=args.seed, log_every=args.log_every)
         seconds = time.time() - start
         out = Path(args.out)
         meta = {
+            "field": args.field,
+            **({"normalisation": normalisation} if normalisation else {}),
             "joint_names": list(demo.joint_names),
             "demo_path": str(args.demo),
             "demo_sha256": file_checksum(args.demo),

@@ -37,7 +37,9 @@ class ActionsCfg:
     # tau = kp (target - q) - kd qd at every physics sub-step, clipped to the motors' torque limits.
     kp: float | tuple[float, ...] = 0.0  # N m / rad: one for every joint, or one per joint in joint order
     kd: float | tuple[float, ...] = 0.0  # N m s / rad
-    position_scale: float = 1.0  # rad of target offset per unit of raw output
+    # rad of target offset per unit of raw output: one for every joint, or one per joint.
+    # With ``prior`` the raw output goes through a prior fitted on joint positions first.
+    position_scale: float | tuple[float, ...] = 1.0
     # reference_torque: a constant bias from this JSON file (the torques that hold the standing
     # pose, python -m lap_warp.tools.standing_torques) instead of the demo's torques at the phase.
     reference_torques: str | None = None
@@ -113,19 +115,26 @@ class LatentPriorAction(ActionTerm):
 
 
 class PositionAction(ActionTerm):
-    """Joint position targets, ``standing + scale * clip(raw, -1, 1)`` (rad),
-    written to ``ctrl`` of actuators made PD servos by ``pd_servos``: MuJoCo
-    then applies the PD law at every physics sub-step, inside the captured
-    step, within the motors' torque limits."""
+    """Joint position targets, ``standing + scale * clip(u, -1, 1)`` (rad), with
+    ``u`` the raw output, or the output of ``inner`` (a latent prior fitted on
+    the demo's normalised joint positions), written to ``ctrl`` of actuators
+    made PD servos by ``pd_servos``: MuJoCo then applies the PD law at every
+    physics sub-step, inside the captured step, within the motors' torque limits."""
 
-    def __init__(self, standing_joint_pos: torch.Tensor, scale: float):
+    def __init__(self, standing_joint_pos: torch.Tensor, scale, inner: ActionTerm | None = None):
         super().__init__()
         self.register_buffer("standing", standing_joint_pos.detach().clone().float())
-        self.scale = float(scale)
-        self.action_dim = self.raw_dim = int(standing_joint_pos.numel())
+        scale = torch.as_tensor(scale, dtype=torch.float32, device=self.standing.device)
+        if scale.numel() not in (1, self.standing.numel()):
+            raise LapWarpError(f"actions.position_scale has {scale.numel()} values for {self.standing.numel()} joints")
+        self.register_buffer("scale", scale.expand_as(self.standing).clone())
+        self.inner = inner
+        self.action_dim = int(standing_joint_pos.numel())
+        self.raw_dim = inner.raw_dim if inner is not None else self.action_dim
 
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
-        return self.standing + self.scale * raw.clamp(-1.0, 1.0)
+        u = raw if self.inner is None else self.inner(raw)
+        return self.standing + self.scale * u.clamp(-1.0, 1.0)
 
 
 def pd_servos(mjm, actuator_ids: list[int], kp, kd) -> None:
@@ -250,7 +259,11 @@ def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, reso
     if cfg.type == "torque":
         return TorqueAction(action_dim).to(device)
     if cfg.type == "position":
-        return PositionAction(standing_joint_pos, cfg.position_scale).to(device)
+        inner = None
+        if cfg.prior:
+            inner = _latent_term(cfg, action_dim, joint_names, device, resolve_path, "joint_pos",
+                                 (standing_joint_pos, cfg.position_scale))
+        return PositionAction(standing_joint_pos, cfg.position_scale, inner).to(device)
     if cfg.type == "reference_torque" and cfg.reference_torques:
         return ReferenceTorqueAction(load_reference_torques(resolve_path(cfg.reference_torques), joint_names,
                                                             device)[None]).to(device)
@@ -260,7 +273,28 @@ def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, reso
         return ReferenceTorqueAction(reference.actions).to(device)
     if not cfg.prior:
         raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.learn.prior)")
+    return _latent_term(cfg, action_dim, joint_names, device, resolve_path, "actions")
+
+
+def _latent_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path, field: str,
+                 normalisation=None) -> LatentPriorAction:
+    """The latent prior of ``cfg.prior``, which must have been fitted on the demo's
+    ``field`` ("actions": torques; "joint_pos": joint positions, normalised as
+    ``normalisation`` = (offset, scale) says: the task's standing pose and position scale)."""
     from lap_warp.learn.prior import load_decoder
 
-    decoder, meta = load_decoder(resolve_path(cfg.prior), action_dim=action_dim, joint_names=joint_names, device=device)
+    path = resolve_path(cfg.prior)
+    decoder, meta = load_decoder(path, action_dim=action_dim, joint_names=joint_names, device=device)
+    fitted_on = meta.get("field", "actions")
+    if fitted_on != field:
+        raise LapWarpError(f"prior {path} was fitted on the demo's {fitted_on}; actions.type={cfg.type} needs one "
+                           f"fitted on its {field} (python -m lap_warp.learn.prior --field {field})")
+    if normalisation is not None:
+        offset, scale = (torch.as_tensor(v, dtype=torch.float64).cpu().expand(action_dim) for v in normalisation)
+        saved = meta["normalisation"]
+        if not (torch.allclose(offset, torch.tensor(saved["offset"], dtype=torch.float64), atol=1e-6)
+                and torch.allclose(scale, torch.tensor(saved["scale"], dtype=torch.float64), atol=1e-6)):
+            raise LapWarpError(f"prior {path} normalised joint positions by offset {saved['offset']} and scale "
+                               f"{saved['scale']}; the task's standing pose is {offset.tolist()} and its "
+                               f"actions.position_scale {scale.tolist()}")
     return LatentPriorAction(decoder, int(meta["latent_dim"]), action_dim, cfg.full_action_weight).to(device)

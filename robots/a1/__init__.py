@@ -18,3 +18,10 @@ STANDING_HEIGHT = 0.27
 MIN_TRUNK_HEIGHT = 0.19
 MAX_ROLL = 0.2793
 MAX_PITCH = 0.192
+
+# The expert's PD gains (robots/a1/expert.py), also those of the position-control baseline.
+EXPERT_KP = 60.0  # N m / rad
+EXPERT_KD = 1.5  # N m s / rad
+# Joint-target range of the position-control baseline around the standing pose (rad per unit of
+# action): the expert's amplitudes, thigh 0.25 and calf 0.2; hip 0.1 (the trot sways it up to 0.093).
+POSITION_SCALE = (0.1, 0.25, 0.2) * 4
