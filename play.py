@@ -101,6 +101,7 @@ def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, 
     cfg = copy.deepcopy(cfg)
     cfg.env.num_envs = args.mujoco_envs
     task = task_class(cfg, device)
+    task.set_training_progress(1.0)
     if args.mujoco_policy == "onnx":
         policy = load_onnx(out / "policy.onnx")
     else:
@@ -125,6 +126,7 @@ def main(argv=None) -> None:
 
     print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
     task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
+    task.set_training_progress(1.0)  # the policy as deployed: any training-time guidance is over
     prepare_out_dir(out, args.overwrite)  # every input is valid: the first write
     policy = runner.get_inference_policy(device)
     check = export_policy(policy, task, out)

@@ -21,7 +21,7 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
-from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms
+from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms, progress_terms
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
@@ -68,13 +68,16 @@ class LeggedTask:
         self._setup_robot()
         self._setup_reference()
         terms = [make_action_term(cfg.actions, r.num_joints, r.cfg.joint_names, self.device, resolve_path,
-                                  standing_joint_pos=r.standing_joint_pos, reference=self.demo)
+                                  standing_joint_pos=r.standing_joint_pos, reference=self.demo,
+                                  torque_limit=r.torque_limit)
                  for r in self.robots.values()]
         # One robot: its term; several: one term each, side by side in the raw action.
         self.action_term = terms[0] if len(terms) == 1 else ActionGroup(
             terms, [r.actuator_ids.tolist() for r in self.robots.values()]).to(self.device)
         self.num_actions = self.action_term.raw_dim
         self._phase_terms = phase_terms(self.action_term)
+        # Terms that read their robot's joints (one term per robot, in the robots' order).
+        self._joint_terms = [(t, r) for t, r in zip(terms, self.robots.values()) if getattr(t, "needs_joints", False)]
 
         n, dev = self.num_envs, self.device
         # episode_length_buf drives time-outs (rsl-rl may randomise it at the start);
@@ -200,6 +203,8 @@ class LeggedTask:
         self.raw_action = raw_action
         for term in self._phase_terms:
             term.phase = self.phase  # the phase of the state acted on
+        for term, robot in self._joint_terms:
+            term.joint_pos, term.joint_vel = robot.joint_pos, robot.joint_vel
         self.applied_action = self.action_term(raw_action)
         self.sim.ctrl.copy_(self.applied_action)
         self.sim.step()
@@ -225,6 +230,15 @@ class LeggedTask:
         if self._steps % self.cfg.env.capacity_check_interval == 0:
             self.sim.check_capacity(worlds=False)  # overflowed worlds are reset above
         return obs, reward, done, {"time_outs": self.time_out}
+
+    def set_training_progress(self, fraction: float) -> dict[str, float]:
+        """Tell the action terms that follow training (a decaying guidance) where it is,
+        as a fraction of its budget; returns their states (e.g. ``{"guidance": 0.4}``)."""
+        states = {}
+        for term in progress_terms(self.action_term):
+            term.set_progress(fraction)
+            states["guidance"] = term.guidance
+        return states
 
     def _refresh_bodies(self) -> None:
         """Hinged bases read body kinematics, which a physics step or a reset leaves behind."""

@@ -9,6 +9,7 @@ Variants are configurations of the one task class:
   a1_flat[_style|_latent|_latent_style]        0.23 m/s straight ahead
   a1_flat_reftorque_style                      the refTorques baseline: the standing hold's torques as a bias
   a1_flat_position[_latent]                    position control: joint targets through the expert's PD gains
+  a1_flat_resrl_style                          residual RL: PD guidance toward the demo, decayed away
   a1_flat_x2|_x3|_x4[_style|_latent|_latent_style]    0.46 / 0.69 / 0.92 m/s
   a1_anydir[_style|_latent|_latent_style]             a direction drawn from the whole circle
 """
@@ -69,17 +70,22 @@ def a1_flat_cfg(
     full_action_weight: float = 0.1,
     reference_torques: bool = False,
     position: bool = False,
+    residual_pd: bool = False,
 ) -> TaskCfg:
     """The A1 task; ``latent`` acts through the prior, ``style`` adds the
     imitation reward and the phase observation, ``reference_torques`` biases
     the torque command by the standing hold's (the refTorques baseline),
     ``position`` makes the actions joint targets held by the expert's PD gains
-    (with ``latent``, through the prior fitted on the demo's joint positions)."""
+    (with ``latent``, through the prior fitted on the demo's joint positions),
+    ``residual_pd`` adds a PD term toward the demo's pose that decays over the
+    first half of training (the resRL baseline)."""
     if position:
         actions = ActionsCfg(type="position", kp=a1.EXPERT_KP, kd=a1.EXPERT_KD, position_scale=a1.POSITION_SCALE,
                              prior=POSITION_PRIOR if latent else None, full_action_weight=full_action_weight)
     elif latent:
         actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight)
+    elif residual_pd:
+        actions = ActionsCfg(type="residual_pd", kp=a1.EXPERT_KP, kd=a1.EXPERT_KD)
     elif reference_torques:
         actions = ActionsCfg(type="reference_torque", reference_torques=STANDING_TORQUES)
     else:
@@ -108,6 +114,8 @@ _register("a1_flat_style", "A1 at 0.23 m/s, torque control, style reward", style
 _register("a1_flat_position", "A1 at 0.23 m/s, joint targets through PD (baseline)", position=True)
 _register("a1_flat_position_latent", "A1 at 0.23 m/s, joint targets through a joint-position prior (baseline)",
           position=True, latent=True)
+_register("a1_flat_resrl_style", "A1 at 0.23 m/s, torque + PD guidance toward the demo decaying over half "
+          "the budget, style reward (baseline)", style=True, residual_pd=True)
 _register("a1_flat_reftorque_style", "A1 at 0.23 m/s, torque biased by the standing hold's, style reward (baseline)",
           style=True, reference_torques=True)
 for _suffix, _w, _what in (("_latent", 0.1, "latent prior"), ("_latent_style", 0.1, "latent prior + style reward")):

@@ -132,3 +132,46 @@ def test_the_standing_torques_tool_writes_nothing_for_a_robot_that_falls(tmp_pat
         standing_torques.main(["--task", "a1_flat", "--kp", "0.5", "--kd", "0.01", "--seconds", "1.5",
                                "--out", str(out)])
     assert not out.exists()
+
+
+def test_the_resrl_term_adds_a_decaying_pd_pull_toward_the_demo(tmp_path):
+    from conftest import make_task
+    from lap_warp.output.export import export_policy
+    from rsl_rl.models import MLPModel
+    from robots import a1
+
+    task = make_task("a1_flat_resrl_style", num_envs=3)
+    task.reset_all()
+    demo_q = task.demo.pose[:, 4:]
+    for progress, guidance in ((0.0, 1.0), (0.25, 0.5)):
+        assert task.set_training_progress(progress) == {"guidance": guidance}
+        phase, q, qd = task.phase.clone(), task.robot.joint_pos.clone(), task.robot.joint_vel.clone()
+        raw = 1.5 * torch.randn(task.num_envs, task.num_actions)
+        task.step(raw)
+        pd = (a1.EXPERT_KP * (demo_q[phase] - q) - a1.EXPERT_KD * qd) / a1.MOTOR_GEAR
+        torch.testing.assert_close(task.applied_action, (raw.clamp(-1, 1) + guidance * pd).clamp(-1, 1))
+    obs = task.get_observations()
+    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
+                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    with pytest.raises(LapWarpError, match="guidance is still on"):
+        export_policy(policy, task, tmp_path)
+    assert task.set_training_progress(0.5) == {"guidance": 0.0}  # half the budget: plain torque control
+    raw = 1.5 * torch.randn(task.num_envs, task.num_actions)
+    task.step(raw)
+    assert torch.equal(task.applied_action, raw.clamp(-1, 1))
+    report = export_policy(policy, task, tmp_path)
+    assert report["torchscript_max_abs_error"] <= 1e-5
+
+
+def test_training_decays_the_guidance_and_evaluates_with_it(tmp_path):
+    import json
+
+    from lap_warp.learn import training
+
+    run = training.main(["--task", "a1_flat_resrl_style", "--device", "cpu", "--num_envs", "4",
+                         "--max_iterations", "4", "--eval_every", "1", "--log_root", str(tmp_path),
+                         "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=2",
+                         "env.episode_length=8"])
+    evals = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
+    # After iteration k, (k + 1) / 4 of the budget is done: guidance 1 - that / 0.5.
+    assert [e["guidance"] for e in evals] == [0.5, 0.0, 0.0, 0.0]

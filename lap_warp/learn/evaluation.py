@@ -173,7 +173,8 @@ class Evaluator:
         if it not in self.iterations:
             return None
         policy = runner.alg.get_policy()
-        result = evaluate(self.task, policy, self.seed)
+        state = self.task.set_training_progress(runner.progress)  # the policy acts as it does in training now
+        result = evaluate(self.task, policy, self.seed) | state
         self.total_time_s += result["time_s"]
         logger = runner.logger
         steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size

@@ -203,6 +203,8 @@ class Runner(OnPolicyRunner):
     task_name: str = ""
     stop: GracefulStop | None = None
     evaluator = None  # a lap_warp.learn.evaluation.Evaluator, on the rank that logs
+    progress = 0.0  # iterations done over the run's, for terms that follow training
+    guidance_state: dict = {}
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
         # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
@@ -220,7 +222,16 @@ class Runner(OnPolicyRunner):
         """Where the logs and checkpoints go, set once every input is checked."""
         self.logger.log_dir = None if log_dir is None else str(log_dir)
 
+    def _set_progress(self, done_iterations: int) -> None:
+        """Action terms that follow training (a decaying guidance) learn where it is."""
+        self.progress = done_iterations / max(1, self._run_end)
+        self.guidance_state = self.env.task.set_training_progress(self.progress)
+
     def _after_iteration(self, it: int) -> None:
+        self._set_progress(it + 1)
+        if self.logger.writer is not None:
+            for key, value in self.guidance_state.items():
+                self.logger.writer.add_scalar(f"Train/{key}", value, it + 1)
         if self.evaluator is not None:
             self.evaluator(it, self)
         if self.stop is not None:
@@ -229,6 +240,8 @@ class Runner(OnPolicyRunner):
                 raise _StopNow(signum)
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+        self._run_end = self.current_learning_iteration + num_learning_iterations
+        self._set_progress(self.current_learning_iteration)
         if self.evaluator is not None:
             self.evaluator.plan(self.current_learning_iteration, num_learning_iterations)
         try:

@@ -30,7 +30,7 @@ from lap_warp.errors import LapWarpError
 class ActionsCfg:
     """How the policy's output becomes joint torques."""
 
-    type: Literal["torque", "latent", "position", "reference_torque"] = "torque"
+    type: Literal["torque", "latent", "position", "reference_torque", "residual_pd"] = "torque"
     prior: str | None = None  # latent: decoder file (relative paths from the project root)
     full_action_weight: float = 0.1  # latent: w in (1 - w) * decoder(z) + w * a_full
     # position: joint targets standing pose + position_scale * clip(raw), held by a PD law
@@ -43,6 +43,9 @@ class ActionsCfg:
     # reference_torque: a constant bias from this JSON file (the torques that hold the standing
     # pose, python -m lap_warp.tools.standing_torques) instead of the demo's torques at the phase.
     reference_torques: str | None = None
+    # residual_pd: the fraction of the training budget over which the PD guidance (gains kp, kd)
+    # decays linearly from 1 to 0.
+    guidance_decay: float = 0.5
 
 
 class ActionTerm(nn.Module):
@@ -202,6 +205,57 @@ class ReferenceTorqueAction(ActionTerm):
         return None
 
 
+class ResidualPDAction(ActionTerm):
+    """Torque control guided by the demonstration (residual RL, decaying as in
+    DecAP): ``clip(clip(raw) + g * (kp (q_ref[phase] - q) - kd qd) / limit)``,
+    with ``q_ref`` the demo's joint angles at the phase, ``q``, ``qd`` the
+    robot's joints at the step's start and ``limit`` its motors' torque limits.
+    The guidance ``g`` falls linearly from 1 to 0 over the first ``decay`` of the
+    training budget (``set_progress``); the task hands the term its phase and
+    its robot's joints before each step. With ``g = 0`` it is plain torque
+    control, and only then exportable."""
+
+    needs_phase = True
+    needs_joints = True
+
+    def __init__(self, joint_targets: torch.Tensor, kp, kd, torque_limit: torch.Tensor, decay: float):
+        super().__init__()
+        if not 0.0 < decay <= 1.0:
+            raise LapWarpError(f"actions.guidance_decay must be in (0, 1], got {decay}")
+        n = joint_targets.shape[1]
+        gain = lambda v: torch.as_tensor(v, dtype=torch.float32).expand(n).clone()  # noqa: E731
+        self.register_buffer("targets", joint_targets.detach().clone().float())
+        self.register_buffer("kp_over_limit", gain(kp).to(torque_limit.device) / torque_limit)
+        self.register_buffer("kd_over_limit", gain(kd).to(torque_limit.device) / torque_limit)
+        self.action_dim = self.raw_dim = n
+        self.decay = float(decay)
+        self.guidance = 1.0
+        self.phase = torch.zeros(1, dtype=torch.long, device=joint_targets.device)
+        self.joint_pos = self.joint_vel = None
+
+    def set_progress(self, fraction: float) -> None:
+        """Where training is, as a fraction of its budget."""
+        self.guidance = max(0.0, 1.0 - fraction / self.decay)
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        command = raw.clamp(-1.0, 1.0)
+        if self.guidance > 0.0:
+            pd = self.kp_over_limit * (self.targets[self.phase] - self.joint_pos) - self.kd_over_limit * self.joint_vel
+            command = command + self.guidance * pd
+        return command.clamp(-1.0, 1.0)
+
+    def export_problem(self) -> str | None:
+        if self.guidance > 0.0:
+            return (f"the PD guidance is still on (factor {self.guidance:.3f}): the deployed network has no "
+                    "demo phase or joint input; export a policy from past the decay")
+        return None
+
+
+def progress_terms(term: nn.Module) -> list:
+    """The terms in ``term`` that follow the training's progress (``set_progress``)."""
+    return [m for m in term.modules() if hasattr(m, "set_progress")]
+
+
 class ActionGroup(ActionTerm):
     """Several terms side by side, one per robot: term k reads its slice of the
     raw output and commands the actuators ``actuator_ids[k]``; together the
@@ -253,7 +307,8 @@ def load_reference_torques(path, joint_names, device) -> torch.Tensor:
 
 
 def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_path,
-                     standing_joint_pos: torch.Tensor | None = None, reference=None) -> ActionTerm:
+                     standing_joint_pos: torch.Tensor | None = None, reference=None,
+                     torque_limit: torch.Tensor | None = None) -> ActionTerm:
     """Build the configured action term; ``resolve_path`` turns config paths into
     files, ``reference`` is the task's demonstration (``lap_warp.mdp.reference``)."""
     if cfg.type == "torque":
@@ -264,6 +319,12 @@ def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, reso
             inner = _latent_term(cfg, action_dim, joint_names, device, resolve_path, "joint_pos",
                                  (standing_joint_pos, cfg.position_scale))
         return PositionAction(standing_joint_pos, cfg.position_scale, inner).to(device)
+    if cfg.type == "residual_pd":
+        if reference is None:
+            raise LapWarpError("actions.type=residual_pd needs style.demo (the poses it guides toward)")
+        if float(torch.as_tensor(cfg.kp, dtype=torch.float32).min()) <= 0.0:
+            raise LapWarpError("actions.type=residual_pd needs actions.kp > 0 (and kd >= 0): the expert's gains")
+        return ResidualPDAction(reference.pose[:, 4:], cfg.kp, cfg.kd, torque_limit, cfg.guidance_decay).to(device)
     if cfg.type == "reference_torque" and cfg.reference_torques:
         return ReferenceTorqueAction(load_reference_torques(resolve_path(cfg.reference_torques), joint_names,
                                                             device)[None]).to(device)
