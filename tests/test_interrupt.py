@@ -87,10 +87,14 @@ def test_sigkill_at_random_points_leaves_files_that_load(tmp_path):
     seed = rng.randrange(10**6)
     rng.seed(seed)
     delays, records = [], 0
-    for _ in range(3):
+    for attempt in range(3):
         resume = ["--resume", "latest"] if list(tmp_path.glob("a1_flat/*/model_*.pt")) else []
         proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.save_interval=1", *resume)
         wait_for_line(proc, "[lap-warp] run folder")
+        if attempt == 2 and not resume:
+            # Every kill so far came before the first checkpoint (start-up takes a few seconds):
+            # this one comes after iteration 1, so that there is a checkpoint to check and resume.
+            wait_for_line(proc, "it    1/1000")
         delays.append(rng.uniform(0.0, 4.0))  # into training: a checkpoint is written every iteration
         time.sleep(delays[-1])
         os.kill(proc.pid, signal.SIGKILL)
