@@ -10,14 +10,12 @@ normaliser, fitted on these observations) is regressed on the pairs with
 Adam, its mean output against the command. The result is an ordinary run
 folder (``config.yaml``, ``model_<epochs>.pt``): ``play.py`` plays it, and a
 whole-episode evaluation of it (``eval.jsonl``, the paper's metric) is run
-at the end. Only torque-action tasks: the demo's actions are torque commands.
+at the end (``eval.num_envs`` worlds). Only torque-action tasks: the demo's actions are torque commands.
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
-import json
 import time
 from datetime import datetime
 from pathlib import Path
@@ -29,7 +27,7 @@ from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_writable
 from lap_warp.learn.demos import load_demo
-from lap_warp.learn.evaluation import EVAL_FILE, evaluate, eval_line
+from lap_warp.learn.evaluation import Evaluator
 from lap_warp.learn.rl import Runner, RslRlVecEnv, new_run_dir, runner_dict
 from lap_warp.learn.training import write_config
 from lap_warp.paths import resolve_path
@@ -98,15 +96,10 @@ def main(argv=None) -> Path:
     print(f"[bc] {target.shape[0]} pairs, final mse {float(loss):.3e} in {time.time() - started:.1f} s: {run_dir}")
 
     # Judged like every other policy: whole episodes of its mean action on worlds of their own.
-    eval_cfg = copy.deepcopy(cfg)
-    eval_cfg.env.num_envs = cfg.eval.num_envs
-    eval_cfg.env.seed = cfg.env.seed + cfg.eval.seed_offset
-    if eval_cfg.env.num_envs > 0:
-        result = evaluate(task_class(eval_cfg, device), actor, eval_cfg.env.seed)
-        result |= {"iteration": args.epochs, "env_steps": 0, "train_time_s": time.time() - started}
-        with open(run_dir / EVAL_FILE, "a") as f:
-            f.write(json.dumps(result) + "\n")
-        print(eval_line(result))
+    if cfg.eval.num_envs > 0:
+        evaluator = Evaluator(task_class, cfg, device)
+        evaluator.log_dir = run_dir
+        evaluator.run(actor, args.epochs, env_steps=0, train_time_s=time.time() - started)
     return run_dir
 
 

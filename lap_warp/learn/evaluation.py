@@ -172,19 +172,24 @@ class Evaluator:
         """Evaluate after iteration ``it`` if it is one of the planned ones."""
         if it not in self.iterations:
             return None
-        policy = runner.alg.get_policy()
-        state = self.task.set_training_progress(runner.progress)  # the policy acts as it does in training now
+        steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size
+        return self.run(runner.alg.get_policy(), it, steps, float(runner.logger.tot_time), runner.progress,
+                        runner.logger.writer)
+
+    def run(self, policy, iteration: int, env_steps: int, train_time_s: float, progress: float = 1.0,
+            writer=None) -> dict:
+        """Evaluate ``policy`` as it acts at ``progress`` of training; record the result
+        (TensorBoard ``writer`` if given, ``eval.jsonl`` in ``log_dir`` if set) and print it."""
+        state = self.task.set_training_progress(progress)  # the policy acts as it does in training there
         result = evaluate(self.task, policy, self.seed) | state
         self.total_time_s += result["time_s"]
-        logger = runner.logger
-        steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size
-        result |= {"iteration": it, "env_steps": steps, "train_time_s": float(logger.tot_time),
+        result |= {"iteration": iteration, "env_steps": env_steps, "train_time_s": train_time_s,
                    "eval_time_total_s": self.total_time_s}
-        if logger.writer is not None:
+        if writer is not None:
             for key, value in result.items():
                 if isinstance(value, (int, float)) and key not in ("iteration", "num_envs") and \
                         not (isinstance(value, float) and math.isnan(value)):
-                    logger.writer.add_scalar(f"Eval/{key}", float(value), it)
+                    writer.add_scalar(f"Eval/{key}", float(value), iteration)
         if self.log_dir is not None:
             with open(self.log_dir / EVAL_FILE, "a") as f:  # a crash loses at most the line being written
                 f.write(json.dumps(result) + "\n")

@@ -75,13 +75,18 @@ def by_task(data: dict) -> dict[str, list[dict]]:
     return groups
 
 
-def table(data: dict, metric: str) -> str:
-    """Markdown: one row per task, mean +- std over seeds at each point."""
-    groups = by_task(data)
+def _point_header(data: dict) -> list[str]:
+    """The header rows of a table with one column per point of the budget."""
     any_run = data["runs"][0]
     budget = any_run["iterations"] * any_run["steps_per_iteration"]
     head = "| task | seeds | " + " | ".join(f"{p:.0%} ({p * budget / 1e6:.2g}M)" for p in POINTS) + " |"
-    rows = [head, "|" + "---|" * (len(POINTS) + 2)]
+    return [head, "|" + "---|" * (len(POINTS) + 2)]
+
+
+def table(data: dict, metric: str) -> str:
+    """Markdown: one row per task, mean +- std over seeds at each point."""
+    groups = by_task(data)
+    rows = _point_header(data)
     for task, runs in groups.items():
         cells = []
         for p in POINTS:
@@ -107,9 +112,7 @@ def _cell(values: list, spec: str) -> str:
 
 def eval_table(data: dict, key: str, scale: float = 1.0, spec: str = ".1f") -> str:
     """Markdown: one row per task, mean +- std over seeds of an evaluation figure at each point."""
-    budget = data["runs"][0]["iterations"] * data["runs"][0]["steps_per_iteration"]
-    head = "| task | seeds | " + " | ".join(f"{p:.0%} ({p * budget / 1e6:.2g}M)" for p in POINTS) + " |"
-    rows = [head, "|" + "---|" * (len(POINTS) + 2)]
+    rows = _point_header(data)
     for task, runs in by_task(data).items():
         cells = []
         for p in POINTS:

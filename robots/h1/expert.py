@@ -36,7 +36,7 @@ from lap_warp.errors import LapWarpError
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.math_utils import quat_to_rpy
-from lap_warp.output.rollout import run_rollout
+from lap_warp.output.rollout import run_rollout, summarize
 from lap_warp.paths import resolve_path
 from lap_warp.registry import get_task
 from lap_warp.sim.core import motor_torque_limits
@@ -66,14 +66,15 @@ def phase_index(obs_phase: np.ndarray, cycle: int) -> np.ndarray:
 
 def walk_check(record: dict, settle: int, target: float, tolerance: float) -> tuple[np.ndarray, dict]:
     """Per-world speed over the steps after ``settle``, and what must hold for a demo."""
-    falls = record["terminated"] & ~record["nonfinite"] & ~record["capacity_overflow"]
+    ended = summarize(record)
     speed = record["forward_speed"][settle:].mean(0)
-    stats = {"worlds": int(speed.size), "falls": int(falls.sum()), "diverged": int(record["nonfinite"].sum()),
+    stats = {"worlds": int(speed.size), **{k: ended[k] for k in ("falls", "diverged", "capacity_resets")},
              "speed_mean_mps": float(speed.mean()), "speed_min_mps": float(speed.min()),
              "speed_max_mps": float(speed.max())}
-    if stats["falls"] or stats["diverged"]:
-        raise LapWarpError(f"the expert does not walk: {stats['falls']} falls, {stats['diverged']} diverged "
-                           f"worlds in {record['done'].shape[0]} steps; train it longer")
+    if stats["falls"] or stats["diverged"] or stats["capacity_resets"]:
+        raise LapWarpError(f"the expert does not walk: {stats['falls']} falls, {stats['diverged']} diverged and "
+                           f"{stats['capacity_resets']} capacity-reset worlds in {record['done'].shape[0]} steps; "
+                           "train it longer")
     if abs(stats["speed_mean_mps"] - target) > tolerance:
         raise LapWarpError(f"the expert walks at {stats['speed_mean_mps']:.3f} m/s, not {target} ± {tolerance}")
     return speed, stats
