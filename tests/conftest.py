@@ -36,3 +36,11 @@ def fresh_a1(a1_task):
 @pytest.fixture()
 def zero_action(a1_task):
     return torch.zeros(a1_task.num_envs, a1_task.num_actions)
+
+
+def actor_network(obs, action_dim: int, hidden=(16,)):
+    """A small rsl-rl actor over the "policy" observation, as the runner builds one (eval mode)."""
+    from rsl_rl.models import MLPModel
+
+    return MLPModel(obs, {"actor": ["policy"]}, "actor", action_dim, list(hidden), "elu", True,
+                    {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()

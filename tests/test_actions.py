@@ -6,6 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+
+from conftest import actor_network
 from tensordict import TensorDict
 
 from lap_warp.mdp.actions import ActionGroup, LatentPriorAction, TorqueAction
@@ -42,8 +44,6 @@ def test_a_group_refuses_actuators_it_does_not_cover_once():
 
 
 def test_the_export_of_two_latent_terms_matches_the_pipeline(tmp_path):
-    from rsl_rl.models import MLPModel
-
     from lap_warp.output.export import export_policy, load_onnx, load_torchscript
 
     scene = floor_scene(load_spec(A1))
@@ -53,8 +53,7 @@ def test_the_export_of_two_latent_terms_matches_the_pipeline(tmp_path):
     group = ActionGroup(two_latent_terms(), [list(range(12)), list(range(12, 24))])
     obs_dim = 70
     obs = TensorDict({"policy": torch.randn(3, obs_dim)}, batch_size=[3])
-    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", group.raw_dim, [16, 16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0})
+    policy = actor_network(obs, group.raw_dim, hidden=(16, 16))
     policy.obs_normalizer._mean.uniform_(-1, 1)
     policy.obs_normalizer._std.uniform_(0.1, 2)
     policy.eval()
@@ -84,13 +83,10 @@ def test_a_reference_torque_term_adds_the_demo_torque_of_the_phase(tmp_path):
         assert torch.equal(task.applied_action, want) and torch.equal(task.sim.ctrl, want)
     assert not torch.equal(demo_actions[0], demo_actions[1])  # the bias follows the gait
 
-    from rsl_rl.models import MLPModel
-
     from lap_warp.output.export import export_policy
 
     obs = task.get_observations()
-    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    policy = actor_network(obs, task.num_actions)
     with pytest.raises(LapWarpError, match="depends on the phase"):
         export_policy(policy, task, tmp_path)
     assert not any(tmp_path.iterdir())
@@ -104,8 +100,6 @@ def test_the_standing_torques_file_is_reproduced_and_biases_the_baseline(tmp_pat
     from conftest import make_task
     from lap_warp.output.export import export_policy
     from lap_warp.tools import standing_torques
-    from rsl_rl.models import MLPModel
-
     saved = json.loads((ROOT / "robots/a1/standing_torques.json").read_text())
     again = standing_torques.measure("a1_flat", saved["kp"], saved["kd"], saved["seconds"])
     np.testing.assert_allclose(again["command"], saved["command"], atol=1e-6)
@@ -118,8 +112,7 @@ def test_the_standing_torques_file_is_reproduced_and_biases_the_baseline(tmp_pat
     task.step(raw)
     assert torch.equal(task.applied_action, (raw.clamp(-1, 1) + bias).clamp(-1, 1))
     obs = task.get_observations()
-    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    policy = actor_network(obs, task.num_actions)
     report = export_policy(policy, task, tmp_path)
     assert report["torchscript_max_abs_error"] <= 1e-5 and report["onnx_max_abs_error"] <= 1e-5
 
@@ -137,7 +130,6 @@ def test_the_standing_torques_tool_writes_nothing_for_a_robot_that_falls(tmp_pat
 def test_the_resrl_term_adds_a_decaying_pd_pull_toward_the_demo(tmp_path):
     from conftest import make_task
     from lap_warp.output.export import export_policy
-    from rsl_rl.models import MLPModel
     from robots import a1
 
     task = make_task("a1_flat_resrl_style", num_envs=3)
@@ -151,8 +143,7 @@ def test_the_resrl_term_adds_a_decaying_pd_pull_toward_the_demo(tmp_path):
         pd = (a1.EXPERT_KP * (demo_q[phase] - q) - a1.EXPERT_KD * qd) / a1.MOTOR_GEAR
         torch.testing.assert_close(task.applied_action, (raw.clamp(-1, 1) + guidance * pd).clamp(-1, 1))
     obs = task.get_observations()
-    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    policy = actor_network(obs, task.num_actions)
     with pytest.raises(LapWarpError, match="guidance is still on"):
         export_policy(policy, task, tmp_path)
     assert task.set_training_progress(0.5) == {"guidance": 0.0}  # half the budget: plain torque control

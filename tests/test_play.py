@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import actor_network
+
 from lap_warp.learn.demos import model_checksum
 from lap_warp.errors import LapWarpError
 
@@ -334,7 +336,6 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
     """Both action terms, a trained-looking normaliser; no simulation needed."""
     from types import SimpleNamespace
 
-    from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
     from lap_warp.mdp.actions import LatentPriorAction, PositionAction, TorqueAction
@@ -351,8 +352,7 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
     else:
         term = LatentPriorAction(ActionAutoencoder(J, latent).decoder, latent, J, 0.3)
     obs = TensorDict({"policy": torch.randn(3, obs_dim)}, batch_size=[3])
-    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", term.raw_dim, [16, 16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0})
+    policy = actor_network(obs, term.raw_dim, hidden=(16, 16))
     policy.obs_normalizer._mean.uniform_(-1, 1)
     policy.obs_normalizer._std.uniform_(0.1, 2)
     policy.eval()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import make_task
+from conftest import actor_network, make_task
 from lap_warp.mdp.actions import pd_servos
 from lap_warp.output.rollout import ctrl_limits, run_rollout
 from lap_warp.sim import Sim, SimCfg
@@ -96,8 +96,6 @@ def test_the_position_baseline_with_a_joint_position_prior(tmp_path):
     """Targets standing + scale x clip((1 - w) decoder(z) + w a_full), the prior
     fitted on the demo's positions normalised with the task's own pose and scale;
     the export matches the pipeline; a torque prior or another scale is refused."""
-    from rsl_rl.models import MLPModel
-
     from lap_warp.errors import LapWarpError
     from lap_warp.learn.prior import load_decoder
     from lap_warp.output.export import export_policy
@@ -115,8 +113,7 @@ def test_the_position_baseline_with_a_joint_position_prior(tmp_path):
     want = task.robot.standing_joint_pos + torch.tensor(a1.POSITION_SCALE) * u
     torch.testing.assert_close(task.applied_action, want)
     obs = task.get_observations()
-    policy = MLPModel(obs, {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    policy = actor_network(obs, task.num_actions)
     report = export_policy(policy, task, tmp_path)
     assert report["torchscript_max_abs_error"] <= 1e-5 and report["onnx_max_abs_error"] <= 1e-5
 

@@ -6,6 +6,8 @@ import dataclasses
 import pytest
 import torch
 
+from conftest import actor_network
+
 from lap_warp.output.rollout import run_rollout
 from lap_warp.task_cfg import ObsTermCfg, TermCfg, legged_policy_terms
 from robots import a1
@@ -71,8 +73,6 @@ def test_it_rolls_out_with_resets_and_records_both(task):
 
 
 def test_a_group_of_reference_terms_gets_the_phase_and_refuses_export(tmp_path):
-    from rsl_rl.models import MLPModel
-
     from lap_warp.errors import LapWarpError
     from lap_warp.output.export import export_policy
 
@@ -87,8 +87,7 @@ def test_a_group_of_reference_terms_gets_the_phase_and_refuses_export(tmp_path):
     for k, robot in enumerate(task.robots.values()):  # each robot's slice, biased at the phase it acted in
         want = (raw[:, 12 * k : 12 * (k + 1)].clamp(-1, 1) + torques).clamp(-1, 1)
         assert torch.equal(task.sim.ctrl[:, robot.actuator_ids], want)
-    policy = MLPModel(task.get_observations(), {"actor": ["policy"]}, "actor", task.num_actions, [16], "elu", True,
-                      {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": 1.0}).eval()
+    policy = actor_network(task.get_observations(), task.num_actions)
     with pytest.raises(LapWarpError, match="depends on the phase"):
         export_policy(policy, task, tmp_path)
     assert not any(tmp_path.iterdir())
