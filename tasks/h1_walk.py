@@ -196,7 +196,9 @@ def h1_expert_cfg() -> TaskCfg:
                  "lateral_motion": -0.5, "pelvis_height": -10.0, "hip_yaw_roll_l2": -1.0, "action_rate": -0.01,
                  "joint_vel_l2": -1e-3},
         terminations=h1_terminations(),
-        runner=RunnerCfg(hidden_dims=(512, 256, 128)),
+        # Exploration of 0.2 rad about the pose at the start: with the full 0.5 rad a
+        # humanoid falls within a few steps and the first rollouts teach nothing.
+        runner=RunnerCfg(hidden_dims=(512, 256, 128), init_std=0.4),
     )
 
 
