@@ -1,0 +1,118 @@
+"""The paper's results, every table and figure from one command.
+
+    python -m lap_warp.reproduce --out results/paper                  # every group that can run here
+    python -m lap_warp.reproduce --out results/paper --only main transfer --time_limit 540 --resume
+    python -m lap_warp.reproduce --out /tmp/smoke --smoke              # the plumbing of main, on the CPU
+
+Groups (they do not overlap; see ``lap_warp.reproduce.groups``):
+  main         the A1's seven methods (PPO, + style, latent, latent + style, refTorques + style,
+               resRL + style, behavioural cloning) at 2M env steps, 5 seeds; the first four also
+               at 4096 worlds x 300 iterations, 3 seeds
+  transfer     x2, x3, x4 and any direction, each for PPO, + style, latent, latent + style (2M, 3 seeds)
+  sensitivity  a1_flat_latent at w in {0, .1, .3, .5, .7, 1} and latent size in {1, 2, 4, 6, 8, 12}
+  style        style weight in {.1, .33, .5, .7} for PPO + style and latent + style
+  position     joint-target control, with and without a joint-position prior
+  h1, rod      the H1 (5M) and rod (3M) tasks' four methods, and at 4096 x 300 (3 seeds)
+  gym          the Gymnasium systems (when their tasks exist)
+
+Every job is one ordinary training run (its folder under OUT/logs); it runs
+side by side with others on the card and writes OUT/runs/<job>.json when it
+ends. ``--resume`` runs only the jobs without a result; ``--time_limit S``
+starts no job expected to end after S seconds and stops the running ones
+(they save a checkpoint) shortly before, so the grid can run in 10-minute
+pieces. At the end, and after every piece, OUT/report.md holds the tables,
+plots (OUT/img) and the claims table of whatever has finished, and what is
+left; OUT/bundle.tar.gz carries them and the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import time
+from pathlib import Path
+
+from lap_warp.errors import LapWarpError
+
+
+def main(argv=None) -> Path:
+    import tasks  # noqa: F401  (registers the built-in tasks)
+    from lap_warp.files import check_writable
+    from lap_warp.learn import prior
+    from lap_warp.paths import resolve_path, source_commit
+    from lap_warp.reproduce import groups, summary
+    from lap_warp.reproduce.scheduler import Scheduler, result_path, expected_s, weight
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, help="folder of the grid: results, logs, report")
+    parser.add_argument("--only", nargs="+", choices=groups.GROUPS, help="groups to run (default: all)")
+    existing = parser.add_mutually_exclusive_group()
+    existing.add_argument("--resume", action="store_true", help="run only the jobs that have no result in --out")
+    existing.add_argument("--report_only", action="store_true", help="write the report of --out and run nothing")
+    parser.add_argument("--time_limit", type=float, metavar="S", help="stop cleanly before S seconds")
+    parser.add_argument("--capacity", type=int, help="jobs side by side, in 512-world units "
+                        "(a 4096-world run counts 4; default 12 on a GPU, 1 on the CPU)")
+    parser.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
+    parser.add_argument("--smoke", action="store_true", help="the plumbing of main on the CPU: tiny runs, 1 seed")
+    args = parser.parse_args(argv)
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise LapWarpError(f"--time_limit must be > 0 s, got {args.time_limit:g}")
+    if args.capacity is not None and args.capacity < 1:
+        raise LapWarpError(f"--capacity must be >= 1, got {args.capacity}")
+    out = Path(args.out)
+    names = args.only or (["main"] if args.smoke else list(groups.GROUPS))
+    if args.smoke and set(names) != {"main"}:
+        raise LapWarpError("--smoke runs the plumbing of main only: drop --only or pass --only main")
+    device = "cpu" if args.smoke and not args.device else args.device
+    skipped = {n: why for n in names if (why := groups.missing(n))}
+    jobs = [j for n in names if n not in skipped for j in groups.group_jobs(n, out)]
+    if args.smoke:
+        jobs = groups.smoke(jobs)
+    check_writable(out, "--out")
+    todo = [j for j in jobs if not result_path(out, j).exists()]
+    if len(todo) < len(jobs) and not (args.resume or args.report_only):
+        raise LapWarpError(f"{out} holds {len(jobs) - len(todo)} finished jobs of this grid: pass --resume to run "
+                           "the rest, or choose another --out")
+    header = f"Groups: {', '.join(names)}; code {source_commit()}; report of {time.strftime('%Y-%m-%d %H:%M')}."
+    if args.smoke:
+        header += "\n\n**Smoke run: tiny CPU runs under the grid's labels; the figures are not results.**"
+    if args.report_only:
+        path = summary.write(out, jobs, skipped, header)
+        print(f"[reproduce] report: {path}")
+        return path
+
+    import torch
+
+    on_gpu = (device or ("cuda" if torch.cuda.is_available() else "cpu")).startswith("cuda")
+    capacity = args.capacity or (12 if on_gpu else 1)
+    for name, why in skipped.items():
+        print(f"[reproduce] skipping group {name}: {why}")
+    for k in sorted({j.latent_dim for j in todo if j.latent_dim}):
+        path = groups.prior_path(out, k)
+        if not path.exists():
+            print(f"[reproduce] fitting the A1 prior of latent size {k}: {path}")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            prior.main(["--demo", str(resolve_path(groups.A1_DEMO)), "--latent-dim", str(k), "--out", str(path)])
+    expected = sum(expected_s(j, {}) * weight(j) for j in todo) / capacity
+    print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
+          f"{'the GPU' if on_gpu else 'the CPU'}: expected {expected / 60:.0f} min"
+          + (" (the table's rates are a GPU's)" if not on_gpu else ""), flush=True)
+    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True))
+
+    def interrupted(signum, frame):
+        print(f"[reproduce] {signal.Signals(signum).name}: stopping the running jobs (they save and exit)", flush=True)
+        scheduler.stop()
+        path = summary.write(out, jobs, skipped, header)
+        print(f"[reproduce] report of what finished: {path}")
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGINT, interrupted)
+    signal.signal(signal.SIGTERM, interrupted)
+    scheduler.run()
+    path = summary.write(out, jobs, skipped, header)
+    left = len(jobs) - sum(1 for j in jobs if result_path(out, j).exists())
+    print(f"[reproduce] {len(scheduler.done)} jobs done now, {len(scheduler.failed)} failed, {left} left; "
+          f"report: {path}; bundle: {out / 'bundle.tar.gz'}")
+    if scheduler.failed:
+        raise LapWarpError(f"{len(scheduler.failed)} jobs failed: their logs are under {out / 'logs'}")
+    return path

@@ -1,0 +1,157 @@
+"""The paper's grid as jobs: one training (or cloning) run per job, grouped as the paper's results are.
+
+Groups do not overlap: a setting that another group already runs (the default
+w = 0.1 and latent size 6, the default style weight 0.33) is run once, by
+``main``, and the other group's tables read it from there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from lap_warp.paths import resolve_path
+
+GROUPS = ("main", "transfer", "sensitivity", "style", "position", "h1", "rod", "gym")
+
+# The budgets: the paper's env steps at 512 worlds (the A1's 2M, the H1's 5M, the rod's 3M),
+# and the trainer's defaults (4096 worlds x 300 iterations).
+PAPER_WORLDS = 512
+DEFAULTS = dict(num_envs=4096, max_iterations=300)
+MAIN_SEEDS, SEEDS = (0, 1, 2, 3, 4), (0, 1, 2)
+
+A1_METHODS = ("a1_flat", "a1_flat_style", "a1_flat_latent", "a1_flat_latent_style")
+A1_BASELINES = ("a1_flat_reftorque_style", "a1_flat_resrl_style")
+BC_TASK = "a1_flat_style"  # behavioural cloning: its demo, observations and network
+TRANSFER = ("a1_flat_x2", "a1_flat_x3", "a1_flat_x4", "a1_anydir")
+METHOD_SUFFIXES = ("", "_style", "_latent", "_latent_style")
+RESIDUAL_WEIGHTS = (0.0, 0.1, 0.3, 0.5, 0.7, 1.0)
+LATENT_SIZES = (1, 2, 4, 6, 8, 12)
+DEFAULT_WEIGHT, DEFAULT_LATENT = 0.1, 6
+STYLE_WEIGHTS = (0.1, 0.33, 0.5, 0.7)
+DEFAULT_STYLE_WEIGHT = 0.33
+A1_DEMO = "robots/a1/trot_demo.npz"
+
+# What a group needs that a command makes; a group whose files are missing is skipped with this advice.
+NEEDS = {
+    "h1": (("robots/h1/walk_demo.npz", "robots/h1/prior_decoder.pt"),
+           "the H1 expert's demo and prior (README: python -m robots.h1.expert, then lap_warp.learn.prior)"),
+    "rod": (("robots/a1/trot_demo.npz", "robots/a1/prior_decoder.pt"), "the A1 demo and prior"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One run of the grid: ``task`` at ``seed`` with ``overrides``, on a budget."""
+
+    group: str
+    budget: str  # the table it belongs to, e.g. "2M" or "4096x300"
+    label: str  # its row in that table
+    task: str
+    seed: int
+    num_envs: int
+    env_steps: float | None = None
+    max_iterations: int | None = None
+    overrides: tuple[str, ...] = ()
+    learner: str = "ppo"  # or "bc"
+    latent_dim: int | None = None  # a prior of this size must be fitted first (sensitivity)
+
+    @property
+    def key(self) -> str:
+        """Its file name under the output folder: unique in the grid."""
+        return f"{self.group}/{self.budget}/{self.label}_s{self.seed}"
+
+    def steps(self, steps_per_env: int = 24) -> float:
+        """Its env steps (0 for cloning, which steps no worlds for training)."""
+        if self.learner == "bc":
+            return 0.0
+        return self.env_steps if self.env_steps is not None else self.num_envs * self.max_iterations * steps_per_env
+
+
+def _paper(group, label, task, seeds, env_steps, **kw) -> list[Job]:
+    return [Job(group, f"{env_steps / 1e6:g}M", label, task, s, PAPER_WORLDS, env_steps=env_steps, **kw)
+            for s in seeds]
+
+
+def _defaults(group, label, task, seeds, **kw) -> list[Job]:
+    return [Job(group, "4096x300", label, task, s, **DEFAULTS, **kw) for s in seeds]
+
+
+def prior_path(out: Path, latent_dim: int) -> Path:
+    """Where the sensitivity grid's prior of ``latent_dim`` is fitted (the default size is the committed one)."""
+    if latent_dim == DEFAULT_LATENT:
+        return resolve_path("robots/a1/prior_decoder.pt")
+    return out / "priors" / f"a1_latent{latent_dim}.pt"
+
+
+def group_jobs(group: str, out: Path) -> list[Job]:
+    """The jobs of one group."""
+    jobs: list[Job] = []
+    if group == "main":
+        for task in A1_METHODS + A1_BASELINES:
+            jobs += _paper(group, task, task, MAIN_SEEDS, 2e6)
+        jobs += [Job(group, "2M", "bc", BC_TASK, s, PAPER_WORLDS, learner="bc") for s in MAIN_SEEDS]
+        for task in A1_METHODS:
+            jobs += _defaults(group, task, task, SEEDS)
+    elif group == "transfer":
+        for base in TRANSFER:
+            for suffix in METHOD_SUFFIXES:
+                jobs += _paper(group, base + suffix, base + suffix, SEEDS, 2e6)
+    elif group == "sensitivity":
+        for w in RESIDUAL_WEIGHTS:
+            if w != DEFAULT_WEIGHT:
+                jobs += _paper(group, f"w={w:g}", "a1_flat_latent", SEEDS, 2e6,
+                               overrides=(f"actions.full_action_weight={w}",))
+        for k in LATENT_SIZES:
+            if k != DEFAULT_LATENT:
+                jobs += _paper(group, f"latent={k}", "a1_flat_latent", SEEDS, 2e6, latent_dim=k,
+                               overrides=(f"actions.prior={prior_path(out, k)}",))
+    elif group == "style":
+        for task in ("a1_flat_style", "a1_flat_latent_style"):
+            for ws in STYLE_WEIGHTS:
+                if ws != DEFAULT_STYLE_WEIGHT:
+                    jobs += _paper(group, f"{task} ws={ws:g}", task, SEEDS, 2e6,
+                                   overrides=(f"rewards.task={1 - ws:g}", f"rewards.style={ws:g}"))
+    elif group == "position":
+        for task in ("a1_flat_position", "a1_flat_position_latent"):
+            jobs += _paper(group, task, task, SEEDS, 2e6)
+    elif group in ("h1", "rod"):
+        base, env_steps = ("h1_walk", 5e6) if group == "h1" else ("a1x2_rod", 3e6)
+        for suffix in METHOD_SUFFIXES:
+            jobs += _paper(group, base + suffix, base + suffix, SEEDS, env_steps)
+            jobs += _defaults(group, base + suffix, base + suffix, SEEDS)
+    elif group == "gym":
+        pass  # the Gymnasium systems are not in the project yet (see missing())
+    else:
+        raise ValueError(group)
+    return jobs
+
+
+def missing(group: str) -> str | None:
+    """Why ``group`` cannot run here, or None."""
+    from lap_warp.registry import task_names
+
+    if group == "gym":
+        gym = [n for n in task_names() if n.split("_")[0] in ("halfcheetah", "ant", "humanoid")]
+        if not gym:
+            return "the Gymnasium tasks (halfcheetah, ant, humanoid) are not registered"
+    files, what = NEEDS.get(group, ((), ""))
+    absent = [f for f in files if not resolve_path(f).exists()]
+    if absent:
+        return f"missing {', '.join(absent)}: {what}"
+    return None
+
+
+def smoke(jobs: list[Job]) -> list[Job]:
+    """The plumbing only: the first seed of each row, a few tiny CPU iterations,
+    evaluations of 2 worlds over 20-step episodes."""
+    tiny = ("eval.num_envs=2", "env.episode_length=20", "eval.at=[0.5,1.0]")
+    seen, out = set(), []
+    for job in jobs:
+        if (job.budget, job.label) in seen:
+            continue
+        seen.add((job.budget, job.label))
+        out.append(dataclasses.replace(job, num_envs=job.num_envs if job.learner == "bc" else 4, env_steps=None,
+                                       max_iterations=5 if job.learner == "bc" else 2,
+                                       overrides=job.overrides + tiny))
+    return out

@@ -1,0 +1,173 @@
+"""Runs the grid's jobs side by side, each in a process of its own, within a time limit.
+
+A job writes its result (a one-run sweep JSON) only when it has finished, so
+a job stopped by the time limit, a Ctrl-C or a crash leaves no result and is
+run again by the next ``--resume``. The time limit is kept by not starting a
+job that is not expected to end before it, and by stopping (SIGTERM: the run
+saves a checkpoint and exits) whatever still runs a margin before it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from lap_warp.files import write_json
+from lap_warp.learn.evaluation import read_evals
+from lap_warp.paths import source_commit
+from lap_warp.reproduce.groups import Job
+
+STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
+# Expected wall time per million env steps of one job while the card runs a full load of such jobs,
+# from the grids of docs/results.md (the 2M grid: 12 runs of 512 worlds side by side on an H200 took
+# 557 s); a finished job of the same kind replaces it with its own time.
+SECONDS_PER_MILLION = {512: 280.0, 4096: 12.0}
+BC_SECONDS = 60.0
+
+
+def result_path(out: Path, job: Job) -> Path:
+    return out / "runs" / f"{job.key}.json"
+
+
+def weight(job: Job) -> int:
+    """The job's share of the card: a 4096-world run counts as 4 of 512 worlds."""
+    return 1 if job.learner == "bc" else max(1, math.ceil(job.num_envs / 1024))
+
+
+def expected_s(job: Job, finished: dict[tuple, list[float]]) -> float:
+    """Wall time expected for ``job``: that of finished jobs like it, else the table's."""
+    kind = (job.learner, job.task, job.num_envs, job.steps())
+    if finished.get(kind):
+        return sum(finished[kind]) / len(finished[kind])
+    if job.learner == "bc":
+        return BC_SECONDS
+    per_million = SECONDS_PER_MILLION.get(job.num_envs, SECONDS_PER_MILLION[4096] * 4096 / job.num_envs)
+    return job.steps() / 1e6 * per_million
+
+
+def command(job: Job, out: Path, device: str | None) -> list[str]:
+    """The job's process: an ordinary sweep of one run, or behavioural cloning."""
+    logs = out / "logs" / job.group / job.budget
+    if job.learner == "bc":
+        cmd = [sys.executable, "-m", "lap_warp.learn.bc", "--task", job.task, "--seed", str(job.seed),
+               "--log_root", str(logs / f"{job.label}_s{job.seed}"), "--run_name", "bc"]
+        if job.max_iterations:
+            cmd += ["--epochs", str(job.max_iterations)]
+    else:
+        budget = ["--env_steps", f"{job.env_steps:g}"] if job.env_steps is not None else \
+            ["--max_iterations", str(job.max_iterations)]
+        cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", job.task, "--seeds", str(job.seed),
+               "--num_envs", str(job.num_envs), *budget, "--log_root", str(logs / job.label),
+               "--out", str(out / "work" / f"{job.key}.json"), "--overwrite"]
+    if job.overrides:
+        cmd += ["--set", *job.overrides]
+    if device:
+        cmd += ["--device", device]
+    return cmd
+
+
+def collect(job: Job, out: Path, wall_s: float) -> None:
+    """Write the finished job's result: the sweep's run (or the cloned policy's evaluation), labelled."""
+    import json
+
+    if job.learner == "bc":
+        run_dirs = sorted((out / "logs" / job.group / job.budget / f"{job.label}_s{job.seed}" / job.task).iterdir())
+        run_dir = run_dirs[-1]
+        run = {"task": job.task, "seed": job.seed, "num_envs": 0, "iterations": 1, "steps_per_iteration": 0,
+               "commit": source_commit(), "run_dir": str(run_dir), "curves": {}, "evals": read_evals(run_dir)}
+        meta = {"num_envs": 0, "env_steps": 0, "max_iterations": None, "set": list(job.overrides)}
+    else:
+        data = json.loads((out / "work" / f"{job.key}.json").read_text())
+        run, meta = data["runs"][0], data["meta"]
+    run = run | {"task_name": run["task"], "task": job.label, "wall_s": wall_s, "group": job.group,
+                 "budget": job.budget}
+    write_json(result_path(out, job), {"meta": meta, "runs": [run]}, indent=None)
+
+
+class Scheduler:
+    """Side-by-side runs of the jobs on one device, up to ``capacity`` (in :func:`weight` units)."""
+
+    def __init__(self, out: Path, jobs: list[Job], capacity: int, device: str | None, time_limit_s: float | None,
+                 log=print):
+        self.out, self.pending, self.capacity, self.device = out, list(jobs), capacity, device
+        self.deadline = None if time_limit_s is None else time.monotonic() + time_limit_s - STOP_MARGIN_S
+        self.log = log
+        self.running: dict[Job, tuple[subprocess.Popen, float, object]] = {}
+        self.finished: dict[tuple, list[float]] = {}
+        self.done, self.failed, self.stopped = [], [], []
+        self.started = time.monotonic()
+
+    def expected_left_s(self) -> float:
+        """The pending jobs' expected time at full load (their sum over the card's capacity)."""
+        return sum(expected_s(j, self.finished) * weight(j) for j in self.pending) / self.capacity
+
+    def _launch(self, job: Job) -> None:
+        log_path = self.out / "logs" / f"{job.key}.log"
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(log_path, "w")
+        env = os.environ | {"PYTHONUNBUFFERED": "1"}
+        proc = subprocess.Popen(command(job, self.out, self.device), stdout=handle, stderr=subprocess.STDOUT, env=env,
+                                start_new_session=True)  # a Ctrl-C at the terminal reaches the scheduler alone
+        self.running[job] = (proc, time.monotonic(), handle)
+        self.log(f"[reproduce] start {job.key}")
+
+    def _reap(self) -> None:
+        for job, (proc, t0, handle) in list(self.running.items()):
+            if proc.poll() is None:
+                continue
+            handle.close()
+            del self.running[job]
+            wall = time.monotonic() - t0
+            if proc.returncode == 0:
+                collect(job, self.out, wall)
+                self.finished.setdefault((job.learner, job.task, job.num_envs, job.steps()), []).append(wall)
+                self.done.append(job)
+                self.log(f"[reproduce] done {job.key} in {wall:.0f} s")
+            elif job in self.stopped:
+                self.log(f"[reproduce] stopped {job.key} after {wall:.0f} s (runs again with --resume)")
+            else:
+                self.failed.append(job)
+                self.log(f"[reproduce] FAILED {job.key} (exit {proc.returncode}): see "
+                         f"{self.out / 'logs' / (job.key + '.log')}")
+
+    def stop(self) -> None:
+        """Ask every running job to stop (each saves a checkpoint) and wait for them."""
+        self.pending.clear()
+        for job, (proc, _, _) in self.running.items():
+            self.stopped.append(job)
+            os.killpg(proc.pid, signal.SIGTERM)
+        while self.running:
+            self._reap()
+            time.sleep(0.5)
+
+    def run(self, poll_s: float = 2.0) -> None:
+        last_line = 0.0
+        while self.pending or self.running:
+            self._reap()
+            now = time.monotonic()
+            if self.deadline is not None and now >= self.deadline:
+                self.log("[reproduce] time limit: stopping the running jobs")
+                self.stop()
+                break
+            used = sum(weight(j) for j in self.running)
+            for job in list(self.pending):
+                fits_card = used + weight(job) <= self.capacity or not self.running
+                fits_time = self.deadline is None or now + expected_s(job, self.finished) <= self.deadline
+                if fits_card and fits_time:
+                    self.pending.remove(job)
+                    self._launch(job)
+                    used += weight(job)
+            if not self.running and self.pending:
+                self.log(f"[reproduce] {len(self.pending)} jobs not started: not expected to end before the time limit")
+                break
+            if now - last_line > 60:
+                last_line = now
+                self.log(f"[reproduce] {len(self.done)} done, {len(self.running)} running, {len(self.pending)} waiting "
+                         f"| {(now - self.started) / 60:.1f} min | expected left "
+                         f"{self.expected_left_s() / 60:.0f} min")
+            time.sleep(poll_s)

@@ -1,0 +1,173 @@
+"""The one-command reproduction: its groups, scheduler (resume, time limit) and report."""
+
+from __future__ import annotations
+
+import json
+import sys
+import tarfile
+import time
+from pathlib import Path
+
+import pytest
+
+import tasks  # noqa: F401
+from lap_warp.errors import LapWarpError
+from lap_warp.registry import task_names
+from lap_warp.reproduce import groups, main, scheduler, summary
+
+
+def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
+    jobs = [j for name in groups.GROUPS for j in groups.group_jobs(name, tmp_path)]
+    keys = [j.key for j in jobs]
+    assert len(keys) == len(set(keys))
+    # The same setting is never run by two groups: (task, overrides, budget, seed, learner) is unique.
+    settings = [(j.task, j.overrides, j.num_envs, j.env_steps, j.max_iterations, j.seed, j.learner) for j in jobs]
+    assert len(settings) == len(set(settings))
+    assert {j.task for j in jobs} <= set(task_names())
+    count = {name: len(groups.group_jobs(name, tmp_path)) for name in groups.GROUPS}
+    # main: 7 methods x 5 seeds at 2M, the first 4 x 3 seeds at 4096 x 300.
+    assert count["main"] == 7 * 5 + 4 * 3
+    assert count["transfer"] == 4 * 4 * 3
+    assert count["sensitivity"] == (5 + 5) * 3  # w = 0.1 and latent 6 are main's a1_flat_latent
+    assert count["style"] == 2 * 3 * 3  # ws = 0.33 is main's
+    assert count["position"] == 2 * 3
+    assert count["h1"] == count["rod"] == 4 * 3 * 2
+    sizes = {j.latent_dim for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim}
+    assert sizes == {1, 2, 4, 8, 12}
+    assert all(str(tmp_path) in o for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim
+               for o in j.overrides)
+
+
+def test_missing_group_files_are_named():
+    assert "not registered" in groups.missing("gym")
+    assert groups.missing("main") is None
+
+
+def _fake_job(label, seconds, group="main", budget="2M"):
+    return groups.Job(group, budget, label, "a1_flat", 0, 512, max_iterations=int(seconds))
+
+
+def test_time_limit_stops_a_long_job_and_starts_none_that_cannot_end(tmp_path, monkeypatch):
+    """A job is a process; one that runs past the limit is stopped and leaves no result;
+    one not expected to end before the limit is not started; a short one finishes."""
+    def command(job, out, device):
+        return [sys.executable, "-c", f"import time; time.sleep({job.max_iterations})"]
+
+    def collect(job, out, wall_s):
+        scheduler.result_path(out, job).parent.mkdir(parents=True, exist_ok=True)
+        scheduler.result_path(out, job).write_text("{}")
+
+    monkeypatch.setattr(scheduler, "command", command)
+    monkeypatch.setattr(scheduler, "collect", collect)
+    monkeypatch.setattr(scheduler, "STOP_MARGIN_S", 0.0)
+    expected = {"short": 1.0, "long": 2.0, "too_long": 100.0}
+    monkeypatch.setattr(scheduler, "expected_s", lambda job, finished: expected[job.label])
+    short, long_, too_long = _fake_job("short", 1), _fake_job("long", 60), _fake_job("too_long", 1)
+    lines = []
+    run = scheduler.Scheduler(tmp_path, [short, long_, too_long], capacity=4, device=None, time_limit_s=4.0,
+                              log=lines.append)
+    t0 = time.monotonic()
+    run.run(poll_s=0.1)
+    assert time.monotonic() - t0 < 20  # the 60 s job was stopped at the limit
+    assert run.done == [short] and run.stopped == [long_] and not run.failed
+    assert scheduler.result_path(tmp_path, short).exists()
+    assert not scheduler.result_path(tmp_path, long_).exists()
+    assert not scheduler.result_path(tmp_path, too_long).exists()
+    assert any("start main/2M/long_s0" in s for s in lines) and not any("too_long_s0" in s and "start" in s
+                                                                       for s in lines)
+
+
+def test_capacity_counts_large_runs_as_several():
+    assert scheduler.weight(groups.Job("main", "4096x300", "x", "a1_flat", 0, 4096, max_iterations=300)) == 4
+    assert scheduler.weight(groups.Job("main", "2M", "x", "a1_flat", 0, 512, env_steps=2e6)) == 1
+
+
+def _run(label, seed, task_return, walks=True, group="main", budget="2M", success=None):
+    evals = [{"iteration": 9, "task_return": task_return / 2, "walks": False},
+             {"iteration": 19, "task_return": task_return, "walks": walks, "fall_share": 0.0 if walks else 0.5,
+              "success_share": success, "env_steps": 20, "train_time_s": 1.0}]
+    return {"task": label, "seed": seed, "group": group, "budget": budget, "iterations": 20,
+            "steps_per_iteration": 1, "evals": evals, "curves": {}}
+
+
+def _tables(runs):
+    out = {}
+    for r in runs:
+        out.setdefault((r["group"], r["budget"]), {"meta": {}, "runs": []})["runs"].append(r)
+    return out
+
+
+def test_claims_verdicts_follow_the_numbers():
+    tables = _tables([_run("a1_flat", s, 500 + s) for s in range(3)]
+                     + [_run("a1_flat_latent", s, 700 + s) for s in range(3)]
+                     + [_run("a1_flat_latent_style", s, 600 + 200 * s) for s in range(3)])
+    text = summary.claims(tables)
+    row = {line.split(" | ")[0].strip("| ") + " " + line.split(" | ")[1]: line.rsplit(" | ", 1)[1].strip(" |")
+           for line in text.splitlines()[2:]}
+    assert row["C2 latent beats PPO 2M"] == "confirmed"
+    # latent + style: 800 ± 163 against 701 ± 0.8: above, within its spread.
+    assert row["C3 style improves latent further 2M"] == "partly"
+    assert row["C2 latent beats PPO 4096x300"] == "not run"
+    # The rod: success only for latent + style confirms; any other method's success refutes.
+    rod = [_run("a1x2_rod" + s, 0, 100, group="rod", budget="3M", success=0.2 if s == "_latent_style" else 0.0)
+           for s in groups.METHOD_SUFFIXES]
+    assert "| confirmed |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
+    rod[0]["evals"][-1]["success_share"] = 0.1
+    assert "| refuted |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
+    assert summary._beats((10.0, 0.0, 1), (5.0, 0.0, 1)) == "partly"  # one seed: no spread to judge by
+
+
+def test_final_table_uses_each_runs_last_evaluation():
+    data = {"meta": {}, "runs": [_run("a", 0, 600), _run("a", 1, 800, walks=False)]}
+    line = [r for r in summary.final_table(data).splitlines() if r.startswith("| a |")][0]
+    assert "700.0 ± 100.0" in line and "1 of 2" in line
+
+
+@pytest.fixture(scope="module")
+def smoke_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    main(["--out", str(out), "--smoke", "--capacity", "2"])
+    return out
+
+
+def test_smoke_runs_main_end_to_end(smoke_out):
+    results = sorted(p.relative_to(smoke_out / "runs").as_posix() for p in (smoke_out / "runs").rglob("*.json"))
+    assert len(results) == 7 + 4 and "main/2M/bc_s0.json" in results
+    bc = json.loads((smoke_out / "runs/main/2M/bc_s0.json").read_text())["runs"][0]
+    assert bc["evals"] and bc["task_name"] == "a1_flat_style"
+    text = (smoke_out / "report.md").read_text()
+    assert "## main, 2M" in text and "## main, 4096x300" in text and "## Claims" in text
+    assert "Smoke run" in text and "0 of 11 jobs left." in text
+    assert (smoke_out / "img/main_2M.png").stat().st_size > 0
+    with tarfile.open(smoke_out / "bundle.tar.gz") as tar:
+        names = tar.getnames()
+    assert "report.md" in names and "runs/main/2M/bc_s0.json" in names and "img/main_2M.png" in names
+
+
+def test_smoke_rerun_needs_resume_and_resume_runs_nothing(smoke_out, capsys):
+    with pytest.raises(LapWarpError, match="--resume"):
+        main(["--out", str(smoke_out), "--smoke"])
+    before = {p: p.stat().st_mtime for p in (smoke_out / "runs").rglob("*.json")}
+    main(["--out", str(smoke_out), "--smoke", "--resume"])
+    assert "0 of 11 jobs to run" in capsys.readouterr().out
+    assert before == {p: p.stat().st_mtime for p in (smoke_out / "runs").rglob("*.json")}
+
+
+def test_bad_arguments_fail_before_anything_is_written(tmp_path):
+    out = tmp_path / "grid"
+    with pytest.raises(LapWarpError, match="--time_limit"):
+        main(["--out", str(out), "--time_limit", "0"])
+    with pytest.raises(LapWarpError, match="main only"):
+        main(["--out", str(out), "--smoke", "--only", "transfer"])
+    assert not out.exists()
+
+
+def test_a_job_that_fails_is_reported_and_leaves_no_result(tmp_path, monkeypatch):
+    monkeypatch.setattr(scheduler, "command", lambda job, out, device: [sys.executable, "-c", "raise SystemExit(3)"])
+    job = _fake_job("bad", 1)
+    lines = []
+    run = scheduler.Scheduler(tmp_path, [job], capacity=1, device=None, time_limit_s=None, log=lines.append)
+    run.run(poll_s=0.05)
+    assert run.failed == [job] and not scheduler.result_path(tmp_path, job).exists()
+    assert any("FAILED main/2M/bad_s0 (exit 3)" in s for s in lines)
+    assert Path(tmp_path / "logs" / "main/2M/bad_s0.log").exists()
