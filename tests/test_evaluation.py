@@ -71,6 +71,9 @@ def test_evaluation_points():
     assert eval_iterations(0, 300, (0.1, 0.25, 0.5, 1.0), 0) == {29, 74, 149, 299}
     assert eval_iterations(0, 300, (1.0,), 100) == {99, 199, 299}
     assert eval_iterations(300, 10, (0.1, 0.5, 1.0), 0) == {300, 304, 309}  # a resumed run: its own iterations
+    # A run cut after 150 of 300 iterations and finished (--until 300): the whole budget's points left.
+    assert eval_iterations(150, 150, (0.1, 0.25, 0.5, 1.0), 0, budget_start=0) == {299}
+    assert eval_iterations(50, 250, (0.1, 0.25, 0.5, 1.0), 0, budget_start=0) == {74, 149, 299}
     assert eval_iterations(0, 2, (0.1, 0.25), 0) == {0}  # at least one iteration in
 
 

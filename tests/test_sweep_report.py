@@ -99,6 +99,27 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
     assert runs[0] == run  # the earlier run is kept as it was
 
 
+def test_a_cut_run_is_continued_from_its_checkpoint_with_the_budgets_evaluations(tmp_path):
+    """A sweep run stopped after 2 of its 4 iterations (its folder holds model_1.pt) is
+    continued by --resume in the same folder, and evaluated where an uncut run is."""
+    from lap_warp.learn import training
+
+    training.main(["--task", "a1_flat", "--seed", "0", "--num_envs", "4", "--device", "cpu", "--max_iterations", "2",
+                   "--run_name", "sweep_s0_n4", "--log_root", str(tmp_path / "logs"),
+                   "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=2",
+                   "env.episode_length=10"])
+    (cut,) = (tmp_path / "logs" / "a1_flat").iterdir()
+    out = tmp_path / "grid.json"
+    done = sweep(tmp_path, out, "--seeds", "0", "--max_iterations", "4", "--resume")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert f"continuing {cut}" in done.stdout
+    (run,) = json.loads(out.read_text())["runs"]
+    assert Path(run["run_dir"]) == cut and (cut / "model_3.pt").is_file()
+    # 10, 25, 50 and 100 % of 4 iterations: after iterations 0, 1 and 3, as a run never cut.
+    assert [e["iteration"] for e in run["evals"]] == [0, 1, 3]
+    assert [i for i, _ in run["curves"]["task_per_step"]][-1] == 3
+
+
 def test_sweep_rejects_a_bad_override_before_running(tmp_path):
     cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--max_iterations", "1",
            "--device", "cpu", "--out", str(tmp_path / "g.json"), "--set", "runner.no_such_key=1"]

@@ -41,6 +41,15 @@ def test_train_checkpoint_and_resume(tmp_path):
     assert (run_dir / "model_3.pt").is_file()
     assert not list(run_dir.glob("*.tmp*"))
 
+    # --until N: until the run has N iterations in all; refused where it has them, or without a checkpoint.
+    until = train("--task", "a1_flat", "--until", "5", "--resume", "latest", *FAST, log_root=tmp_path)
+    assert until.returncode == 0, until.stderr[-3000:]
+    assert "it 4/5 | " in until.stdout and (run_dir / "model_4.pt").is_file()
+    again = train("--task", "a1_flat", "--until", "5", "--resume", "latest", *FAST, log_root=tmp_path)
+    assert again.returncode == 2 and "at iteration 5 already" in again.stderr
+    alone = train("--task", "a1_flat", "--until", "5", *FAST, log_root=tmp_path)
+    assert alone.returncode == 2 and "--until N needs --resume" in alone.stderr
+
 
 def test_unknown_task_fails_clearly(tmp_path):
     r = train("--task", "a1_moon", *FAST, log_root=tmp_path)

@@ -130,11 +130,15 @@ def evaluate(task, act, seed: int) -> dict:
     return scores.result() | {"num_envs": task.num_envs, "time_s": time.time() - started}
 
 
-def eval_iterations(start: int, count: int, fractions, every: int) -> set[int]:
+def eval_iterations(start: int, count: int, fractions, every: int, budget_start: int | None = None) -> set[int]:
     """Indices (rsl-rl's, from 0) of the iterations after which a run of
-    ``count`` iterations from ``start`` is evaluated."""
+    ``count`` iterations from ``start`` is evaluated: ``fractions`` of the
+    budget that begins at ``budget_start`` (default ``start``) and ends with
+    the run, so a run continued after a cut (``budget_start=0``) keeps the
+    points of the run it continues."""
     last = start + count - 1
-    points = {start + max(1, round(f * count)) - 1 for f in fractions}
+    first = start if budget_start is None else budget_start
+    points = {first + max(1, round(f * (last + 1 - first))) - 1 for f in fractions}
     if every > 0:
         points |= {it for it in range(start, last + 1) if (it + 1) % every == 0}
     return {it for it in points if start <= it <= last}
@@ -165,8 +169,8 @@ class Evaluator:
             raise LapWarpError(f"eval.at holds fractions of the run's iterations in (0, 1], got {bad}")
         return e.num_envs > 0 and (bool(e.at) or e.every > 0)
 
-    def plan(self, start: int, count: int) -> None:
-        self.iterations = eval_iterations(start, count, self.cfg.at, self.cfg.every)
+    def plan(self, start: int, count: int, budget_start: int | None = None) -> None:
+        self.iterations = eval_iterations(start, count, self.cfg.at, self.cfg.every, budget_start)
 
     def __call__(self, it: int, runner) -> dict | None:
         """Evaluate after iteration ``it`` if it is one of the planned ones."""
@@ -214,14 +218,16 @@ def eval_line(r: dict) -> str:
 
 
 def read_evals(run_dir: Path) -> list[dict]:
-    """The evaluations of one run, in order (a last line cut by a crash is skipped)."""
+    """The evaluations of one run, in order of iteration (a last line cut by a crash is
+    skipped; of an iteration evaluated twice, by a run continued from an earlier checkpoint, the later)."""
     path = Path(run_dir) / EVAL_FILE
     if not path.is_file():
         return []
-    evals = []
+    evals = {}
     for line in path.read_text().splitlines():
         try:
-            evals.append(json.loads(line))
+            record = json.loads(line)
         except ValueError:
             continue
-    return evals
+        evals[record.get("iteration")] = record
+    return sorted(evals.values(), key=lambda e: (e.get("iteration") is None, e.get("iteration") or 0))

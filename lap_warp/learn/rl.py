@@ -239,11 +239,13 @@ class Runner(OnPolicyRunner):
             if signum:
                 raise _StopNow(signum)
 
-    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False,
+              budget_start: int | None = None) -> None:
+        """``budget_start=0``: a run continued after a cut, evaluated at the points of the whole budget."""
         self._run_end = self.current_learning_iteration + num_learning_iterations
         self._set_progress(self.current_learning_iteration)
         if self.evaluator is not None:
-            self.evaluator.plan(self.current_learning_iteration, num_learning_iterations)
+            self.evaluator.plan(self.current_learning_iteration, num_learning_iterations, budget_start)
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
         except _StopNow as stop:

@@ -34,7 +34,11 @@ from lap_warp.learn.stopping import GracefulStop
 def parse_args(argv=None, description: str = __doc__):
     parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_task_args(parser)
-    parser.add_argument("--max_iterations", type=int, help="PPO iterations to run (default: runner.max_iterations)")
+    budget = parser.add_mutually_exclusive_group()
+    budget.add_argument("--max_iterations", type=int, help="PPO iterations to run (default: runner.max_iterations)")
+    budget.add_argument("--until", type=int, metavar="N",
+                        help="with --resume: train until the run has N iterations in all, evaluated at the "
+                             "points of those N (a run cut short, finished as if it never was)")
     parser.add_argument("--resume", metavar="CKPT", help="checkpoint file, run folder, or 'latest' of this task")
     parser.add_argument("--run_name", default="", help="suffix of the run folder name")
     parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
@@ -69,6 +73,8 @@ def main(argv=None, description: str = __doc__) -> Path:
         if args.max_iterations < 1:
             raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
         cfg.runner.max_iterations = args.max_iterations
+    if args.until is not None and (args.until < 1 or not args.resume):
+        raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")
     if args.eval_every is not None:
         if args.eval_every < 1:
             raise LapWarpError(f"--eval_every must be >= 1, got {args.eval_every}")
@@ -101,6 +107,10 @@ def main(argv=None, description: str = __doc__) -> Path:
     if checkpoint is not None:
         start = runner.load_checkpoint(checkpoint)  # refuses networks of other shapes
         print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
+        if args.until is not None:
+            if args.until <= start:
+                raise LapWarpError(f"{checkpoint} is at iteration {start} already: nothing left until {args.until}")
+            cfg.runner.max_iterations = args.until - start
 
     # Every input is valid: only now is the run folder made and written.
     with GracefulStop() as stop:
@@ -120,7 +130,8 @@ def main(argv=None, description: str = __doc__) -> Path:
         print(f"[lap-warp] run folder {log_dir}", flush=True)
         try:
             runner.learn(cfg.runner.max_iterations,
-                         init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None)
+                         init_at_random_ep_len=cfg.runner.init_at_random_ep_len and checkpoint is None,
+                         budget_start=0 if args.until is not None else None)
         except BaseException:
             if ranks.is_main and checkpoint is None and not any(log_dir.glob("model_*.pt")):
                 remove_run_dir(runner, log_dir)  # a run that failed before its first checkpoint leaves no folder

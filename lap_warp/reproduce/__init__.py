@@ -17,10 +17,10 @@ Groups (they do not overlap; see ``lap_warp.reproduce.groups``):
 
 Every job is one ordinary training run (its folder under OUT/logs); it runs
 side by side with others on the card and writes OUT/runs/<job>.json when it
-ends. ``--resume`` runs only the jobs without a result; ``--time_limit S``
-starts no job expected to end after S seconds and stops the running ones
-(they save a checkpoint) shortly before, so the grid can run in 10-minute
-pieces. At the end, and after every piece, OUT/report.md holds the tables,
+ends. ``--resume`` runs only the jobs without a result, continuing a cut run
+from its checkpoint; ``--time_limit S`` stops the running jobs (they save a
+checkpoint) shortly before S seconds, and near the limit starts only jobs
+expected to end in time, so the grid can run in 10-minute pieces. At the end, and after every piece, OUT/report.md holds the tables,
 plots (OUT/img) and the claims table of whatever has finished, and what is
 left; OUT/bundle.tar.gz carries them and the results.
 """

@@ -1,10 +1,11 @@
 """Runs the grid's jobs side by side, each in a process of its own, within a time limit.
 
-A job writes its result (a one-run sweep JSON) only when it has finished, so
-a job stopped by the time limit, a Ctrl-C or a crash leaves no result and is
-run again by the next ``--resume``. The time limit is kept by not starting a
-job that is not expected to end before it, and by stopping (SIGTERM: the run
-saves a checkpoint and exits) whatever still runs a margin before it.
+A job writes its result (a one-run sweep JSON) only when it has finished; a
+job stopped by the time limit, a Ctrl-C or a crash leaves its run's
+checkpoints, and the next ``--resume`` continues it from the newest. The
+time limit is kept by stopping (SIGTERM: the run saves a checkpoint and
+exits) whatever still runs a margin before it; near the limit, a job is
+started only if it is expected to end before it (its start-up would be lost).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from lap_warp.paths import source_commit
 from lap_warp.reproduce.groups import Job
 
 STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
+START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
 # Expected wall time per million env steps of one job while the card runs a full load of such jobs,
 # from the grids of docs/results.md (the 2M grid: 12 runs of 512 worlds side by side on an H200 took
 # 557 s); a finished job of the same kind replaces it with its own time.
@@ -63,7 +65,7 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
             ["--max_iterations", str(job.max_iterations)]
         cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", job.task, "--seeds", str(job.seed),
                "--num_envs", str(job.num_envs), *budget, "--log_root", str(logs / job.label),
-               "--out", str(out / "work" / f"{job.key}.json"), "--overwrite"]
+               "--out", str(out / "work" / f"{job.key}.json"), "--resume"]  # a cut run continues
     if job.overrides:
         cmd += ["--set", *job.overrides]
     if device:
@@ -129,7 +131,7 @@ class Scheduler:
                 self.done.append(job)
                 self.log(f"[reproduce] done {job.key} in {wall:.0f} s")
             elif job in self.stopped:
-                self.log(f"[reproduce] stopped {job.key} after {wall:.0f} s (runs again with --resume)")
+                self.log(f"[reproduce] stopped {job.key} after {wall:.0f} s (--resume continues it from its checkpoint)")
             else:
                 self.failed.append(job)
                 self.log(f"[reproduce] FAILED {job.key} (exit {proc.returncode}): see "
@@ -157,7 +159,8 @@ class Scheduler:
             used = sum(weight(j) for j in self.running)
             for job in list(self.pending):
                 fits_card = used + weight(job) <= self.capacity or not self.running
-                fits_time = self.deadline is None or now + expected_s(job, self.finished) <= self.deadline
+                fits_time = self.deadline is None or self.deadline - now >= START_WINDOW_S \
+                    or now + expected_s(job, self.finished) <= self.deadline
                 if fits_card and fits_time:
                     self.pending.remove(job)
                     self._launch(job)

@@ -9,9 +9,9 @@ the curves (per iteration: the per-step task and style rewards over the
 rollout and over the episodes that ended, falls, episode length, throughput) are read back
 from its TensorBoard file, its whole-episode evaluations (the paper's metric,
 ``lap_warp.learn.evaluation``) from its eval.jsonl, and the JSON is rewritten, so a grid cut short
-keeps every run it finished; ``--resume`` runs only what such a file lacks
-(an existing file is never overwritten without ``--resume`` or
-``--overwrite``). ``python -m lap_warp.tools.report`` turns the JSON into tables
+keeps every run it finished; ``--resume`` runs only what such a file lacks,
+continuing a run that was cut short from its last checkpoint (an existing
+file is never overwritten without ``--resume`` or ``--overwrite``). ``python -m lap_warp.tools.report`` turns the JSON into tables
 and plots.
 """
 
@@ -30,6 +30,7 @@ from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
 from lap_warp.learn.evaluation import read_evals
+from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
 from lap_warp.paths import source_commit
 from lap_warp.registry import get_task
 
@@ -82,6 +83,13 @@ def previous_runs(out: Path, meta: dict, resume: bool, overwrite: bool) -> list[
     return runs
 
 
+def cut_run(task_root: Path, run_name: str) -> Path | None:
+    """The newest folder of a run named ``run_name`` that holds a checkpoint (one cut short
+    by a signal, a crash or a time limit), or None."""
+    folders = sorted(d for d in task_root.glob(f"*_{run_name}") if d.is_dir() and any(d.glob("model_*.pt")))
+    return folders[-1] if folders else None
+
+
 def main(argv=None) -> None:
     from lap_warp.learn import training  # every run of the grid is an ordinary training run, as train.py's
 
@@ -122,14 +130,21 @@ def main(argv=None) -> None:
             iterations = args.max_iterations or math.ceil(args.env_steps / steps_per_iteration)
             run_name = f"sweep_s{seed}_n{args.num_envs}"
             train_args = ["--task", name, "--seed", str(seed), "--num_envs", str(args.num_envs),
-                          "--max_iterations", str(iterations), "--run_name", run_name, "--log_root", args.log_root]
+                          "--run_name", run_name, "--log_root", args.log_root]
+            cut = cut_run(Path(args.log_root) / name, run_name) if args.resume else None
+            if cut is not None:  # a run of this grid stopped before it ended: continued from its checkpoint
+                print(f"[sweep] {name} seed {seed}: continuing {cut}", flush=True)
+                train_args += ["--resume", str(cut), "--until", str(iterations)]
+            else:
+                train_args += ["--max_iterations", str(iterations)]
             if args.device:
                 train_args += ["--device", args.device]
             if args.set:
                 train_args += ["--set", *args.set]
             print(f"[sweep] {name} seed {seed}: {iterations} iterations x {args.num_envs} envs", flush=True)
             started = time.time()
-            run_dir = training.main(train_args)
+            finished = cut is not None and checkpoint_iteration(latest_checkpoint(cut)) + 1 >= iterations
+            run_dir = cut if finished else training.main(train_args)  # finished: only its collection was lost
             results["runs"].append({
                 "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
                 "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,
