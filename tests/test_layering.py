@@ -1,5 +1,5 @@
 """The library does not depend on the built-in tasks: only the entry points
-(train.py, play.py and the tools bench, sweep and standing_torques) import the ``tasks`` package;
+(train.py, play.py, the tools bench, sweep and standing_torques, and reproduce) import the ``tasks`` package;
 and no module of the library imports another in a cycle."""
 
 import subprocess
@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-ENTRY_POINTS = {"tools.bench", "tools.sweep", "tools.standing_torques"}
+ENTRY_POINTS = {"tools.bench", "tools.sweep", "tools.standing_torques", "reproduce.__main__"}
 
 
 def test_no_library_module_imports_the_tasks():
