@@ -171,3 +171,22 @@ def test_a_job_that_fails_is_reported_and_leaves_no_result(tmp_path, monkeypatch
     assert run.failed == [job] and not scheduler.result_path(tmp_path, job).exists()
     assert any("FAILED main/2M/bad_s0 (exit 3)" in s for s in lines)
     assert Path(tmp_path / "logs" / "main/2M/bad_s0.log").exists()
+
+
+def test_adopt_takes_matching_runs_of_earlier_sweeps(tmp_path):
+    """A run of the same task, seed, worlds, iterations and training overrides becomes the job's
+    result (an evaluation-only override does not matter); any other is left alone."""
+    jobs = groups.group_jobs("main", tmp_path)
+    run = {"task": "a1_flat", "seed": 1, "num_envs": 512, "iterations": 163, "steps_per_iteration": 512 * 24,
+           "curves": {}, "evals": [{"iteration": 162, "task_return": 640.0, "walks": True}]}
+    sweeps = []
+    for i, (meta_set, change) in enumerate(((["eval.at=[0.5, 1.0]"], {}), ([], {"iterations": 300}),
+                                            (["rewards.task=1.0"], {"seed": 2}))):
+        path = tmp_path / f"sweep_{i}.json"
+        path.write_text(json.dumps({"meta": {"set": meta_set}, "runs": [run | change]}))
+        sweeps.append(path)
+    adopted = scheduler.adopt(tmp_path / "grid", jobs, sweeps)
+    assert [j.key for j in adopted] == ["main/2M/a1_flat_s1"]
+    (result,) = json.loads(scheduler.result_path(tmp_path / "grid", adopted[0]).read_text())["runs"]
+    assert result["task"] == "a1_flat" and result["group"] == "main" and result["adopted_from"] == str(sweeps[0])
+    assert scheduler.adopt(tmp_path / "grid", jobs, sweeps) == []  # a job with a result takes no other

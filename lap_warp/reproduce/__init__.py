@@ -41,7 +41,7 @@ def main(argv=None) -> Path:
     from lap_warp.learn import prior
     from lap_warp.paths import resolve_path, source_commit
     from lap_warp.reproduce import groups, summary
-    from lap_warp.reproduce.scheduler import Scheduler, result_path, expected_s, weight
+    from lap_warp.reproduce.scheduler import Scheduler, adopt, expected_s, result_path, weight
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="folder of the grid: results, logs, report")
@@ -54,6 +54,9 @@ def main(argv=None) -> Path:
                         "(a 4096-world run counts 4; default 12 on a GPU, 1 on the CPU)")
     parser.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
     parser.add_argument("--smoke", action="store_true", help="the plumbing of main on the CPU: tiny runs, 1 seed")
+    parser.add_argument("--adopt", nargs="+", default=[], metavar="SWEEP_JSON",
+                        help="take the finished runs of earlier sweeps as the results of the jobs they ran "
+                             "(same task, seed, worlds, iterations and training overrides)")
     args = parser.parse_args(argv)
     if args.time_limit is not None and args.time_limit <= 0:
         raise LapWarpError(f"--time_limit must be > 0 s, got {args.time_limit:g}")
@@ -68,11 +71,18 @@ def main(argv=None) -> Path:
     jobs = [j for n in names if n not in skipped for j in groups.group_jobs(n, out)]
     if args.smoke:
         jobs = groups.smoke(jobs)
+    for path in args.adopt:
+        if not Path(path).is_file():
+            raise LapWarpError(f"--adopt: no sweep file {path}")
     check_writable(out, "--out")
     todo = [j for j in jobs if not result_path(out, j).exists()]
     if len(todo) < len(jobs) and not (args.resume or args.report_only):
         raise LapWarpError(f"{out} holds {len(jobs) - len(todo)} finished jobs of this grid: pass --resume to run "
                            "the rest, or choose another --out")
+    if args.adopt:
+        adopted = adopt(out, todo, [Path(p) for p in args.adopt])
+        print(f"[reproduce] adopted {len(adopted)} finished runs from {len(args.adopt)} sweep files")
+        todo = [j for j in todo if j not in adopted]
     header = f"Groups: {', '.join(names)}; code {source_commit()}; report of {time.strftime('%Y-%m-%d %H:%M')}."
     if args.smoke:
         header += "\n\n**Smoke run: tiny CPU runs under the grid's labels; the figures are not results.**"

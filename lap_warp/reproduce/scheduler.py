@@ -91,6 +91,34 @@ def collect(job: Job, out: Path, wall_s: float) -> None:
     write_json(result_path(out, job), {"meta": meta, "runs": [run]}, indent=None)
 
 
+def _training_overrides(overrides) -> list[str]:
+    """The overrides that change training (the evaluation's do not: ``eval.*``)."""
+    return sorted(o for o in overrides if not o.startswith("eval."))
+
+
+def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path], steps_per_env: int = 24) -> list[Job]:
+    """Take the finished runs of earlier sweeps (``lap_warp.tools.sweep``'s JSON) as the results of
+    the jobs they ran: same task, seed, worlds, iterations and training overrides. Returns those jobs."""
+    import json
+
+    adopted = []
+    for path in sweep_paths:
+        data = json.loads(Path(path).read_text())
+        for run in data["runs"]:
+            for job in jobs:
+                iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
+                if (job.learner, job.task, job.seed, job.num_envs) == ("ppo", run["task"], run["seed"], run["num_envs"]) \
+                        and run["iterations"] == iterations \
+                        and _training_overrides(data["meta"].get("set", [])) == _training_overrides(job.overrides) \
+                        and not result_path(out, job).exists():
+                    labelled = run | {"task_name": run["task"], "task": job.label, "group": job.group,
+                                      "budget": job.budget, "adopted_from": str(path)}
+                    write_json(result_path(out, job), {"meta": data["meta"], "runs": [labelled]}, indent=None)
+                    adopted.append(job)
+                    break
+    return adopted
+
+
 class Scheduler:
     """Side-by-side runs of the jobs on one device, up to ``capacity`` (in :func:`weight` units)."""
 
