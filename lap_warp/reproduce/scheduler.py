@@ -106,9 +106,10 @@ def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path], steps_per_env: in
         data = json.loads(Path(path).read_text())
         for run in data["runs"]:
             for job in jobs:
+                if (job.learner, job.task, job.seed, job.num_envs) != ("ppo", run["task"], run["seed"], run["num_envs"]):
+                    continue
                 iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
-                if (job.learner, job.task, job.seed, job.num_envs) == ("ppo", run["task"], run["seed"], run["num_envs"]) \
-                        and run["iterations"] == iterations \
+                if run["iterations"] == iterations \
                         and _training_overrides(data["meta"].get("set", [])) == _training_overrides(job.overrides) \
                         and not result_path(out, job).exists():
                     labelled = run | {"task_name": run["task"], "task": job.label, "group": job.group,
