@@ -91,7 +91,8 @@ def record_warp(task, policy, args, out: Path, meta: dict) -> dict:
         fps = 1.0 / (task.control_dt * stride)
         w, h = (2 * (s // 2) for s in args.video_size)  # the encoder wants even sizes
         with atomic_path(out / "rollout.mp4") as tmp:
-            frames = render_video(task.sim.mjm, record["qpos"][::stride, :worlds], tmp, fps, w, h)
+            markers = record["target_xy"][::stride, :worlds] if "target_xy" in record else None
+            frames = render_video(task.sim.mjm, record["qpos"][::stride, :worlds], tmp, fps, w, h, markers=markers)
         summary["video"] = {"frames": frames, "fps": fps, "worlds": worlds}
     return summary
 

@@ -379,6 +379,11 @@ class LeggedTask:
         success), logged as ``Episode/<name>``: their share of the ended episodes."""
         return {}
 
+    def recorded_state(self) -> dict[str, torch.Tensor]:
+        """A task's own per-world arrays recorded with each state of a rollout
+        (``rollout.npz``; e.g. a target), beside the state itself."""
+        return {}
+
     def pop_episode_log(self) -> dict[str, torch.Tensor]:
         """The statistics since the last call, then start counting afresh:
         ``Rollout/<term>_per_step``, the mean of each term over every world and

@@ -75,6 +75,9 @@ class A1x2Rod(LeggedTask):
         self.target_xy = torch.where(mask[:, None], target, self.target_xy)
         self.reached = self.reached & ~mask
 
+    def recorded_state(self) -> dict[str, torch.Tensor]:
+        return {"target_xy": self.target_xy}
+
     def episode_outcomes(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
         near = torch.linalg.norm(self.rod_to_target(), dim=-1) < SUCCESS_RADIUS
         self.reached = self.reached | near

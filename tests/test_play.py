@@ -95,7 +95,7 @@ def test_record_keys_and_shapes(played):
         "xpos_w": (STEPS, ENVS, mjm.nbody, 3), "command": (STEPS, ENVS, J), "torque": (STEPS, ENVS, J),
         "reward": (STEPS, ENVS), "reward_task": (STEPS, ENVS), "reward_style": (STEPS, ENVS),
         "done": (STEPS, ENVS), "time_out": (STEPS, ENVS), "terminated": (STEPS, ENVS),
-        "forward_speed": (STEPS, ENVS), "joint_names": (J,),
+        "forward_speed": (STEPS, ENVS), "joint_names": (J,), "foot_force": (STEPS, ENVS, 4), "foot_names": (4,),
     }
     for key, shape in shapes.items():
         assert rec[key].shape == shape, key

@@ -103,3 +103,37 @@ def test_it_steps_resets_and_logs_its_outcomes(task):
         task.step(torch.rand(WORLDS, task.num_actions, generator=gen) * 4 - 2)
     log = task.pop_episode_log()
     assert log["Episode/count"] > 0 and 0.0 <= float(log["Episode/success"]) <= 1.0 and "Episode/reached" in log
+
+
+def test_the_rollout_records_the_target_and_the_video_marks_it(task):
+    """rollout.npz holds each state's target; the video's scene gets a disc there, seen by the rod's camera."""
+    import mujoco
+    import numpy as np
+
+    from lap_warp.output.render import MARKER_RADIUS, add_marker
+    from lap_warp.output.rollout import run_rollout
+
+    task.reset_all()
+    record = run_rollout(task, lambda obs: torch.zeros(task.num_envs, task.num_actions), 3).arrays({})
+    assert record["target_xy"].shape == (3, WORLDS, 2)
+    np.testing.assert_allclose(record["target_xy"][-1], task.target_xy.numpy())
+    assert record["foot_force"].shape == (3, WORLDS, 8) and record["foot_names"][4].startswith("b/")
+
+    mjm = task.sim.mjm
+    data = mujoco.MjData(mjm)
+    data.qpos[:] = record["qpos"][0, 0]
+    mujoco.mj_forward(mjm, data)
+    scene = mujoco.MjvScene(mjm, maxgeom=1000)
+    camera = mujoco.MjvCamera()
+    camera.type, camera.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, mjm.camera("track").id
+    mujoco.mjv_updateScene(mjm, data, mujoco.MjvOption(), None, camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
+    before = scene.ngeom
+    add_marker(scene, record["target_xy"][0, 0])
+    disc = scene.geoms[before]
+    assert scene.ngeom == before + 1 and disc.type == mujoco.mjtGeom.mjGEOM_CYLINDER
+    np.testing.assert_allclose(disc.pos[:2], record["target_xy"][0, 0], atol=1e-6)
+    assert disc.size[0] == pytest.approx(MARKER_RADIUS)
+    # The rod's camera looks toward the robots' heading: the target (ahead, within 45 degrees) is in front of it.
+    cam_pos, cam_forward = data.cam_xpos[camera.fixedcamid], -data.cam_xmat[camera.fixedcamid].reshape(3, 3)[:, 2]
+    to_target = np.append(record["target_xy"][0, 0], 0.0) - cam_pos
+    assert to_target @ cam_forward / np.linalg.norm(to_target) > 0.7

@@ -87,10 +87,27 @@ def grid_frame(images: list[np.ndarray]) -> np.ndarray:
     return frame
 
 
+MARKER_RADIUS = 0.1  # m: a target's disc on the floor (the rod task's success radius)
+MARKER_RGBA = np.array([0.1, 0.8, 0.2, 0.6], dtype=np.float32)
+
+
+def add_marker(scene, xy) -> None:
+    """A flat green disc on the floor at ``xy`` in a rendered scene (not in the model)."""
+    import mujoco
+
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
+                        np.array([MARKER_RADIUS, MARKER_RADIUS, 0.003]), np.array([xy[0], xy[1], 0.003]),
+                        np.eye(3).flatten(), MARKER_RGBA)
+    scene.ngeom += 1
+
+
 def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640, height: int = 480,
-                 camera: str = CAMERA) -> int:
+                 camera: str = CAMERA, markers: np.ndarray | None = None) -> int:
     """Write an mp4 of the states ``qpos`` [frames, worlds, nq] (one tile per
-    world) seen from ``camera``; returns the number of frames."""
+    world) seen from ``camera``, with a disc at each of ``markers`` [frames, worlds, 2]
+    (floor positions, e.g. a target) if given; returns the number of frames."""
     import imageio.v2 as imageio
     import mujoco
 
@@ -111,12 +128,14 @@ def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640
     writer = imageio.get_writer(str(path), format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=1)
     try:
         with renderer:
-            for frame_qpos in qpos:
+            for f, frame_qpos in enumerate(qpos):
                 tiles = []
-                for world_qpos in frame_qpos:
+                for n, world_qpos in enumerate(frame_qpos):
                     data.qpos[:] = world_qpos
                     mujoco.mj_forward(mjm, data)
                     renderer.update_scene(data, camera=camera)
+                    if markers is not None:
+                        add_marker(renderer.scene, markers[f, n])
                     tiles.append(renderer.render().copy())
                 writer.append_data(grid_frame(tiles))
     finally:

@@ -20,7 +20,9 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
   success [T, N]              where the task has one: the episode ends now in a success
   command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir; the robots' mean)
-  joint_names [J], body_names [nbody], reward_terms, model_sha256 (of each robot's model file,
+  foot_force [T, N, F]        each foot's normal contact force (N), the robots' feet in order (foot_names)
+  target_xy [T, N, 2]         where the task has one (the rod task): the target on the floor (m)
+  joint_names [J], body_names [nbody], foot_names [F], reward_terms, model_sha256 (of each robot's model file,
   in the robots' order, joined by ","), metadata (JSON)
 """
 
@@ -118,6 +120,9 @@ class Recorder:
         heading = torch.stack((torch.cos(t.command_dir), torch.sin(t.command_dir)), -1)
         speeds = [(r.base.lin_vel_w[:, :2] * heading).sum(-1) for r in t.robots.values()]
         self._add("forward_speed", torch.stack(speeds).mean(0))
+        self._add("foot_force", torch.cat([r.foot_forces for r in t.robots.values()], -1))
+        for key, value in t.recorded_state().items():
+            self._add(key, value)
 
     def after_step(self, raw_action: torch.Tensor | None, reward: torch.Tensor, done: torch.Tensor) -> None:
         """Record a_t, r_t and the flags of the step just taken."""
@@ -154,6 +159,7 @@ class Recorder:
         out["joint_names"] = np.array([joints[int(j)] for j in mjm.actuator_trnid[:, 0]], dtype=np.str_)
         out["body_names"] = np.array(t.sim.names(mujoco.mjtObj.mjOBJ_BODY, mjm.nbody), dtype=np.str_)
         out["reward_terms"] = np.array(self.terms, dtype=np.str_)
+        out["foot_names"] = np.array([r.prefix + g for r in t.robots.values() for g in r.cfg.foot_geoms], dtype=np.str_)
         out["model_sha256"] = np.array(",".join(model_checksum(resolve_path(r.cfg.model)) for r in t.robots.values()))
         out["control_dt"] = np.float64(t.control_dt)
         meta = metadata | {"reward_weights": t.rewards.weights,

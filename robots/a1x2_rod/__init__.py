@@ -11,6 +11,7 @@ touch the floor and the rod, never each other (A1 geoms have contype 0).
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 
 from lap_warp.sim.scene import attach, floor_scene, load_spec
 from robots import a1
@@ -24,6 +25,18 @@ ROBOTS = ("a", "b")  # at the rod's -y and +y ends
 HINGES = (("roll", (1.0, 0.0, 0.0)), ("pitch", (0.0, 1.0, 0.0)), ("yaw", (0.0, 0.0, 1.0)))
 
 
+TRACK_CAMERA_POS = (-1.6, -2.4, 1.4)  # m from the rod's centre: both robots and the target ahead in view
+
+
+def look_at_xyaxes(pos, target=(0.6, 0.0, -0.3)) -> list[float]:
+    """A camera's x and y axes (MuJoCo's ``xyaxes``) at ``pos`` looking at ``target``, its x axis level."""
+    forward = np.subtract(target, pos) / np.linalg.norm(np.subtract(target, pos))
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return [*right.tolist(), *up.tolist()]
+
+
 def build_scene(model=a1.MODEL_XML) -> mujoco.MjSpec:
     """The floor, the rod at the height that stands both trunks at the A1's
     standing height, and an A1 under each end."""
@@ -33,6 +46,9 @@ def build_scene(model=a1.MODEL_XML) -> mujoco.MjSpec:
     rod.add_geom(name=ROD_BODY, type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[ROD_RADIUS, 0.0, 0.0],
                  fromto=[0.0, -ROD_HALF_LENGTH, 0.0, 0.0, ROD_HALF_LENGTH, 0.0], mass=ROD_MASS,
                  contype=1, conaffinity=1)
+    # The video's camera: behind and beside the rod, following the scene's centre of mass.
+    rod.add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=TRACK_CAMERA_POS,
+                   xyaxes=look_at_xyaxes(TRACK_CAMERA_POS))
     trunk_pos = load_spec(model).body(a1.TRUNK_BODY).pos  # the trunk's place in its own model
     for name, side in zip(ROBOTS, (-1.0, 1.0)):
         # The attach frame cancels the trunk's own offset: the hinge point is the rod's end.
