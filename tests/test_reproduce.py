@@ -190,3 +190,10 @@ def test_adopt_takes_matching_runs_of_earlier_sweeps(tmp_path):
     (result,) = json.loads(scheduler.result_path(tmp_path / "grid", adopted[0]).read_text())["runs"]
     assert result["task"] == "a1_flat" and result["group"] == "main" and result["adopted_from"] == str(sweeps[0])
     assert scheduler.adopt(tmp_path / "grid", jobs, sweeps) == []  # a job with a result takes no other
+
+
+def test_budgets_choose_jobs_and_an_unknown_one_is_refused(tmp_path):
+    with pytest.raises(LapWarpError, match="budgets are 2M, 4096x300"):
+        main(["--out", str(tmp_path / "g"), "--only", "main", "--budgets", "5M", "--report_only"])
+    main(["--out", str(tmp_path / "g"), "--only", "main", "--budgets", "4096x300", "--report_only"])
+    assert "12 of 12 jobs left" in (tmp_path / "g" / "report.md").read_text()

@@ -46,6 +46,8 @@ def main(argv=None) -> Path:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="folder of the grid: results, logs, report")
     parser.add_argument("--only", nargs="+", choices=groups.GROUPS, help="groups to run (default: all)")
+    parser.add_argument("--budgets", nargs="+", metavar="BUDGET",
+                        help="only the jobs of these budgets (e.g. 4096x300, 2M)")
     existing = parser.add_mutually_exclusive_group()
     existing.add_argument("--resume", action="store_true", help="run only the jobs that have no result in --out")
     existing.add_argument("--report_only", action="store_true", help="write the report of --out and run nothing")
@@ -69,6 +71,12 @@ def main(argv=None) -> Path:
     device = "cpu" if args.smoke and not args.device else args.device
     skipped = {n: why for n in names if (why := groups.missing(n))}
     jobs = [j for n in names if n not in skipped for j in groups.group_jobs(n, out)]
+    if args.budgets:
+        known = sorted({j.budget for j in jobs})
+        unknown = [b for b in args.budgets if b not in known]
+        if unknown:
+            raise LapWarpError(f"--budgets {' '.join(unknown)}: the chosen groups' budgets are {', '.join(known)}")
+        jobs = [j for j in jobs if j.budget in args.budgets]
     if args.smoke:
         jobs = groups.smoke(jobs)
     for path in args.adopt:

@@ -92,7 +92,8 @@ def group_jobs(group: str, out: Path) -> list[Job]:
             jobs += _paper(group, task, task, MAIN_SEEDS, 2e6)
         jobs += [Job(group, "2M", "bc", BC_TASK, s, PAPER_WORLDS, learner="bc") for s in MAIN_SEEDS]
         for task in A1_METHODS:
-            jobs += _defaults(group, task, task, SEEDS)
+            # Also evaluated after 50 iterations: the 4096 x 50 grid of the docs is these runs' prefix.
+            jobs += _defaults(group, task, task, SEEDS, overrides=("eval.at=[0.1,0.1667,0.25,0.5,1.0]",))
     elif group == "transfer":
         for base in TRANSFER:
             for suffix in METHOD_SUFFIXES:
