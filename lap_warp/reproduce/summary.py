@@ -156,6 +156,7 @@ def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) ->
     lines += [f"- {j.key}" for j in left[:200]] + ([f"- ... and {len(left) - 200} more"] if len(left) > 200 else [])
     lines += [f"- group {group} skipped: {why}" for group, why in skipped.items()]
     path = out / "report.md"
+    out.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
     with tarfile.open(out / "bundle.tar.gz", "w:gz") as tar:
         for item in [path, *sorted((out / "img").glob("*.png")), out / "runs"]:
