@@ -20,9 +20,10 @@ side by side with others on the card and writes OUT/runs/<job>.json when it
 ends. ``--resume`` runs only the jobs without a result, continuing a cut run
 from its checkpoint; ``--time_limit S`` stops the running jobs (they save a
 checkpoint) shortly before S seconds, and near the limit starts only jobs
-expected to end in time, so the grid can run in 10-minute pieces. At the end, and after every piece, OUT/report.md holds the tables,
-plots (OUT/img) and the claims table of whatever has finished, and what is
-left; OUT/bundle.tar.gz carries them and the results.
+expected to end in time, so the grid can run in 10-minute pieces. At the
+end, and after every piece, OUT/report.md holds the tables, plots (OUT/img)
+and the claims table of whatever has finished, and what is left;
+OUT/bundle.tar.gz carries them and the results.
 """
 
 from __future__ import annotations

@@ -25,10 +25,12 @@ from lap_warp.reproduce.groups import Job
 
 STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
 START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
-# Expected wall time per million env steps of one job while the card runs a full load of such jobs,
-# from the grids of docs/results.md (the 2M grid: 12 runs of 512 worlds side by side on an H200 took
-# 557 s); a finished job of the same kind replaces it with its own time.
-SECONDS_PER_MILLION = {512: 280.0, 4096: 12.0}
+# Expected wall time per million env steps of one job while the card runs a full load of such jobs;
+# a finished job of the same kind replaces it with its own time. 512 worlds: the 2M grid of
+# docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds, not yet measured side
+# by side: the benchmark's 298k training steps/s (H100, docs/benchmarks.md) shared by the 3 such
+# runs a full card holds.
+SECONDS_PER_MILLION = {512: 280.0, 4096: 10.0}
 BC_SECONDS = 60.0
 
 
