@@ -10,6 +10,7 @@ started only if it is expected to end before it (its start-up would be lost).
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -77,8 +78,6 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
 
 def collect(job: Job, out: Path, wall_s: float) -> None:
     """Write the finished job's result: the sweep's run (or the cloned policy's evaluation), labelled."""
-    import json
-
     if job.learner == "bc":
         run_dirs = sorted((out / "logs" / job.group / job.budget / f"{job.label}_s{job.seed}" / job.task).iterdir())
         run_dir = run_dirs[-1]
@@ -98,10 +97,10 @@ def _training_overrides(overrides) -> list[str]:
     return sorted(o for o in overrides if not o.startswith("eval."))
 
 
-def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path], steps_per_env: int = 24) -> list[Job]:
+def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path]) -> list[Job]:
     """Take the finished runs of earlier sweeps (``lap_warp.tools.sweep``'s JSON) as the results of
     the jobs they ran: same task, seed, worlds, iterations and training overrides. Returns those jobs."""
-    import json
+    from lap_warp.registry import get_task
 
     adopted = []
     for path in sweep_paths:
@@ -110,6 +109,7 @@ def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path], steps_per_env: in
             for job in jobs:
                 if (job.learner, job.task, job.seed, job.num_envs) != ("ppo", run["task"], run["seed"], run["num_envs"]):
                     continue
+                steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
                 iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
                 if run["iterations"] == iterations \
                         and _training_overrides(data["meta"].get("set", [])) == _training_overrides(job.overrides) \

@@ -51,7 +51,7 @@ def final_table(data: dict) -> str:
     rows = ["| row | seeds | " + " | ".join(label for _, label, _, _ in keys) + " | walk |",
             "|---|---|" + "---|" * (len(keys) + 1)]
     for label, runs in report.by_task(data).items():
-        cells = [report._cell(list(row_values(runs, key, scale)), spec) for key, _, scale, spec in keys]
+        cells = [report.format_cell(list(row_values(runs, key, scale)), spec) for key, _, scale, spec in keys]
         walking = sum(1 for r in runs if (e := final_eval(r)) and e.get("walks"))
         rows.append(f"| {label} | {len(runs)} | " + " | ".join(cells) + f" | {walking} of {len(runs)} |")
     return "\n".join(rows)

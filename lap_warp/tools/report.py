@@ -103,7 +103,7 @@ def eval_at(run: dict, fraction: float) -> dict | None:
     return next((e for e in run.get("evals", []) if e["iteration"] == it), None)
 
 
-def _cell(values: list, spec: str) -> str:
+def format_cell(values: list, spec: str) -> str:
     v = np.array([np.nan if x is None else x for x in values], dtype=float)
     if not len(v) or np.isnan(v).all():
         return "-"
@@ -117,7 +117,7 @@ def eval_table(data: dict, key: str, scale: float = 1.0, spec: str = ".1f") -> s
         cells = []
         for p in POINTS:
             evals = [eval_at(r, p) for r in runs]
-            cells.append(_cell([None if e is None or e.get(key) is None else scale * e[key] for e in evals], spec))
+            cells.append(format_cell([None if e is None or e.get(key) is None else scale * e[key] for e in evals], spec))
         rows.append(f"| {task} | {len(runs)} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
