@@ -141,10 +141,6 @@ class LeggedTask:
             named = [self.robot.prefix + j for j in rc.joint_names]
             if actuated != named:
                 raise LapWarpError(f"actuator order {actuated} differs from robot.joint_names {named}")
-        for name, robot in self.robots.items():
-            if robot.base.kind == "planar":
-                raise LapWarpError(f"robot '{name}' (body '{robot.base.name}') has a planar base: "
-                                   "a legged task needs a free base, or hinges to a free body")
         # Robots that hang from one free body (the rod) start where it puts them.
         self.joined_root = joined_root(self.sim, self.robots.values())
         hinged = [r for r in self.robots.values() if r.base.kind == "hinged"]

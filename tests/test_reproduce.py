@@ -12,6 +12,7 @@ import pytest
 
 import tasks  # noqa: F401
 from lap_warp.errors import LapWarpError
+from lap_warp.paths import resolve_path
 from lap_warp.registry import task_names
 from lap_warp.reproduce import groups, main, scheduler, summary
 
@@ -32,6 +33,7 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     assert count["style"] == 2 * 3 * 3  # ws = 0.33 is main's
     assert count["position"] == 2 * 3
     assert count["h1"] == count["rod"] == 4 * 3 * 2
+    assert count["gym"] == 3 * 3 * 2  # the half-cheetah's three methods, 3 seeds, two budgets
     sizes = {j.latent_dim for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim}
     assert sizes == {1, 2, 4, 8, 12}
     assert all(str(tmp_path) in o for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim
@@ -39,8 +41,9 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
 
 
 def test_missing_group_files_are_named():
-    assert "not registered" in groups.missing("gym")
-    assert groups.missing("main") is None
+    assert groups.missing("main") is None and groups.missing("gym") is None
+    if not resolve_path("robots/h1/walk_demo.npz").exists():
+        assert "missing robots/h1/walk_demo.npz" in groups.missing("h1")
 
 
 def _fake_job(label, seconds, group="main", budget="2M"):
@@ -115,6 +118,10 @@ def test_claims_verdicts_follow_the_numbers():
     rod[0]["evals"][-1]["success_share"] = 0.1
     assert "| refuted |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
     assert summary._beats((10.0, 0.0, 1), (5.0, 0.0, 1)) == "partly"  # one seed: no spread to judge by
+    # C7 against the half-cheetah expert's own return, stored with its demo.
+    gym = _tables([_run("halfcheetah_latent", s, 5000 + 10 * s, group="gym", budget="4096x300") for s in range(3)])
+    c7 = [line for line in summary.claims(gym).splitlines() if "C7" in line and "4096x300" in line]
+    assert c7 and c7[0].endswith("| confirmed |")
 
 
 def test_final_table_uses_each_runs_last_evaluation():

@@ -29,6 +29,13 @@ def joint_pos_rel(task, robot) -> torch.Tensor:
 
 
 @term
+def coordinates(task, robot, skip: int = 0) -> torch.Tensor:
+    """The robot's generalised coordinates, base first, then joints, without the first
+    ``skip`` (a benchmark leaves out the forward position) [N, nq_robot - skip]."""
+    return task.sim.qpos[:, robot.qpos_ids[skip:]]
+
+
+@term
 def dof_vel(task, robot) -> torch.Tensor:
     """Velocities of all the robot's coordinates, base first, then joints [N, nv_robot]."""
     return task.sim.qvel[:, robot.dof_ids]

@@ -31,12 +31,15 @@ DEFAULT_WEIGHT, DEFAULT_LATENT = 0.1, 6
 STYLE_WEIGHTS = (0.1, 0.33, 0.5, 0.7)
 DEFAULT_STYLE_WEIGHT = 0.33
 A1_DEMO = "robots/a1/trot_demo.npz"
+GYM_SYSTEMS = ("halfcheetah", "ant", "humanoid")  # at 4096 x 300 and a tenth of it (4096 x 30)
 
 # What a group needs that a command makes; a group whose files are missing is skipped with this advice.
 NEEDS = {
     "h1": (("robots/h1/walk_demo.npz", "robots/h1/prior_decoder.pt"),
            "the H1 expert's demo and prior (README: python -m robots.h1.expert, then lap_warp.learn.prior)"),
     "rod": (("robots/a1/trot_demo.npz", "robots/a1/prior_decoder.pt"), "the A1 demo and prior"),
+    "gym": (("robots/halfcheetah/run_demo.npz", "robots/halfcheetah/prior_decoder.pt"),
+            "the half-cheetah's open-loop demo and prior (python -m robots.halfcheetah.expert, lap_warp.learn.prior)"),
 }
 
 
@@ -122,7 +125,15 @@ def group_jobs(group: str, out: Path) -> list[Job]:
             jobs += _paper(group, base + suffix, base + suffix, SEEDS, env_steps)
             jobs += _defaults(group, base + suffix, base + suffix, SEEDS)
     elif group == "gym":
-        pass  # the Gymnasium systems are not in the project yet (see missing())
+        from lap_warp.registry import task_names
+
+        for system in GYM_SYSTEMS:  # those in the project so far
+            if system not in task_names():
+                continue
+            for suffix in ("", "_latent", "_latent_style"):
+                jobs += _defaults(group, system + suffix, system + suffix, SEEDS)
+                jobs += [Job(group, "4096x30", system + suffix, system + suffix, s, num_envs=4096, max_iterations=30)
+                         for s in SEEDS]
     else:
         raise ValueError(group)
     return jobs
@@ -130,12 +141,6 @@ def group_jobs(group: str, out: Path) -> list[Job]:
 
 def missing(group: str) -> str | None:
     """Why ``group`` cannot run here, or None."""
-    from lap_warp.registry import task_names
-
-    if group == "gym":
-        gym = [n for n in task_names() if n.split("_")[0] in ("halfcheetah", "ant", "humanoid")]
-        if not gym:
-            return "the Gymnasium tasks (halfcheetah, ant, humanoid) are not registered"
     files, what = NEEDS.get(group, ((), ""))
     absent = [f for f in files if not resolve_path(f).exists()]
     if absent:

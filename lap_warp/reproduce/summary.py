@@ -130,7 +130,17 @@ def claims(tables: dict) -> str:
         rows.append(f"| C6 robust to w and latent size (within 10 % of the best) | 2M | {text} | {verdict} |")
     else:
         rows.append("| C6 robust to w and latent size | 2M | - | not run |")
-    rows.append("| C7 not held to the expert's reward (Gymnasium) | - | - | not run |")
+    for system in g.GYM_SYSTEMS:
+        demo = Path(f"robots/{system}/run_demo.npz")
+        if not demo.exists():
+            continue
+        expert = float(json.loads(str(np.load(demo)["metadata"]))["expert_return"])
+        for budget in ("4096x30", "4096x300"):
+            lat = mean_final(tables, "gym", budget, f"{system}_latent")
+            verdict = "not run" if lat[2] == 0 else "confirmed" if lat[0] - lat[1] > expert else \
+                "partly" if lat[0] > expert else "refuted"
+            rows.append(f"| C7 not held to the expert's reward ({system}) | {budget} | latent {_fmt(lat)} vs "
+                        f"expert {expert:.1f} | {verdict} |")
     return "\n".join(rows)
 
 

@@ -182,11 +182,10 @@ class Robot:
         [n, len(dof_ids)]): the standing pose plus the noise of ``init``
         (an ``InitStateCfg``), drawn with ``uniform(shape, half_width)``. A free
         base stands at its standing height, its planar position from
-        ``default_qpos``; a hinged base's hinges get the roll / pitch noise
-        about their default angles, and the body it hangs from is placed by
-        ``sample_root_start``."""
-        if self.base.kind == "planar":
-            raise LapWarpError(f"robot base '{self.base.name}' is planar: a legged task starts free or hinged bases")
+        ``default_qpos``; a hinged base's hinges (the body it hangs from is
+        placed by ``sample_root_start``) and a planar base's coordinates get
+        the ``rpy_noise`` about their defaults, their velocities the
+        ``ang_vel_noise``."""
         dev = self.standing_joint_pos.device
         qpos = default_qpos[self.qpos_ids].expand(n, -1).clone()
         qvel = torch.zeros(n, len(self.dof_ids), device=dev)

@@ -1,0 +1,19 @@
+"""The planar half-cheetah of the Gymnasium HalfCheetah benchmark: its constants in one place.
+
+The benchmark's figures: 6 torque motors (gears 120, 90, 60, 120, 60, 30), a
+0.01 s physics step with 5 steps per action (20 Hz), 1000-step episodes, the
+reward ``forward velocity - 0.1 * sum(action^2)``, no termination, and the
+start state the model's pose plus uniform noise of 0.1 on every coordinate
+and noise of 0.1 on every velocity.
+"""
+
+MODEL_XML = "robots/halfcheetah/halfcheetah.xml"
+JOINT_NAMES = ("bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot")
+TRUNK_BODY = "torso"
+FOOT_GEOMS = ("bfoot", "ffoot")
+FOOT_TOUCH_SENSORS = ("bfoot_touch", "ffoot_touch")
+STANDING_JOINT_POS = (0.0,) * 6  # the model's pose: the benchmark's start, before noise
+TIMESTEP, FRAME_SKIP = 0.01, 5
+EPISODE_LENGTH = 1000
+FORWARD_REWARD_WEIGHT, CTRL_COST_WEIGHT = 1.0, 0.1
+RESET_NOISE = 0.1
