@@ -11,8 +11,8 @@ from its TensorBoard file, its whole-episode evaluations (the paper's metric,
 ``lap_warp.learn.evaluation``) from its eval.jsonl, and the JSON is rewritten, so a grid cut short
 keeps every run it finished; ``--resume`` runs only what such a file lacks,
 continuing a run that was cut short from its last checkpoint (an existing
-file is never overwritten without ``--resume`` or ``--overwrite``). ``python -m lap_warp.tools.report`` turns the JSON into tables
-and plots.
+file is never overwritten without ``--resume`` or ``--overwrite``).
+``python -m lap_warp.tools.report`` turns the JSON into tables and plots.
 """
 
 from __future__ import annotations
