@@ -81,7 +81,7 @@ def test_the_expert_reproduces_its_demo_and_return():
     demo = load_demo(resolve_path("robots/halfcheetah/run_demo.npz"))
     mjm = mujoco.MjModel.from_xml_path(str(resolve_path(hc.MODEL_XML)))
     params = expert.GaitParams(**demo.metadata["params"])
-    again = expert.make_demo(mjm, params, "test", expert.rollout(mjm, params, hc.EPISODE_LENGTH)["return"])
+    again = expert.make_demo(mjm, params, "test", expert.episode_return(mjm, params))
     np.testing.assert_allclose(again.actions, demo.actions, atol=1e-5)
     assert again.metadata["expert_return"] == pytest.approx(demo.metadata["expert_return"], rel=1e-4)
 

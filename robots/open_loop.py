@@ -1,0 +1,118 @@
+"""Open-loop feedforward experts of the Gymnasium systems, as the paper made them.
+
+Each joint follows a periodic target held by a PD law at the physics rate;
+the torque, divided by the gear and clipped to [-1, 1], is what the motors
+get. A system's expert (``robots/<system>/expert.py``) says what the targets
+are and searches their parameters; this module runs them in classic MuJoCo
+(the same model and step as the task's; deterministic), scores them with the
+benchmark's reward, and turns one settled cycle into a demonstration: sample
+k holds the state at the start of control step k and the mean of that step's
+physics-rate commands. ``bench`` is the system's constants module
+(``robots.halfcheetah``, ``robots.ant``).
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from lap_warp.learn.demos import Demonstration, model_checksum
+from lap_warp.math_utils import quat_to_rpy
+from lap_warp.paths import resolve_path
+
+Targets = Callable[[float], np.ndarray]  # time (s) -> joint targets (rad), in bench.JOINT_NAMES order
+
+
+def load_model(bench) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(resolve_path(bench.MODEL_XML)))
+
+
+def healthy(bench, data) -> bool:
+    """The benchmark's health: a finite state, and where it has one, the torso height in its range."""
+    if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+        return False
+    if bench.HEALTHY_Z is None:
+        return True
+    z = float(data.xpos[data.model.body(bench.TRUNK_BODY).id][2])
+    return bench.HEALTHY_Z[0] <= z <= bench.HEALTHY_Z[1]
+
+
+def rollout(mjm, bench, targets: Targets, kp: np.ndarray, kd: np.ndarray, steps: int,
+            record_from: int | None = None) -> dict:
+    """Run ``targets`` for up to ``steps`` control steps from the model's pose: the benchmark
+    return (an unhealthy state ends the episode), the steps taken, and from ``record_from`` on
+    each step's start state and mean command."""
+    data = mujoco.MjData(mjm)
+    mujoco.mj_forward(mjm, data)
+    gear = mjm.actuator_gear[:, 0]
+    qadr = [int(mjm.jnt_qposadr[mjm.joint(n).id]) for n in bench.JOINT_NAMES]
+    dadr = [int(mjm.jnt_dofadr[mjm.joint(n).id]) for n in bench.JOINT_NAMES]
+    dt = bench.TIMESTEP * bench.FRAME_SKIP
+    total, record, taken = 0.0, {"qpos": [], "qvel": [], "actions": []}, 0
+    for k in range(steps):
+        x0 = float(data.qpos[0])
+        start = (data.qpos.copy(), data.qvel.copy())
+        commands = []
+        for _ in range(bench.FRAME_SKIP):
+            torque = kp * (targets(data.time) - data.qpos[qadr]) - kd * data.qvel[dadr]
+            data.ctrl[:] = np.clip(torque / gear, -1.0, 1.0)
+            commands.append(data.ctrl.copy())
+            mujoco.mj_step(mjm, data)
+        action = np.mean(commands, axis=0)
+        taken = k + 1
+        alive = healthy(bench, data)
+        if not np.isfinite(data.qpos).all():
+            return {"return": -math.inf, "steps": taken}
+        total += bench.FORWARD_REWARD_WEIGHT * (float(data.qpos[0]) - x0) / dt \
+            - bench.CTRL_COST_WEIGHT * float(np.square(action).sum()) + bench.HEALTHY_REWARD * alive
+        if record_from is not None and k >= record_from:
+            record["qpos"].append(start[0])
+            record["qvel"].append(start[1])
+            record["actions"].append(action)
+        if not alive:
+            break
+    return {"return": total, "steps": taken, **{k: np.array(v) for k, v in record.items()}}
+
+
+def base_state(mjm, bench, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(trunk height [T], trunk roll / pitch / yaw [T, 3], base velocity in the world [T, 3]) of the
+    demo's states: a free base's from its joint, the planar cheetah's from rootx / rootz / rooty."""
+    if int(mjm.jnt_type[0]) == int(mujoco.mjtJoint.mjJNT_FREE):
+        import torch
+
+        rpy = quat_to_rpy(torch.as_tensor(qpos[:, 3:7], dtype=torch.float64)).numpy()
+        return qpos[:, 2], rpy, qvel[:, :3]
+    zeros = np.zeros(len(qpos))
+    height = float(mjm.body(bench.TRUNK_BODY).pos[2]) + qpos[:, 1]  # rootz slides the torso from its model height
+    return height, np.stack((zeros, qpos[:, 2], zeros), -1), np.stack((qvel[:, 0], zeros, qvel[:, 1]), -1)
+
+
+def make_demo(mjm, bench, targets: Targets, kp, kd, cycle: int, settle_cycles: int, metadata: dict) -> Demonstration:
+    """One cycle of ``cycle`` control steps, recorded after ``settle_cycles`` cycles."""
+    rec = rollout(mjm, bench, targets, kp, kd, (settle_cycles + 1) * cycle, record_from=settle_cycles * cycle)
+    if len(rec.get("qpos", [])) != cycle:
+        raise ValueError(f"the gait ended (unhealthy) after {rec['steps']} steps, before its recorded cycle")
+    qpos, qvel = rec["qpos"], rec["qvel"]
+    qadr = [int(mjm.jnt_qposadr[mjm.joint(n).id]) for n in bench.JOINT_NAMES]
+    dadr = [int(mjm.jnt_dofadr[mjm.joint(n).id]) for n in bench.JOINT_NAMES]
+    height, rpy, lin_vel = base_state(mjm, bench, qpos, qvel)
+    return Demonstration(
+        rate_hz=1.0 / (bench.TIMESTEP * bench.FRAME_SKIP),
+        joint_names=tuple(bench.JOINT_NAMES),
+        qpos=qpos, qvel=qvel,
+        joint_pos=qpos[:, qadr], joint_vel=qvel[:, dadr],
+        trunk_height=height, trunk_rpy=rpy, base_lin_vel=lin_vel,
+        actions=np.clip(rec["actions"], -1.0, 1.0),
+        metadata=metadata | {
+            "kind": "open-loop PD gait, one cycle",
+            "speed_mps": float(np.mean(lin_vel[:, 0])),
+            "sim": {"engine": "classic MuJoCo", "timestep": bench.TIMESTEP, "frame_skip": bench.FRAME_SKIP},
+            "sampling": "sample k: state at the start of control step k, action = mean of its physics-rate commands",
+            "model_sha256": model_checksum(resolve_path(bench.MODEL_XML)),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        },
+    )
