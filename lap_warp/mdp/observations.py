@@ -30,15 +30,16 @@ def joint_pos_rel(task, robot) -> torch.Tensor:
 
 @term
 def coordinates(task, robot, skip: int = 0) -> torch.Tensor:
-    """The robot's generalised coordinates, base first, then joints, without the first
-    ``skip`` (a benchmark leaves out the forward position) [N, nq_robot - skip]."""
-    return task.sim.qpos[:, robot.qpos_ids[skip:]]
+    """The robot's generalised coordinates in the model's order (base first), without the
+    first ``skip`` (a benchmark leaves out the planar position) [N, nq_robot - skip]."""
+    return task.sim.qpos[:, robot.qpos_ids.sort().values[skip:]]
 
 
 @term
-def dof_vel(task, robot) -> torch.Tensor:
-    """Velocities of all the robot's coordinates, base first, then joints [N, nv_robot]."""
-    return task.sim.qvel[:, robot.dof_ids]
+def dof_vel(task, robot, model_order: bool = False) -> torch.Tensor:
+    """Velocities of all the robot's coordinates, base first, then the joints in the
+    actuators' order (or all in the model's, as a benchmark has them) [N, nv_robot]."""
+    return task.sim.qvel[:, robot.dof_ids.sort().values if model_order else robot.dof_ids]
 
 
 @term

@@ -127,8 +127,9 @@ def group_jobs(group: str, out: Path) -> list[Job]:
     elif group == "gym":
         from lap_warp.registry import task_names
 
-        for system in GYM_SYSTEMS:  # those in the project so far
-            if system not in task_names():
+        for system in GYM_SYSTEMS:  # those in the project whose expert's demo and prior are made
+            files = (f"robots/{system}/run_demo.npz", f"robots/{system}/prior_decoder.pt")
+            if system not in task_names() or not all(resolve_path(f).exists() for f in files):
                 continue
             for suffix in ("", "_latent", "_latent_style"):
                 jobs += _defaults(group, system + suffix, system + suffix, SEEDS)
