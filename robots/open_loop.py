@@ -116,3 +116,32 @@ def make_demo(mjm, bench, targets: Targets, kp, kd, cycle: int, settle_cycles: i
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         },
     )
+
+
+def expert_main(argv, description: str, bench, module: str, default_params, episode_return, search, make_demo) -> int:
+    """The command line of a system's expert (``python -m <module> --out DEMO``): search the
+    gait (or take ``default_params`` with ``--no_search``), record its demo with its return."""
+    import argparse
+    import shlex
+    import sys
+    from dataclasses import asdict
+
+    from lap_warp.errors import LapWarpError
+    from lap_warp.learn.demos import save_demo
+
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, help="demo .npz to write")
+    parser.add_argument("--no_search", action="store_true", help="record the default gait, without the search")
+    args = parser.parse_args(argv)
+    if not args.out.endswith(".npz"):
+        raise LapWarpError(f"--out {args.out}: a .npz file")
+    mjm = load_model(bench)
+    params = default_params
+    params, expert_return = (params, episode_return(mjm, params)) if args.no_search else search(mjm, params)
+    print(f"[expert] gait {asdict(params)}: benchmark return {expert_return:.1f} over {bench.EPISODE_LENGTH} steps")
+    command = shlex.join([sys.executable, "-m", module, *(sys.argv[1:] if argv is None else argv)])
+    demo = make_demo(mjm, params, command, expert_return)
+    save_demo(args.out, demo)
+    print(f"[expert] {demo.num_steps} transitions at {demo.rate_hz:g} Hz, {demo.metadata['speed_mps']:.2f} m/s: "
+          f"{args.out}")
+    return 0

@@ -13,16 +13,11 @@ expert's own return is stored with the demo: C7 is measured against it.
 
 from __future__ import annotations
 
-import argparse
 import math
-import shlex
-import sys
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from lap_warp.errors import LapWarpError
-from lap_warp.learn.demos import save_demo
 from robots import halfcheetah as hc
 from robots import open_loop
 
@@ -85,22 +80,7 @@ def make_demo(mjm, p: GaitParams, command: str, expert_return: float):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, help="demo .npz to write")
-    parser.add_argument("--no_search", action="store_true", help="record the default gait, without the search")
-    args = parser.parse_args(argv)
-    if not args.out.endswith(".npz"):
-        raise LapWarpError(f"--out {args.out}: a .npz file")
-    mjm = open_loop.load_model(hc)
-    params = GaitParams()
-    params, expert_return = (params, episode_return(mjm, params)) if args.no_search else search(mjm, params)
-    print(f"[expert] gait {asdict(params)}: benchmark return {expert_return:.1f} over {hc.EPISODE_LENGTH} steps")
-    demo = make_demo(mjm, params, shlex.join([sys.executable, "-m", "robots.halfcheetah.expert", *sys.argv[1:]]),
-                     expert_return)
-    save_demo(args.out, demo)
-    print(f"[expert] {demo.num_steps} transitions at {demo.rate_hz:g} Hz, {demo.metadata['speed_mps']:.2f} m/s: "
-          f"{args.out}")
-    return 0
+    return open_loop.expert_main(argv, __doc__, hc, "robots.halfcheetah.expert", GaitParams(), episode_return, search, make_demo)
 
 
 if __name__ == "__main__":
