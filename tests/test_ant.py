@@ -61,3 +61,31 @@ def test_the_reward_is_the_benchmarks(task):
     healthy = ((z >= 0.2) & (z <= 1.0)).float()
     expected = forward + healthy - 0.5 * action.clamp(-1, 1).square().sum(-1)
     torch.testing.assert_close(task.rewards.last_values["task"], expected)
+
+
+def test_the_committed_demo_is_the_experts_and_reproduces():
+    import numpy as np
+
+    from lap_warp.learn.demos import load_demo, model_checksum
+    from robots import open_loop
+    from robots.ant import expert
+
+    demo = load_demo(resolve_path("robots/ant/run_demo.npz"), joint_names=ant.JOINT_NAMES, nq=15, nv=14)
+    assert demo.num_steps == 11 and demo.rate_hz == 20.0  # the paper's 11 transitions
+    assert demo.metadata["model_sha256"] == model_checksum(resolve_path(ant.MODEL_XML))
+    assert demo.metadata["speed_mps"] > 0.1 and demo.metadata["expert_return"] > 1000  # it walks forward, upright
+    mjm = open_loop.load_model(ant)
+    params = expert.GaitParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in demo.metadata["params"].items()})
+    again = expert.make_demo(mjm, params, "test", expert.episode_return(mjm, params))
+    np.testing.assert_allclose(again.actions, demo.actions, atol=1e-5)
+    assert again.metadata["expert_return"] == pytest.approx(demo.metadata["expert_return"], rel=1e-4)
+
+
+def test_the_latent_task_and_the_style_reward_on_the_demo():
+    task = make_task("ant_latent_style", num_envs=11)
+    assert task.num_actions == 4 + 8  # latent size 4 (half the action size) and the residual
+    phase = torch.arange(11)
+    qpos, qvel = task.demo.start_states(phase, task.sim.qpos[:, :2].clone())
+    task.sim.reset(torch.ones(11, dtype=torch.bool), qpos, qvel)
+    task.phase = phase
+    torch.testing.assert_close(task.style(), torch.ones(11), atol=1e-4, rtol=0)

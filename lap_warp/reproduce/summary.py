@@ -83,7 +83,8 @@ def claims(tables: dict) -> str:
     """The paper's claims, each with the measured numbers and a verdict at each budget."""
     rows = ["| claim | budget | measured | verdict |", "|---|---|---|---|"]
     pca = []
-    for name, path in (("A1 torques", "robots/a1/prior_decoder.json"), ("H1 torques", "robots/h1/prior_decoder.json")):
+    for name, path in (("A1 torques", "robots/a1/prior_decoder.json"), ("H1 torques", "robots/h1/prior_decoder.json"),
+                       ("half-cheetah", "robots/halfcheetah/prior_decoder.json"), ("ant", "robots/ant/prior_decoder.json")):
         p = Path(path)
         if p.exists():
             report_ = json.loads(p.read_text()).get("pca", {})

@@ -1,20 +1,20 @@
 """The ant's expert, as the paper made it: an open-loop feedforward controller.
 
-Diagonal leg pairs (front-left with back, front-right with right-back) move
-in anti-phase: each hip follows ``sign * hip_amp * sin(2 pi f t + leg phase)``
-and each ankle ``centre + ankle_amp * sin(... + ankle_phase)``, the centre
-the middle of its range, through a PD law at 100 Hz (``robots.open_loop``).
-A fixed grid over the amplitudes, the ankles' phase and each hip's sign keeps the gait with the highest benchmark return over a 1000-step
-episode from the model's pose (a fall ends it). One cycle of f = 20/11 Hz is
-11 control steps at 20 Hz, the paper's 11 transitions. The expert's own
-return is stored with the demo: C7 is measured against it.
+Each hip follows ``sign * hip_amp * sin(2 pi f t + leg phase)`` and each
+ankle ``centre + ankle_amp * sin(2 pi f t + leg phase + ankle phase)``, the
+centre the middle of its range, through a PD law at 100 Hz
+(``robots.open_loop``). A seeded random search over the amplitudes, gains
+and every leg's hip sign and phases (in quarter turns) keeps the candidate
+with the highest benchmark return over a 1000-step episode from the model's
+pose (a fall ends it). Deterministic. One cycle of f = 20/11 Hz is 11 control steps at 20 Hz, the
+paper's 11 transitions. The expert's own return is stored with the demo:
+C7 is measured against it.
 
     python -m robots.ant.expert --out robots/ant/run_demo.npz
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import asdict, dataclass, replace
 
@@ -27,16 +27,20 @@ CYCLE_STEPS = 11
 FREQ_HZ = 1.0 / (CYCLE_STEPS * ant.TIMESTEP * ant.FRAME_SKIP)
 SETTLE_CYCLES = 6
 # Per leg, in the joint order's pairs (hip_4/ankle_4, hip_1/ankle_1, hip_2/ankle_2, hip_3/ankle_3):
-ANKLE_CENTRE = (math.radians(50), math.radians(50), -math.radians(50), -math.radians(50))
-LEG_PHASE = (math.pi, 0.0, math.pi, 0.0)  # legs 1 and 3 one diagonal pair, 2 and 4 the other
+ANKLE_CENTRE = (math.radians(50), math.radians(50), -math.radians(50), -math.radians(50))  # mid-range, per leg
+QUARTER = math.pi / 2
+CANDIDATES, SHORTLIST, SCREEN_STEPS, SEED = 400, 10, 1000, 0
 
 
 @dataclass(frozen=True)
 class GaitParams:
+    """Per leg, in the joint order's legs (hip_4/ankle_4, hip_1/ankle_1, hip_2/ankle_2, hip_3/ankle_3)."""
+
     hip_amp: float = 0.4  # rad
     ankle_amp: float = 0.3
-    ankle_phase: float = math.pi / 2  # ahead of the hip (rad)
-    hip_signs: tuple[float, ...] = (1.0, 1.0, -1.0, 1.0)  # each leg's hip direction, in the joint order's legs
+    hip_signs: tuple[float, ...] = (1.0, 1.0, -1.0, 1.0)
+    leg_phases: tuple[float, ...] = (math.pi, 0.0, math.pi, 0.0)  # diagonal pairs in anti-phase
+    ankle_phases: tuple[float, ...] = (QUARTER,) * 4  # each ankle's lead on its hip (rad)
     kp_per_gear: float = 0.5  # kp = this x gear (N m / rad)
     kd_per_kp: float = 0.05  # s
 
@@ -46,8 +50,8 @@ def targets(p: GaitParams):
     def at(t: float) -> np.ndarray:
         w = 2 * math.pi * FREQ_HZ * t
         out = []
-        for centre, phase, sign in zip(ANKLE_CENTRE, LEG_PHASE, p.hip_signs):
-            out += [sign * p.hip_amp * math.sin(w + phase), centre + p.ankle_amp * math.sin(w + phase + p.ankle_phase)]
+        for centre, sign, leg, ankle in zip(ANKLE_CENTRE, p.hip_signs, p.leg_phases, p.ankle_phases):
+            out += [sign * p.hip_amp * math.sin(w + leg), centre + p.ankle_amp * math.sin(w + leg + ankle)]
         return np.array(out)
     return at
 
@@ -62,16 +66,23 @@ def episode_return(mjm, p: GaitParams) -> float:
 
 
 def search(mjm, base: GaitParams) -> tuple[GaitParams, float]:
-    """The best gait of a fixed grid around ``base`` by its benchmark return over an episode."""
-    best, best_return = base, episode_return(mjm, base)
-    grid = itertools.product((0.4, 0.5), (0.2, 0.35), (math.pi / 2, 3 * math.pi / 2),
-                             itertools.product((1.0, -1.0), repeat=4))
-    for hip_amp, ankle_amp, ankle_phase, hip_signs in grid:
-        p = replace(base, hip_amp=hip_amp, ankle_amp=ankle_amp, ankle_phase=ankle_phase, hip_signs=hip_signs)
-        r = episode_return(mjm, p)
-        if r > best_return:
-            best, best_return = p, r
-    return best, best_return
+    """Seeded random candidates scored over ``SCREEN_STEPS`` (their return less the healthy
+    reward: progress, not survival), then the best few by the whole episode's return
+    (with ``SCREEN_STEPS`` an episode, the second look only re-ranks the survivors)."""
+    rng = np.random.default_rng(SEED)
+    quarters = lambda: tuple(float(q) * QUARTER for q in rng.integers(0, 4, 4))  # noqa: E731
+    scored = []
+    for _ in range(CANDIDATES):
+        p = replace(base, hip_amp=float(rng.uniform(0.2, 0.52)), ankle_amp=float(rng.uniform(0.1, 0.45)),
+                    hip_signs=tuple(float(x) for x in rng.choice([-1.0, 1.0], 4)), ankle_phases=quarters(),
+                    leg_phases=quarters(), kp_per_gear=float(rng.choice([0.5, 1.0, 2.0])))
+        r = open_loop.rollout(mjm, ant, targets(p), *gains(mjm, p), SCREEN_STEPS)
+        scored.append((r["return"] - ant.HEALTHY_REWARD * r["steps"], p))
+    scored.sort(key=lambda item: -item[0])
+    finalists = [base] + [p for _, p in scored[:SHORTLIST]]
+    returns = [episode_return(mjm, p) for p in finalists]
+    best = int(np.argmax(returns))
+    return finalists[best], returns[best]
 
 
 def make_demo(mjm, p: GaitParams, command: str, expert_return: float):
