@@ -13,6 +13,7 @@ physics-rate commands. ``bench`` is the system's constants module
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import math
 from typing import Callable
@@ -78,6 +79,17 @@ def rollout(mjm, bench, targets: Targets, kp: np.ndarray, kd: np.ndarray, steps:
     return {"return": total, "steps": taken, **{k: np.array(v) for k, v in record.items()}}
 
 
+def pd_gains(mjm, params) -> tuple[np.ndarray, np.ndarray]:
+    """(kp, kd) per motor of a gait's ``params``: kp = ``kp_per_gear`` x gear, kd = ``kd_per_kp`` x kp."""
+    kp = params.kp_per_gear * mjm.actuator_gear[:, 0]
+    return kp, params.kd_per_kp * kp
+
+
+def episode_return(mjm, bench, targets: Targets, params) -> float:
+    """The benchmark return of one episode of the gait from the model's pose (a fall ends it)."""
+    return rollout(mjm, bench, targets, *pd_gains(mjm, params), bench.EPISODE_LENGTH)["return"]
+
+
 def base_state(mjm, bench, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(trunk height [T], trunk roll / pitch / yaw [T, 3], base velocity in the world [T, 3]) of the
     demo's states: a free base's from its joint, the planar cheetah's from rootx / rootz / rooty."""
@@ -91,8 +103,11 @@ def base_state(mjm, bench, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarr
     return height, np.stack((zeros, qpos[:, 2], zeros), -1), np.stack((qvel[:, 0], zeros, qvel[:, 1]), -1)
 
 
-def make_demo(mjm, bench, targets: Targets, kp, kd, cycle: int, settle_cycles: int, metadata: dict) -> Demonstration:
-    """One cycle of ``cycle`` control steps, recorded after ``settle_cycles`` cycles."""
+def make_demo(mjm, bench, targets: Targets, params, cycle: int, settle_cycles: int, expert_return: float,
+              metadata: dict) -> Demonstration:
+    """One cycle of ``cycle`` control steps of the gait ``params``, recorded after ``settle_cycles``
+    cycles, with the expert's own episode return (C7's line)."""
+    kp, kd = pd_gains(mjm, params)
     rec = rollout(mjm, bench, targets, kp, kd, (settle_cycles + 1) * cycle, record_from=settle_cycles * cycle)
     if len(rec.get("qpos", [])) != cycle:
         raise ValueError(f"the gait ended (unhealthy) after {rec['steps']} steps, before its recorded cycle")
@@ -108,6 +123,10 @@ def make_demo(mjm, bench, targets: Targets, kp, kd, cycle: int, settle_cycles: i
         trunk_height=height, trunk_rpy=rpy, base_lin_vel=lin_vel,
         actions=np.clip(rec["actions"], -1.0, 1.0),
         metadata=metadata | {
+            "robot": bench.MODEL_XML.split("/")[1],
+            "params": dataclasses.asdict(params),
+            "expert_return": expert_return,
+            "expert_return_episode": "benchmark reward summed over a 1000-step episode from the model's pose",
             "kind": "open-loop PD gait, one cycle",
             "speed_mps": float(np.mean(lin_vel[:, 0])),
             "sim": {"engine": "classic MuJoCo", "timestep": bench.TIMESTEP, "frame_skip": bench.FRAME_SKIP},

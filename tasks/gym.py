@@ -39,6 +39,10 @@ class GymLocomotion(LeggedTask):
 
     bench = None
 
+    def __init__(self, cfg: TaskCfg, device: str = "cpu"):
+        super().__init__(cfg, device)
+        self._x_before = self.robot.base.pos_w[:, 0].clone()  # set again before every step
+
     def step(self, raw_action: torch.Tensor):
         self._x_before = self.robot.base.pos_w[:, 0].clone()
         return super().step(raw_action)
@@ -67,10 +71,6 @@ class GymLocomotion(LeggedTask):
         b = self.bench
         return (b.FORWARD_REWARD_WEIGHT * self.forward_velocity() + b.HEALTHY_REWARD * self.healthy()
                 - b.CTRL_COST_WEIGHT * self.ctrl_cost())
-
-    def _reset(self, mask: torch.Tensor, keep_place: bool = True) -> None:
-        super()._reset(mask, keep_place)
-        self._x_before = self.robot.base.pos_w[:, 0].clone()
 
 
 class HalfCheetah(GymLocomotion):

@@ -16,7 +16,7 @@ C7 is measured against it.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -56,13 +56,8 @@ def targets(p: GaitParams):
     return at
 
 
-def gains(mjm, p: GaitParams) -> tuple[np.ndarray, np.ndarray]:
-    kp = p.kp_per_gear * mjm.actuator_gear[:, 0]
-    return kp, p.kd_per_kp * kp
-
-
 def episode_return(mjm, p: GaitParams) -> float:
-    return open_loop.rollout(mjm, ant, targets(p), *gains(mjm, p), ant.EPISODE_LENGTH)["return"]
+    return open_loop.episode_return(mjm, ant, targets(p), p)
 
 
 def search(mjm, base: GaitParams) -> tuple[GaitParams, float]:
@@ -76,7 +71,7 @@ def search(mjm, base: GaitParams) -> tuple[GaitParams, float]:
         p = replace(base, hip_amp=float(rng.uniform(0.2, 0.52)), ankle_amp=float(rng.uniform(0.1, 0.45)),
                     hip_signs=tuple(float(x) for x in rng.choice([-1.0, 1.0], 4)), ankle_phases=quarters(),
                     leg_phases=quarters(), kp_per_gear=float(rng.choice([0.5, 1.0, 2.0])))
-        r = open_loop.rollout(mjm, ant, targets(p), *gains(mjm, p), SCREEN_STEPS)
+        r = open_loop.rollout(mjm, ant, targets(p), *open_loop.pd_gains(mjm, p), SCREEN_STEPS)
         scored.append((r["return"] - ant.HEALTHY_REWARD * r["steps"], p))
     scored.sort(key=lambda item: -item[0])
     finalists = [base] + [p for _, p in scored[:SHORTLIST]]
@@ -86,10 +81,8 @@ def search(mjm, base: GaitParams) -> tuple[GaitParams, float]:
 
 
 def make_demo(mjm, p: GaitParams, command: str, expert_return: float):
-    return open_loop.make_demo(mjm, ant, targets(p), *gains(mjm, p), CYCLE_STEPS, SETTLE_CYCLES, {
-        "robot": "ant", "command": command, "params": asdict(p), "freq_hz": FREQ_HZ,
-        "expert_return": expert_return,
-        "expert_return_episode": "benchmark reward summed over a 1000-step episode from the model's pose"})
+    return open_loop.make_demo(mjm, ant, targets(p), p, CYCLE_STEPS, SETTLE_CYCLES, expert_return,
+                               {"command": command, "freq_hz": FREQ_HZ})
 
 
 def main(argv=None) -> int:

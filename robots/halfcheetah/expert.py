@@ -14,7 +14,7 @@ expert's own return is stored with the demo: C7 is measured against it.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -47,13 +47,8 @@ def targets(p: GaitParams):
     return at
 
 
-def gains(mjm, p: GaitParams) -> tuple[np.ndarray, np.ndarray]:
-    kp = p.kp_per_gear * mjm.actuator_gear[:, 0]
-    return kp, p.kd_per_kp * kp
-
-
 def episode_return(mjm, p: GaitParams) -> float:
-    return open_loop.rollout(mjm, hc, targets(p), *gains(mjm, p), hc.EPISODE_LENGTH)["return"]
+    return open_loop.episode_return(mjm, hc, targets(p), p)
 
 
 def search(mjm, base: GaitParams) -> tuple[GaitParams, float]:
@@ -73,10 +68,8 @@ def search(mjm, base: GaitParams) -> tuple[GaitParams, float]:
 
 def make_demo(mjm, p: GaitParams, command: str, expert_return: float):
     cycle = round(1.0 / (FREQ_HZ * hc.TIMESTEP * hc.FRAME_SKIP))
-    return open_loop.make_demo(mjm, hc, targets(p), *gains(mjm, p), cycle, SETTLE_CYCLES, {
-        "robot": "halfcheetah", "command": command, "params": asdict(p), "freq_hz": FREQ_HZ,
-        "expert_return": expert_return,
-        "expert_return_episode": "benchmark reward summed over 1000 control steps from the model's pose"})
+    return open_loop.make_demo(mjm, hc, targets(p), p, cycle, SETTLE_CYCLES, expert_return,
+                               {"command": command, "freq_hz": FREQ_HZ})
 
 
 def main(argv=None) -> int:
