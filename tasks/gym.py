@@ -1,26 +1,31 @@
-"""The paper's Gymnasium systems as lap-warp tasks: HalfCheetah and Ant.
+"""The paper's Gymnasium systems as lap-warp tasks: HalfCheetah, Ant and Humanoid.
 
-  halfcheetah, ant                     PPO in torque control on the benchmark's reward
-  halfcheetah_latent, ant_latent       through the latent prior (w = 0.1; latent size 3 / 4,
-                                       half the action size)
+  halfcheetah, ant, humanoid           PPO in torque control on the benchmark's reward
+  ..._latent                           through the latent prior (latent size 3 / 4 / 8, half
+                                       the action size; w = 0.1 / 0.1 / 0.5)
   ..._latent_style                     and the style reward (scale 1)
+  humanoid_expert                      the humanoid's expert: the benchmark's reward and a
+                                       two-foot contact schedule on a 22-step clock; its
+                                       rollouts become the demo (python -m robots.humanoid.expert)
 
 The benchmark's own reward, ``forward velocity + healthy reward - ctrl cost``
 with its weights (``robots/<system>``; the ``task`` term, so the
-evaluations' task return is the benchmark's episode return), 1000-step
-episodes at 20 Hz (0.01 s x 5), its termination (the ant's torso outside
-0.2 to 1.0 m; the cheetah has none); its observation, the coordinates
-without the planar position and every velocity. Start states: the model's
-pose, every coordinate and velocity +- 0.1 uniform (the benchmark draws the
-velocities from N(0, 0.1^2)). The latent variants need the open-loop
-expert's demo and prior under robots/<system>/ (README). Policy 64 x 64, as
-in the paper's table.
+evaluations' task return is the benchmark's episode return; the humanoid's
+velocity is its centre of mass's), 1000-step episodes at the benchmark's
+rate, its termination (the torso's height range; the cheetah has none); its
+observation's coordinates without the planar position and every velocity
+(the humanoid's benchmark adds the bodies' inertias, velocities and forces;
+left out). Start states: the model's pose, every coordinate and velocity
++- the benchmark's noise, uniform. The latent variants need the expert's demo
+and prior under robots/<system>/ (README). Networks as in the paper's table:
+64 x 64, the humanoid 512 x 512.
 """
 
 from __future__ import annotations
 
 import torch
 
+from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.registry import register_task
 from lap_warp.sim import SimCfg
@@ -29,8 +34,13 @@ from lap_warp.task_cfg import (ActionsCfg, EnvCfg, InitStateCfg, ObservationsCfg
                                StyleCfg, TaskCfg, TermCfg)
 from robots import ant as ant_
 from robots import halfcheetah as hc
+from robots import humanoid as humanoid_
 
-FULL_ACTION_WEIGHT = 0.1
+# The humanoid expert's gait: a 22-step cycle (0.33 s), each foot on the ground for half
+# of it, the right half a cycle after the left; a foot touches where it bears 5 % of the weight.
+HUMANOID_GAIT_CYCLE = 22
+HUMANOID_STANCE_SHARE = 0.5
+CONTACT_FORCE = 0.05
 
 
 class GymLocomotion(LeggedTask):
@@ -38,19 +48,30 @@ class GymLocomotion(LeggedTask):
     (its constants: ``bench``, the system's module under ``robots``)."""
 
     bench = None
+    com_velocity = False  # the benchmark's velocity: the torso's, or the centre of mass's
 
     def __init__(self, cfg: TaskCfg, device: str = "cpu"):
         super().__init__(cfg, device)
-        self._x_before = self.robot.base.pos_w[:, 0].clone()  # set again before every step
+        if self.com_velocity:
+            # The centre of mass is read from body kinematics: refreshed after every step and reset.
+            self._needs_refresh = True
+            self.sim.refresh_bodies()
+        self._x_before = self.forward_position().clone()  # set again before every step
 
     def step(self, raw_action: torch.Tensor):
-        self._x_before = self.robot.base.pos_w[:, 0].clone()
+        self._x_before = self.forward_position().clone()
         return super().step(raw_action)
+
+    def forward_position(self) -> torch.Tensor:
+        """[N] x of the torso, or of the whole body's centre of mass."""
+        if self.com_velocity:
+            return self.sim.subtree_com[:, self.robot.base.body_id, 0]
+        return self.robot.base.pos_w[:, 0]
 
     @reward_term
     def forward_velocity(self) -> torch.Tensor:
-        """The torso's forward displacement over the step, per second (m/s)."""
-        return (self.robot.base.pos_w[:, 0] - self._x_before) / self.control_dt
+        """The forward displacement over the step, per second (m/s)."""
+        return (self.forward_position() - self._x_before) / self.control_dt
 
     @reward_term
     def ctrl_cost(self) -> torch.Tensor:
@@ -81,6 +102,22 @@ class Ant(GymLocomotion):
     bench = ant_
 
 
+class Humanoid(GymLocomotion):
+    bench = humanoid_
+    com_velocity = True
+
+
+class HumanoidExpert(Humanoid):
+    """The humanoid's expert: the benchmark's reward plus a two-foot contact schedule
+    on a clock of its own, so that one gait cycle can be cut from its rollouts."""
+
+    @reward_term
+    def gait_contact(self) -> torch.Tensor:
+        """Share of the feet (left, right) whose contact is the schedule's (1: both)."""
+        expected = mdp_rewards.stance_schedule(self, HUMANOID_STANCE_SHARE, (0.0, 0.5))
+        return (mdp_rewards.foot_contact(self.robot, CONTACT_FORCE) == expected).float().mean(-1)
+
+
 def gym_cfg(bench, latent: bool = False, style: bool = False) -> TaskCfg:
     """A Gymnasium system's task; ``latent`` acts through its prior, ``style`` adds the imitation reward."""
     system = bench.MODEL_XML.split("/")[1]
@@ -98,20 +135,32 @@ def gym_cfg(bench, latent: bool = False, style: bool = False) -> TaskCfg:
         init_state=InitStateCfg(joint_pos_noise=noise, joint_vel_noise=noise, height_noise=noise, rpy_noise=noise,
                                 yaw_range=noise if free else 0.0, lin_vel_noise=noise, ang_vel_noise=noise),
         actions=ActionsCfg(type="latent", prior=f"robots/{system}/prior_decoder.pt",
-                           full_action_weight=FULL_ACTION_WEIGHT) if latent else ActionsCfg(),
+                           full_action_weight=bench.FULL_ACTION_WEIGHT) if latent else ActionsCfg(),
         observations=ObservationsCfg(policy={
             "coordinates": ObsTermCfg("coordinates", params={"skip": 2 if free else 1}),
             "dof_vel": ObsTermCfg("dof_vel", params={"model_order": True})} | ({"phase": ObsTermCfg("phase")} if style else {})),
         rewards={"task": 0.67, "style": 0.33} if style else {"task": 1.0},
         style=StyleCfg(demo=f"robots/{system}/run_demo.npz" if style else None, scale=1.0),
         terminations=terminations,
-        runner=RunnerCfg(hidden_dims=(64, 64)),
+        runner=RunnerCfg(hidden_dims=bench.HIDDEN_DIMS),
     )
 
 
-for _name, _class, _bench in (("halfcheetah", HalfCheetah, hc), ("ant", Ant, ant_)):
-    _title = {"halfcheetah": "Gymnasium HalfCheetah", "ant": "Gymnasium Ant"}[_name]
+def humanoid_expert_cfg() -> TaskCfg:
+    """The humanoid task with the phase observation and the contact schedule's reward."""
+    cfg = gym_cfg(humanoid_)
+    cfg.env.phase_cycle = HUMANOID_GAIT_CYCLE
+    cfg.observations.policy["phase"] = ObsTermCfg("phase")
+    cfg.rewards = {"task": 1.0, "gait_contact": 1.0}
+    return cfg
+
+
+_SYSTEMS = (("halfcheetah", HalfCheetah, hc, "Gymnasium HalfCheetah"), ("ant", Ant, ant_, "Gymnasium Ant"),
+            ("humanoid", Humanoid, humanoid_, "Gymnasium Humanoid"))
+for _name, _class, _bench, _title in _SYSTEMS:
     register_task(_name, _class, lambda b=_bench: gym_cfg(b), f"{_title}, torque control (PPO)")
     register_task(f"{_name}_latent", _class, lambda b=_bench: gym_cfg(b, latent=True), f"{_title}, latent prior")
     register_task(f"{_name}_latent_style", _class, lambda b=_bench: gym_cfg(b, latent=True, style=True),
                   f"{_title}, latent prior + style reward")
+register_task("humanoid_expert", HumanoidExpert, humanoid_expert_cfg,
+              "Gymnasium Humanoid expert: benchmark reward + a 22-step two-foot contact schedule")

@@ -19,6 +19,7 @@ import torch
 
 import robots.h1 as h1
 from lap_warp.math_utils import quat_to_rpy
+from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.registry import register_task
@@ -83,12 +84,10 @@ class H1Expert(H1Walk):
     # ------------------------------------------------------------- the gait
     def stance_expected(self) -> torch.Tensor:
         """[N, 2] whether each foot (left, right) should be on the ground now."""
-        phase = self.phase.float() / self.cycle_length
-        legs = torch.stack((phase, (phase + 0.5) % 1.0), -1)
-        return legs < STANCE_SHARE
+        return mdp_rewards.stance_schedule(self, STANCE_SHARE, (0.0, 0.5))
 
     def foot_contact(self) -> torch.Tensor:
-        return self.robot.foot_forces > CONTACT_FORCE * self.robot.weight
+        return mdp_rewards.foot_contact(self.robot, CONTACT_FORCE)
 
     def sole_height(self) -> torch.Tensor:
         return self.sim.xpos_w[:, self.ankle_body_ids, 2] - SOLE_BELOW_ANKLE

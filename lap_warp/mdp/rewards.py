@@ -38,6 +38,19 @@ def joint_vel_l2(task, robot) -> torch.Tensor:
     return robot.joint_vel.square().sum(-1)
 
 
+def stance_schedule(task, stance_share: float, offsets: tuple[float, ...]) -> torch.Tensor:
+    """[N, feet] whether each foot should be on the ground at the task's phase: foot i is
+    in stance for the first ``stance_share`` of its cycle, shifted by ``offsets[i]`` cycles."""
+    phase = task.phase.float() / task.cycle_length
+    legs = torch.stack([(phase + offset) % 1.0 for offset in offsets], -1)
+    return legs < stance_share
+
+
+def foot_contact(robot, force_share: float) -> torch.Tensor:
+    """[N, feet] whether each foot bears more than ``force_share`` of the robot's weight."""
+    return robot.foot_forces > force_share * robot.weight
+
+
 @term
 def style(task, robot, scale: float = 1.0) -> torch.Tensor:
     """DeepMimic-style pose imitation: exp(-scale * || q - q_ref[phase] ||) over

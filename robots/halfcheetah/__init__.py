@@ -18,3 +18,5 @@ EPISODE_LENGTH = 1000
 FORWARD_REWARD_WEIGHT, CTRL_COST_WEIGHT = 1.0, 0.1
 RESET_NOISE = 0.1
 HEALTHY_REWARD, HEALTHY_Z = 0.0, None  # the cheetah has neither: it cannot fall
+FULL_ACTION_WEIGHT = 0.1  # the paper's w
+HIDDEN_DIMS = (64, 64)  # the paper's policy

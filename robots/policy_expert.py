@@ -1,0 +1,161 @@
+"""Demonstrations from experts trained here (the H1 walker, the Gymnasium humanoid).
+
+Where no expert can be downloaded and an open-loop gait does not keep the
+robot up, the expert is a policy of this project's own trainer on a task
+with a gait clock of its own (``env.phase_cycle``). ``main`` plays the
+policy's mean action in ``--worlds`` worlds for ``--steps`` control steps from
+their resets. The expert must move: no world may fall, and its mean forward
+speed over the steps after ``--settle`` must be within ``--speed_tolerance``
+of the task's commanded speed (or, for a task with none, at least the
+expert's ``min_speed``). Then, in the world whose speed is closest to the
+target (the fastest, with none), the first whole gait cycle after
+``--settle`` steps that starts at phase 0 of the expert's clock becomes the
+demo: per control step, the state the step started from and the torques
+applied during it, averaged over the sub-steps and normalised by the motor
+limits (torque / gear, in [-1, 1], as the torque tasks' actions). The
+expert's task return of that first 1000-step episode, over the worlds, is
+recorded with it. Nothing is written unless every check passes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import math
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import tasks  # noqa: F401  (registers the built-in tasks)
+from lap_warp.errors import LapWarpError
+from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
+from lap_warp.learn.evaluation import scores_of_record
+from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
+from lap_warp.math_utils import quat_to_rpy
+from lap_warp.output.rollout import run_rollout, summarize
+from lap_warp.paths import resolve_path
+from lap_warp.registry import get_task
+from lap_warp.sim.core import motor_torque_limits
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpertSpec:
+    task: str  # the expert's registered task
+    robot: str  # the demo's robot name
+    module: str  # the command that records it, for the demo's metadata
+    kind: str  # what the demo is, in words
+    min_speed: float | None = None  # m/s, for a task with no commanded speed
+
+
+def parse_args(argv, description: str, spec: ExpertSpec):
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", required=True, help=f"{spec.task} checkpoint file, run folder or 'latest'")
+    parser.add_argument("--log_root", default="logs")
+    parser.add_argument("--out", required=True, help="demonstration .npz to write")
+    parser.add_argument("--device", default="cuda:0")
+    parser.add_argument("--worlds", type=int, default=64)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--settle", type=int, default=500, help="control steps before the recorded cycle")
+    parser.add_argument("--speed_tolerance", type=float, default=0.1, help="m/s around the target speed")
+    return parser.parse_args(argv)
+
+
+def phase_index(obs_phase: np.ndarray, cycle: int) -> np.ndarray:
+    """The clock's step index from the (sin, cos) phase observation."""
+    angle = np.arctan2(obs_phase[..., 0], obs_phase[..., 1]) % (2 * math.pi)
+    return np.rint(angle / (2 * math.pi) * cycle).astype(int) % cycle
+
+
+def walk_check(record: dict, settle: int, target: float | None, tolerance: float,
+               min_speed: float | None = None) -> tuple[np.ndarray, dict]:
+    """Per-world speed over the steps after ``settle``, and what must hold for a demo:
+    no fall, and the mean speed at ``target`` +- ``tolerance`` (with no target, at least ``min_speed``)."""
+    ended = summarize(record)
+    speed = record["forward_speed"][settle:].mean(0)
+    stats = {"worlds": int(speed.size), **{k: ended[k] for k in ("falls", "diverged", "capacity_resets")},
+             "speed_mean_mps": float(speed.mean()), "speed_min_mps": float(speed.min()),
+             "speed_max_mps": float(speed.max())}
+    if stats["falls"] or stats["diverged"] or stats["capacity_resets"]:
+        raise LapWarpError(f"the expert does not walk: {stats['falls']} falls, {stats['diverged']} diverged and "
+                           f"{stats['capacity_resets']} capacity-reset worlds in {record['done'].shape[0]} steps; "
+                           "train it longer")
+    if target is not None and abs(stats["speed_mean_mps"] - target) > tolerance:
+        raise LapWarpError(f"the expert walks at {stats['speed_mean_mps']:.3f} m/s, not {target} ± {tolerance}")
+    if target is None and min_speed is not None and stats["speed_mean_mps"] < min_speed:
+        raise LapWarpError(f"the expert moves at {stats['speed_mean_mps']:.3f} m/s, under {min_speed} m/s; "
+                           "train it longer")
+    return speed, stats
+
+
+def cut_cycle(record: dict, world: int, start: int, cycle: int, phase_slice: slice) -> slice:
+    """The first ``cycle`` steps from ``start`` on that begin at phase 0 in ``world``."""
+    phase = phase_index(record["obs"][:, world, phase_slice], cycle)
+    for t in range(start, record["done"].shape[0] - cycle + 1):
+        if phase[t] == 0 and not record["done"][t : t + cycle, world].any():
+            return slice(t, t + cycle)
+    raise LapWarpError(f"no whole gait cycle after step {start}: record more --steps")
+
+
+def main(argv, description: str, spec: ExpertSpec) -> None:
+    args = parse_args(argv, description, spec)
+    for name in ("worlds", "steps"):
+        if getattr(args, name) < 1:
+            raise LapWarpError(f"--{name} must be >= 1")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise LapWarpError(f"--out must be a .npz file, got {out}")
+    entry = get_task(spec.task)
+    cfg = entry.make_cfg()
+    cfg.env.num_envs, cfg.eval.num_envs = args.worlds, 0
+    checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), spec.task)
+    check_checkpoint_task(checkpoint, spec.task)
+    apply_run_networks(cfg, checkpoint, [])
+    cycle = cfg.env.phase_cycle
+    if args.settle + cycle > args.steps:
+        raise LapWarpError(f"--steps {args.steps} leave no whole cycle of {cycle} steps after --settle {args.settle}")
+    task, runner = load_runner(entry.task_class, cfg, args.device, checkpoint, spec.task)
+    policy = runner.get_inference_policy(args.device)
+    record = run_rollout(task, policy, args.steps).arrays({"task": spec.task, "checkpoint": str(checkpoint)})
+
+    target = cfg.commands.speed if spec.min_speed is None else None
+    speed, stats = walk_check(record, args.settle, target, args.speed_tolerance, spec.min_speed)
+    world = int(np.argmin(np.abs(speed - target))) if target is not None else int(np.argmax(speed))
+    steps = cut_cycle(record, world, args.settle, cycle, task.obs_policy.slices()["phase"])
+    episodes = scores_of_record(record)
+
+    robot = task.robot
+    limits = np.asarray(motor_torque_limits(task.sim.mjm, robot.actuator_ids.tolist()))
+    qpos, qvel = record["qpos"][steps, world], record["qvel"][steps, world]
+    q_ids, d_ids = robot.joint_qpos_ids.cpu().numpy(), robot.joint_dof_ids.cpu().numpy()
+    torque = record["torque"][steps, world][:, robot.actuator_ids.cpu().numpy()]
+    rpy = quat_to_rpy(torch.as_tensor(qpos[:, 3:7])).numpy()
+    demo = Demonstration(
+        rate_hz=1.0 / task.control_dt,
+        joint_names=tuple(robot.cfg.joint_names),
+        qpos=qpos, qvel=qvel,
+        joint_pos=qpos[:, q_ids], joint_vel=qvel[:, d_ids],
+        trunk_height=qpos[:, 2], trunk_rpy=rpy, base_lin_vel=qvel[:, :3],
+        actions=np.clip(torque / limits, -1.0, 1.0),
+        metadata={
+            "robot": spec.robot,
+            "kind": spec.kind,
+            "speed_mps": float(record["forward_speed"][steps, world].mean()),
+            "command": " ".join(shlex.quote(a) for a in [sys.executable, "-m", spec.module, *(argv or sys.argv[1:])]),
+            "checkpoint": str(checkpoint),
+            "world": world, "first_step": steps.start, "gait_cycle_steps": cycle,
+            "rollout": stats,
+            "expert_return": episodes.get("task_return"),
+            "expert_return_episode": f"task return of the first {args.steps}-step episode, mean over the worlds",
+            "model_sha256": model_checksum(resolve_path(robot.cfg.model)),
+            "date": datetime.datetime.now().isoformat(timespec="seconds"),
+        },
+    )
+    save_demo(out, demo)
+    print(f"[{spec.robot} expert] {stats['worlds']} worlds x {args.steps} steps, no fall; speed "
+          f"{stats['speed_mean_mps']:.3f} m/s (worlds {stats['speed_min_mps']:.3f} to {stats['speed_max_mps']:.3f}); "
+          f"task return {episodes.get('task_return') or 0.0:.1f}; demo of world {world}, steps {steps.start} to "
+          f"{steps.stop - 1}, {demo.metadata['speed_mps']:.3f} m/s: {out}")

@@ -1,0 +1,132 @@
+"""The Gymnasium humanoid: its model, the benchmark's reward (centre-of-mass velocity),
+observation and healthy termination, and its expert's task and contact schedule."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from conftest import make_task
+from lap_warp.math_utils import rpy_to_quat
+from lap_warp.paths import resolve_path
+from robots import humanoid
+
+WORLDS = 4
+
+
+@pytest.fixture(scope="module")
+def task():
+    return make_task("humanoid", num_envs=WORLDS)
+
+
+def test_the_model_has_the_benchmarks_motors_and_mass():
+    mjm = mujoco.MjModel.from_xml_path(str(resolve_path(humanoid.MODEL_XML)))
+    assert mjm.nu == 17 and mjm.nq == 24 and mjm.nv == 23
+    assert tuple(mjm.joint(int(j)).name for j in mjm.actuator_trnid[:, 0]) == humanoid.JOINT_NAMES
+    # The benchmark's gears (100, 300, 200, 25) times its ctrl range 0.4: the same torques from [-1, 1].
+    gears = dict(zip(humanoid.JOINT_NAMES, mjm.actuator_gear[:, 0].tolist()))
+    assert (gears["abdomen_y"], gears["right_hip_y"], gears["left_knee"], gears["left_elbow"]) == (40, 120, 80, 10)
+    assert mjm.body("torso").mass[0] == pytest.approx(8.907, abs=1e-3)  # capsules and spheres at density 1000
+    assert mjm.body_subtreemass[1] == pytest.approx(42.12, abs=0.01)
+    assert math.degrees(mjm.joint("right_knee").range[0]) == pytest.approx(-160.0)
+    assert mjm.opt.timestep == humanoid.TIMESTEP == 0.003
+
+
+def test_the_observation_leaves_out_the_planar_position(task):
+    obs = task.reset_all()["policy"]
+    assert obs.shape == (WORLDS, 22 + 23)
+    torch.testing.assert_close(obs, torch.cat((task.sim.qpos[:, 2:], task.sim.qvel), -1))
+
+
+def test_healthy_termination_fires_outside_the_benchmarks_height_range(task):
+    task.reset_all()
+    q = task.sim.qpos.clone()
+    q[:, 2] = torch.tensor([0.99, 1.01, 1.99, 2.01])
+    q[:, 3:7] = rpy_to_quat(torch.zeros(WORLDS, 3))
+    task.sim.qpos.copy_(q)
+    task.sim.qvel.zero_()
+    task.sim.forward()
+    assert task.healthy().tolist() == [0.0, 1.0, 1.0, 0.0]
+    assert task.check_terminations().tolist() == [True, False, False, True]
+
+
+def mass_centre_x(mjm, qpos: np.ndarray) -> np.ndarray:
+    data = mujoco.MjData(mjm)
+    out = []
+    for q in qpos:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(mjm, data)
+        out.append(float((mjm.body_mass @ data.xipos)[0] / mjm.body_mass.sum()))
+    return np.asarray(out)
+
+
+def test_the_reward_is_the_benchmarks_with_the_centre_of_mass_velocity(task):
+    task.reset_all()
+    mjm = task.sim.mjm
+    action = torch.linspace(-1.2, 1.2, WORLDS * 17).reshape(WORLDS, 17)
+    # Moving forward and pitching: the centre of mass, below the torso, moves unlike it.
+    qvel = task.sim.qvel.clone()
+    qvel[:, 0], qvel[:, 4] = torch.tensor([0.5, 1.0, 1.5, 2.0]), 2.0
+    task.sim.qvel.copy_(qvel)
+    before, torso_before = mass_centre_x(mjm, task.sim.qpos.numpy()), task.sim.qpos[:, 0].clone()
+    task.step(action)
+    after = mass_centre_x(mjm, task.sim.qpos.numpy())
+    forward = torch.as_tensor((after - before) / 0.015, dtype=torch.float32)
+    torso = (task.sim.qpos[:, 0] - torso_before) / 0.015
+    assert not task.terminated.any() and forward.abs().max() > 0.05
+    assert (forward - torso).abs().max() > 0.05  # the centre of mass's velocity, not the torso's
+    z = task.sim.qpos[:, 2]
+    healthy = ((z >= 1.0) & (z <= 2.0)).float()
+    # The benchmark's 0.1 * sum(ctrl^2) with its ctrl = 0.4 x ours.
+    expected = 1.25 * forward + 5.0 * healthy - 0.1 * (0.4 * action.clamp(-1, 1)).square().sum(-1)
+    torch.testing.assert_close(task.rewards.last_values["task"], expected, atol=2e-4, rtol=1e-4)
+    torch.testing.assert_close(task.forward_velocity(), forward, atol=2e-4, rtol=1e-4)
+
+
+def test_the_latent_variants_take_the_papers_settings():
+    from lap_warp.registry import get_task
+
+    cfg = get_task("humanoid_latent").make_cfg()
+    assert cfg.actions.full_action_weight == 0.5 and cfg.runner.hidden_dims == (512, 512)
+    assert get_task("ant_latent").make_cfg().actions.full_action_weight == 0.1
+
+
+def test_the_experts_contact_schedule(monkeypatch):
+    task = make_task("humanoid_expert", num_envs=3)
+    phase = task.obs_policy.slices()["phase"]
+    assert task.cycle_length == 22 and phase.stop - phase.start == 2
+    task.reset_all()
+    task.phase = torch.tensor([0, 5, 11])  # left stance, left stance, right stance
+    weight = task.robot.weight
+    forces = torch.tensor([[weight, 0.0], [weight, weight], [0.0, 0.01 * weight]])
+    monkeypatch.setattr(type(task.robot), "foot_forces", property(lambda robot: forces))
+    assert task.gait_contact().tolist() == [1.0, 0.5, 0.5]  # the last: too light a touch to count
+
+
+def test_the_recorder_checks_the_experts_speed(monkeypatch):
+    from robots import policy_expert
+
+    monkeypatch.setattr(policy_expert, "summarize", lambda record: {"falls": 0, "diverged": 0, "capacity_resets": 0})
+    record = {"forward_speed": np.concatenate((np.zeros((10, 2)), np.full((10, 2), [0.8, 1.4])))}
+    speed, stats = policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.0)  # the humanoid: 1.1 m/s on average
+    assert speed.tolist() == pytest.approx([0.8, 1.4]) and stats["speed_mean_mps"] == pytest.approx(1.1)
+    with pytest.raises(Exception, match="under 1.2 m/s"):
+        policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.2)
+    with pytest.raises(Exception, match="walks at 1.100 m/s, not 1.25"):  # the H1: a target speed
+        policy_expert.walk_check(record, 10, 1.25, 0.1)
+
+
+def test_the_recorder_refuses_an_expert_that_falls(tmp_path):
+    from lap_warp.learn import training
+    from robots.humanoid import expert
+
+    run = training.main(["--task", "humanoid_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
+                         "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
+                         "--log_root", str(tmp_path)])
+    out = tmp_path / "demo.npz"
+    with pytest.raises(Exception, match="the expert does not walk"):  # it falls within a second
+        expert.main(["--checkpoint", str(run), "--out", str(out), "--device", "cpu", "--worlds", "2",
+                     "--steps", "120", "--settle", "20"])
+    assert not out.exists()
