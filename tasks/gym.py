@@ -114,8 +114,7 @@ class HumanoidExpert(Humanoid):
     @reward_term
     def gait_contact(self) -> torch.Tensor:
         """Share of the feet (left, right) whose contact is the schedule's (1: both)."""
-        expected = mdp_rewards.stance_schedule(self, HUMANOID_STANCE_SHARE, (0.0, 0.5))
-        return (mdp_rewards.foot_contact(self.robot, CONTACT_FORCE) == expected).float().mean(-1)
+        return mdp_rewards.gait_contact(self, self.robot, HUMANOID_STANCE_SHARE, (0.0, 0.5), CONTACT_FORCE)
 
 
 def gym_cfg(bench, latent: bool = False, style: bool = False) -> TaskCfg:

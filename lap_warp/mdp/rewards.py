@@ -51,6 +51,12 @@ def foot_contact(robot, force_share: float) -> torch.Tensor:
     return robot.foot_forces > force_share * robot.weight
 
 
+def gait_contact(task, robot, stance_share: float, offsets: tuple[float, ...], force_share: float) -> torch.Tensor:
+    """[N] share of the feet whose contact is the schedule's (``stance_schedule``; 1: all)."""
+    expected = stance_schedule(task, stance_share, offsets)
+    return (foot_contact(robot, force_share) == expected).float().mean(-1)
+
+
 @term
 def style(task, robot, scale: float = 1.0) -> torch.Tensor:
     """DeepMimic-style pose imitation: exp(-scale * || q - q_ref[phase] ||) over
