@@ -130,3 +130,42 @@ def test_the_recorder_refuses_an_expert_that_falls(tmp_path):
         expert.main(["--checkpoint", str(run), "--out", str(out), "--device", "cpu", "--worlds", "2",
                      "--steps", "120", "--settle", "20"])
     assert not out.exists()
+
+
+def test_the_latent_and_style_variants_run_on_a_demo_of_the_robots_shape(tmp_path):
+    """The humanoid's own demo and prior need its GPU-trained expert; one of the same
+    shape (22 steps of the robot under small random commands) shows the variants work."""
+    from lap_warp.learn.demos import Demonstration, save_demo
+    from lap_warp.learn.prior import fit_prior, save_prior
+    from lap_warp.math_utils import quat_to_rpy
+
+    source = make_task("humanoid", num_envs=1)
+    source.reset_all()
+    generator = torch.Generator().manual_seed(0)
+    qpos, qvel, actions = [], [], []
+    for _ in range(22):
+        qpos.append(source.sim.qpos[0].clone())
+        qvel.append(source.sim.qvel[0].clone())
+        actions.append(torch.rand(17, generator=generator) * 0.6 - 0.3)
+        source.step(actions[-1][None])
+    qpos, qvel, actions = (torch.stack(x).numpy().astype(np.float64) for x in (qpos, qvel, actions))
+    robot = source.robot
+    q_ids, d_ids = robot.joint_qpos_ids.numpy(), robot.joint_dof_ids.numpy()
+    save_demo(tmp_path / "demo.npz", Demonstration(
+        rate_hz=1.0 / source.control_dt, joint_names=humanoid.JOINT_NAMES, qpos=qpos, qvel=qvel,
+        joint_pos=qpos[:, q_ids], joint_vel=qvel[:, d_ids], trunk_height=qpos[:, 2],
+        trunk_rpy=quat_to_rpy(torch.as_tensor(qpos[:, 3:7])).numpy(), base_lin_vel=qvel[:, :3], actions=actions))
+    model, _ = fit_prior(actions, latent_dim=8, epochs=5, seed=0)
+    save_prior(tmp_path / "prior.pt", model, {"joint_names": list(humanoid.JOINT_NAMES)})
+
+    task = make_task("humanoid_latent_style", num_envs=22, style={"demo": str(tmp_path / "demo.npz")},
+                     actions={"prior": str(tmp_path / "prior.pt")})
+    assert task.num_actions == 8 + 17 and task.cycle_length == 22  # latent size 8 and the full-space residual
+    phase = torch.arange(22)
+    start_qpos, start_qvel = task.demo.start_states(phase, task.sim.qpos[:, :2].clone())
+    task.sim.reset(torch.ones(22, dtype=torch.bool), start_qpos, start_qvel)
+    task.sim.refresh_bodies()
+    task.phase = phase
+    torch.testing.assert_close(task.style(), torch.ones(22), atol=1e-4, rtol=0)
+    _, reward, _, _ = task.step(torch.zeros(22, task.num_actions))
+    assert torch.isfinite(reward).all()
