@@ -95,7 +95,7 @@ class H1Expert(H1Walk):
     @reward_term
     def gait_contact(self) -> torch.Tensor:
         """Share of the feet whose contact is the schedule's (1: both)."""
-        return (self.foot_contact() == self.stance_expected()).float().mean(-1)
+        return mdp_rewards.gait_contact(self, self.robot, STANCE_SHARE, (0.0, 0.5), CONTACT_FORCE)
 
     @reward_term
     def swing_height(self) -> torch.Tensor:
