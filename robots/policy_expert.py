@@ -33,7 +33,6 @@ import torch
 import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.errors import LapWarpError
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
-from lap_warp.learn.evaluation import scores_of_record
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.output.rollout import run_rollout, summarize
@@ -78,7 +77,8 @@ def walk_check(record: dict, settle: int, target: float | None, tolerance: float
     speed = record["forward_speed"][settle:].mean(0)
     stats = {"worlds": int(speed.size), **{k: ended[k] for k in ("falls", "diverged", "capacity_resets")},
              "speed_mean_mps": float(speed.mean()), "speed_min_mps": float(speed.min()),
-             "speed_max_mps": float(speed.max())}
+             "speed_max_mps": float(speed.max()),
+             "task_return": ended["first_episodes"].get("task_return")}
     if stats["falls"] or stats["diverged"] or stats["capacity_resets"]:
         raise LapWarpError(f"the expert does not walk: {stats['falls']} falls, {stats['diverged']} diverged and "
                            f"{stats['capacity_resets']} capacity-reset worlds in {record['done'].shape[0]} steps; "
@@ -125,7 +125,6 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
     speed, stats = walk_check(record, args.settle, target, args.speed_tolerance, spec.min_speed)
     world = int(np.argmin(np.abs(speed - target))) if target is not None else int(np.argmax(speed))
     steps = cut_cycle(record, world, args.settle, cycle, task.obs_policy.slices()["phase"])
-    episodes = scores_of_record(record)
 
     robot = task.robot
     limits = np.asarray(motor_torque_limits(task.sim.mjm, robot.actuator_ids.tolist()))
@@ -148,7 +147,7 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
             "checkpoint": str(checkpoint),
             "world": world, "first_step": steps.start, "gait_cycle_steps": cycle,
             "rollout": stats,
-            "expert_return": episodes.get("task_return"),
+            "expert_return": stats["task_return"],
             "expert_return_episode": f"task return of the first {args.steps}-step episode, mean over the worlds",
             "model_sha256": model_checksum(resolve_path(robot.cfg.model)),
             "date": datetime.datetime.now().isoformat(timespec="seconds"),
@@ -157,5 +156,5 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
     save_demo(out, demo)
     print(f"[{spec.robot} expert] {stats['worlds']} worlds x {args.steps} steps, no fall; speed "
           f"{stats['speed_mean_mps']:.3f} m/s (worlds {stats['speed_min_mps']:.3f} to {stats['speed_max_mps']:.3f}); "
-          f"task return {episodes.get('task_return') or 0.0:.1f}; demo of world {world}, steps {steps.start} to "
+          f"task return {stats['task_return'] or 0.0:.1f}; demo of world {world}, steps {steps.start} to "
           f"{steps.stop - 1}, {demo.metadata['speed_mps']:.3f} m/s: {out}")

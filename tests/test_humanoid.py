@@ -108,7 +108,8 @@ def test_the_experts_contact_schedule(monkeypatch):
 def test_the_recorder_checks_the_experts_speed(monkeypatch):
     from robots import policy_expert
 
-    monkeypatch.setattr(policy_expert, "summarize", lambda record: {"falls": 0, "diverged": 0, "capacity_resets": 0})
+    monkeypatch.setattr(policy_expert, "summarize", lambda record: {"falls": 0, "diverged": 0, "capacity_resets": 0,
+                                                                   "first_episodes": {"task_return": 900.0}})
     record = {"forward_speed": np.concatenate((np.zeros((10, 2)), np.full((10, 2), [0.8, 1.4])))}
     speed, stats = policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.0)  # the humanoid: 1.1 m/s on average
     assert speed.tolist() == pytest.approx([0.8, 1.4]) and stats["speed_mean_mps"] == pytest.approx(1.1)
