@@ -80,6 +80,23 @@ def test_time_limit_stops_a_long_job_and_starts_none_that_cannot_end(tmp_path, m
                                                                        for s in lines)
 
 
+def test_expected_time_learns_from_finished_jobs():
+    """Its own kind's mean wall time first; else the slowest per-step rate of finished jobs with as
+    many worlds (another task's), scaled to its steps; else the table's rate."""
+    latent = groups.Job("main", "4096x300", "a1_flat_latent", "a1_flat_latent", 0, 4096, max_iterations=300)
+    half = groups.Job("main", "4096x150", "a1_flat_style", "a1_flat_style", 0, 4096, max_iterations=150)
+    table = latent.steps() / 1e6 * scheduler.SECONDS_PER_MILLION[4096]
+    assert scheduler.expected_s(latent, {}) == pytest.approx(table)
+    small = {("ppo", "a1_flat", 512, 2e6): [999.0]}  # other worlds count: not used
+    assert scheduler.expected_s(latent, small) == pytest.approx(table)
+    others = {("ppo", "a1_flat", 4096, latent.steps()): [400.0, 410.0],
+              ("ppo", "a1_flat_style", 4096, latent.steps()): [350.0]}
+    assert scheduler.expected_s(latent, others) == pytest.approx(410.0)
+    assert scheduler.expected_s(half, others) == pytest.approx(205.0)
+    own = others | {("ppo", "a1_flat_latent", 4096, latent.steps()): [420.0, 430.0]}
+    assert scheduler.expected_s(latent, own) == pytest.approx(425.0)
+
+
 def test_capacity_counts_large_runs_as_several():
     assert scheduler.weight(groups.Job("main", "4096x300", "x", "a1_flat", 0, 4096, max_iterations=300)) == 4
     assert scheduler.weight(groups.Job("main", "2M", "x", "a1_flat", 0, 512, env_steps=2e6)) == 1

@@ -26,12 +26,11 @@ from lap_warp.reproduce.groups import Job
 
 STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
 START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
-# Expected wall time per million env steps of one job while the card runs a full load of such jobs;
-# a finished job of the same kind replaces it with its own time. 512 worlds: the 2M grid of
-# docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds, not yet measured side
-# by side: the benchmark's 298k training steps/s (H100, docs/benchmarks.md) shared by the 3 such
-# runs a full card holds.
-SECONDS_PER_MILLION = {512: 280.0, 4096: 10.0}
+# Expected wall time per million env steps of one job while the card runs a full load of such jobs,
+# start-up and evaluations included; finished jobs replace it with their own times. 512 worlds: the
+# 2M grid of docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds: its
+# 4096 x 300 grid (3 runs side by side on an H100, the slowest method's rate).
+SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
 BC_SECONDS = 60.0
 
 
@@ -45,12 +44,17 @@ def weight(job: Job) -> int:
 
 
 def expected_s(job: Job, finished: dict[tuple, list[float]]) -> float:
-    """Wall time expected for ``job``: that of finished jobs like it, else the table's."""
+    """Wall time expected for ``job``: that of finished jobs like it; else the slowest rate of finished
+    jobs of other tasks with as many worlds, per env step; else the table's."""
     kind = (job.learner, job.task, job.num_envs, job.steps())
     if finished.get(kind):
         return sum(finished[kind]) / len(finished[kind])
     if job.learner == "bc":
         return BC_SECONDS
+    rates = [wall / steps for (learner, _, num_envs, steps), walls in finished.items()
+             if learner == job.learner and num_envs == job.num_envs and steps > 0 for wall in walls]
+    if rates:
+        return job.steps() * max(rates)
     per_million = SECONDS_PER_MILLION.get(job.num_envs, SECONDS_PER_MILLION[4096] * 4096 / job.num_envs)
     return job.steps() / 1e6 * per_million
 
