@@ -115,9 +115,20 @@ def test_a_cut_run_is_continued_from_its_checkpoint_with_the_budgets_evaluations
     assert f"continuing {cut}" in done.stdout
     (run,) = json.loads(out.read_text())["runs"]
     assert Path(run["run_dir"]) == cut and (cut / "model_3.pt").is_file()
+    assert run["continued_at"] == 2  # its wall time is the last piece's: the report leaves it out
+    assert "| - (0 of 1 runs;" in report.throughput(json.loads(out.read_text()))
     # 10, 25, 50 and 100 % of 4 iterations: after iterations 0, 1 and 3, as a run never cut.
     assert [e["iteration"] for e in run["evals"]] == [0, 1, 3]
     assert [i for i, _ in run["curves"]["task_per_step"]][-1] == 3
+
+
+def test_wall_time_counts_only_runs_made_in_one_piece():
+    runs = [fake_run("t", 0, [0.1, 0.2]), fake_run("t", 1, [0.1, 0.2]), fake_run("u", 0, [0.1, 0.2])]
+    runs[0]["wall_s"], runs[1]["wall_s"], runs[2]["wall_s"] = 300.0, 2.0, 5.0
+    runs[1]["continued_at"] = runs[2]["continued_at"] = 1
+    rows = report.throughput({"meta": {}, "runs": runs}).splitlines()[2:]
+    assert rows[0].startswith("| t | ") and rows[0].endswith(" | 300 (1 of 2 runs; the others were continued after a cut) |")
+    assert rows[1].startswith("| u | ") and rows[1].endswith(" | - (0 of 1 runs; the others were continued after a cut) |")
 
 
 def test_sweep_rejects_a_bad_override_before_running(tmp_path):

@@ -149,10 +149,16 @@ def has_evals(data: dict) -> bool:
 
 
 def throughput(data: dict) -> str:
-    rows = ["| task | env steps/s (rsl-rl, mean of runs) | wall s per run |", "|---|---|---|"]
+    """Throughput and wall time per task; a run continued after a cut records its last piece's wall time
+    alone, so only runs made in one piece enter the wall time."""
+    rows = ["| task | env steps/s (rsl-rl, mean of runs) | wall s per run (runs made in one piece) |", "|---|---|---|"]
     for task, runs in by_task(data).items():
         fps = [np.mean([v for _, v in r["curves"].get("total_fps", [])[1:]] or [np.nan]) for r in runs]
-        rows.append(f"| {task} | {np.nanmean(fps):,.0f} | {np.mean([r['wall_s'] for r in runs]):.0f} |")
+        whole = [r["wall_s"] for r in runs if "continued_at" not in r]
+        wall = f"{np.mean(whole):.0f}" if whole else "-"
+        if len(whole) < len(runs):
+            wall += f" ({len(whole)} of {len(runs)} runs; the others were continued after a cut)"
+        rows.append(f"| {task} | {np.nanmean(fps):,.0f} | {wall} |")
     return "\n".join(rows)
 
 

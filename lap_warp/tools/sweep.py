@@ -143,13 +143,15 @@ def main(argv=None) -> None:
                 train_args += ["--set", *args.set]
             print(f"[sweep] {name} seed {seed}: {iterations} iterations x {args.num_envs} envs", flush=True)
             started = time.time()
-            finished = cut is not None and checkpoint_iteration(latest_checkpoint(cut)) + 1 >= iterations
+            continued_at = checkpoint_iteration(latest_checkpoint(cut)) + 1 if cut is not None else None
+            finished = continued_at is not None and continued_at >= iterations
             run_dir = cut if finished else training.main(train_args)  # finished: only its collection was lost
-            results["runs"].append({
-                "task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
-                "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,
-                "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)), "evals": read_evals(Path(run_dir)),
-            })
+            run = {"task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
+                   "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,
+                   "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)), "evals": read_evals(Path(run_dir))}
+            if continued_at is not None:  # its wall_s is this last piece's alone
+                run["continued_at"] = continued_at
+            results["runs"].append(run)
             write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one
             print(f"[sweep] {name} seed {seed} done in {time.time() - started:.0f} s", flush=True)
