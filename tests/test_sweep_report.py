@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from lap_warp.tools import report
 from lap_warp.errors import LapWarpError
@@ -116,6 +117,10 @@ def test_a_cut_run_is_continued_from_its_checkpoint_with_the_budgets_evaluations
     (run,) = json.loads(out.read_text())["runs"]
     assert Path(run["run_dir"]) == cut and (cut / "model_3.pt").is_file()
     assert run["continued_at"] == 2  # its wall time is the last piece's: the report leaves it out
+    # Training time goes on from the first piece's: the walking point's seconds are the whole run's.
+    first_piece_s = torch.load(cut / "model_1.pt", weights_only=False)["train_time_s"]
+    assert first_piece_s > 0 and run["evals"][-1]["train_time_s"] > first_piece_s
+    assert torch.load(cut / "model_3.pt", weights_only=False)["train_time_s"] >= run["evals"][-1]["train_time_s"]
     assert "| - (0 of 1 runs;" in report.throughput(json.loads(out.read_text()))
     # 10, 25, 50 and 100 % of 4 iterations: after iterations 0, 1 and 3, as a run never cut.
     assert [e["iteration"] for e in run["evals"]] == [0, 1, 3]

@@ -177,7 +177,7 @@ class Evaluator:
         if it not in self.iterations:
             return None
         steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size
-        return self.run(runner.alg.get_policy(), it, steps, float(runner.logger.tot_time), runner.progress,
+        return self.run(runner.alg.get_policy(), it, steps, runner.train_time_s(), runner.progress,
                         runner.logger.writer)
 
     def run(self, policy, iteration: int, env_steps: int, train_time_s: float, progress: float = 1.0,

@@ -204,6 +204,7 @@ class Runner(OnPolicyRunner):
     stop: GracefulStop | None = None
     evaluator = None  # a lap_warp.learn.evaluation.Evaluator, on the rank that logs
     progress = 0.0  # iterations done over the run's, for terms that follow training
+    train_time_before_s = 0.0  # training time of the pieces before a resume (rsl-rl's clock starts at 0)
     guidance_state: dict = {}
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
@@ -268,6 +269,7 @@ class Runner(OnPolicyRunner):
     def save(self, path: str, infos: dict | None = None) -> None:
         state = self.alg.save()
         state["iter"] = self.current_learning_iteration
+        state["train_time_s"] = self.train_time_s()
         state["infos"] = (infos or {}) | {"task": self.task_name}
         atomic_torch_save(state, path)
         self.logger.save_model(path, self.current_learning_iteration)
@@ -282,7 +284,12 @@ class Runner(OnPolicyRunner):
             raise LapWarpError(f"checkpoint {path} does not fit this task's networks: {e}") from None
         # rsl-rl stores the iteration it saved at; training resumes after it.
         self.current_learning_iteration = int(state["iter"]) + 1
+        self.train_time_before_s = float(state.get("train_time_s", 0.0))  # 0 for checkpoints that lack it
         return self.current_learning_iteration
+
+    def train_time_s(self) -> float:
+        """Training time of the whole run so far, the pieces before a resume included."""
+        return self.train_time_before_s + float(self.logger.tot_time)
 
 
 class _StopNow(Exception):
