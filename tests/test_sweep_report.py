@@ -12,6 +12,7 @@ import torch
 
 from lap_warp.tools import report
 from lap_warp.errors import LapWarpError
+from lap_warp.paths import source_commit
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -117,6 +118,8 @@ def test_a_cut_run_is_continued_from_its_checkpoint_with_the_budgets_evaluations
     (run,) = json.loads(out.read_text())["runs"]
     assert Path(run["run_dir"]) == cut and (cut / "model_3.pt").is_file()
     assert run["continued_at"] == 2  # its wall time is the last piece's: the report leaves it out
+    assert run["commit"] == source_commit()  # both pieces ran this code: named once
+    assert torch.load(cut / "model_1.pt", weights_only=False)["commits"] == [source_commit()]
     # Training time goes on from the first piece's: the walking point's seconds are the whole run's.
     first_piece_s = torch.load(cut / "model_1.pt", weights_only=False)["train_time_s"]
     assert first_piece_s > 0 and run["evals"][-1]["train_time_s"] > first_piece_s

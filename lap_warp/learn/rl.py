@@ -20,6 +20,7 @@ from lap_warp.config import to_dict
 from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path
 from lap_warp.learn.stopping import GracefulStop
+from lap_warp.paths import source_commit
 from lap_warp.task_cfg import RunnerCfg
 
 
@@ -205,6 +206,7 @@ class Runner(OnPolicyRunner):
     evaluator = None  # a lap_warp.learn.evaluation.Evaluator, on the rank that logs
     progress = 0.0  # iterations done over the run's, for terms that follow training
     train_time_before_s = 0.0  # training time of the pieces before a resume (rsl-rl's clock starts at 0)
+    commits_before: tuple = ()  # the code versions that trained the pieces before a resume
     guidance_state: dict = {}
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
@@ -218,6 +220,7 @@ class Runner(OnPolicyRunner):
         )
         self.logger.verbose = verbose
         self.logger.on_iteration = self._after_iteration
+        self.commit = source_commit()  # the code this process trains with, recorded in its checkpoints
 
     def set_log_dir(self, log_dir: str | Path | None) -> None:
         """Where the logs and checkpoints go, set once every input is checked."""
@@ -270,6 +273,7 @@ class Runner(OnPolicyRunner):
         state = self.alg.save()
         state["iter"] = self.current_learning_iteration
         state["train_time_s"] = self.train_time_s()
+        state["commits"] = self.commits()
         state["infos"] = (infos or {}) | {"task": self.task_name}
         atomic_torch_save(state, path)
         self.logger.save_model(path, self.current_learning_iteration)
@@ -285,7 +289,12 @@ class Runner(OnPolicyRunner):
         # rsl-rl stores the iteration it saved at; training resumes after it.
         self.current_learning_iteration = int(state["iter"]) + 1
         self.train_time_before_s = float(state.get("train_time_s", 0.0))  # 0 for checkpoints that lack it
+        self.commits_before = tuple(state.get("commits", ("unknown",)))
         return self.current_learning_iteration
+
+    def commits(self) -> list[str]:
+        """The code versions that trained this run, in order ('unknown' for a piece whose checkpoint lacks it)."""
+        return list(dict.fromkeys([*self.commits_before, self.commit]))
 
     def train_time_s(self) -> float:
         """Training time of the whole run so far, the pieces before a resume included."""

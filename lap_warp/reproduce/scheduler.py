@@ -29,7 +29,7 @@ START_WINDOW_S = 180.0  # with less time than this left, start only jobs expecte
 # Expected wall time per million env steps of one job while the card runs a full load of such jobs,
 # start-up and evaluations included; finished jobs replace it with their own times. 512 worlds: the
 # 2M grid of docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds: its
-# 4096 x 300 grid (3 runs side by side on an H100, the slowest method's rate).
+# 4096 x 300 grid (3 runs side by side on an H100: the slowest method's rate, rounded up).
 SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
 BC_SECONDS = 60.0
 

@@ -49,6 +49,14 @@ CURVE_TAGS = {
 }
 
 
+def trained_by(run_dir: Path) -> list[str]:
+    """The code versions that trained a run, from its newest checkpoint ('unknown' where it lacks them)."""
+    import torch
+
+    state = torch.load(latest_checkpoint(run_dir), map_location="cpu", weights_only=False)
+    return list(state.get("commits", ["unknown"]))
+
+
 def read_curves(run_dir: Path) -> dict[str, list]:
     """Scalars of one run's TensorBoard events, by iteration."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -151,6 +159,7 @@ def main(argv=None) -> None:
                    "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)), "evals": read_evals(Path(run_dir))}
             if continued_at is not None:  # its wall_s is this last piece's alone
                 run["continued_at"] = continued_at
+                run["commit"] = " + ".join(trained_by(Path(run_dir)))
             results["runs"].append(run)
             write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one
