@@ -59,6 +59,7 @@ def test_time_limit_stops_a_long_job_and_starts_none_that_cannot_end(tmp_path, m
     def collect(job, out, wall_s):
         scheduler.result_path(out, job).parent.mkdir(parents=True, exist_ok=True)
         scheduler.result_path(out, job).write_text("{}")
+        return True  # made in one piece: its wall time is a rate to learn from
 
     monkeypatch.setattr(scheduler, "command", command)
     monkeypatch.setattr(scheduler, "collect", collect)
@@ -73,6 +74,7 @@ def test_time_limit_stops_a_long_job_and_starts_none_that_cannot_end(tmp_path, m
     run.run(poll_s=0.1)
     assert time.monotonic() - t0 < 20  # the 60 s job was stopped at the limit
     assert run.done == [short] and run.stopped == [long_] and not run.failed
+    assert [len(walls) for walls in run.finished.values()] == [1]  # the short job's wall time, learnt
     assert scheduler.result_path(tmp_path, short).exists()
     assert not scheduler.result_path(tmp_path, long_).exists()
     assert not scheduler.result_path(tmp_path, too_long).exists()

@@ -80,8 +80,9 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
     return cmd
 
 
-def collect(job: Job, out: Path, wall_s: float) -> None:
-    """Write the finished job's result: the sweep's run (or the cloned policy's evaluation), labelled."""
+def collect(job: Job, out: Path, wall_s: float) -> bool:
+    """Write the finished job's result: the sweep's run (or the cloned policy's evaluation), labelled.
+    Returns whether the run was made in one piece (``wall_s`` is then its whole wall time)."""
     if job.learner == "bc":
         run_dirs = sorted((out / "logs" / job.group / job.budget / f"{job.label}_s{job.seed}" / job.task).iterdir())
         run_dir = run_dirs[-1]
@@ -94,6 +95,7 @@ def collect(job: Job, out: Path, wall_s: float) -> None:
     run = run | {"task_name": run["task"], "task": job.label, "wall_s": wall_s, "group": job.group,
                  "budget": job.budget}
     write_json(result_path(out, job), {"meta": meta, "runs": [run]}, indent=None)
+    return "continued_at" not in run
 
 
 def _training_overrides(overrides) -> list[str]:
@@ -161,8 +163,8 @@ class Scheduler:
             del self.running[job]
             wall = time.monotonic() - t0
             if proc.returncode == 0:
-                collect(job, self.out, wall)
-                self.finished.setdefault((job.learner, job.task, job.num_envs, job.steps()), []).append(wall)
+                if collect(job, self.out, wall):  # a continued run's wall time is its last piece's: not a rate
+                    self.finished.setdefault((job.learner, job.task, job.num_envs, job.steps()), []).append(wall)
                 self.done.append(job)
                 self.log(f"[reproduce] done {job.key} in {wall:.0f} s")
             elif job in self.stopped:

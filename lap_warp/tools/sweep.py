@@ -30,7 +30,7 @@ from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
 from lap_warp.learn.evaluation import read_evals
-from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
+from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint, read_checkpoint
 from lap_warp.paths import source_commit
 from lap_warp.registry import get_task
 
@@ -51,10 +51,7 @@ CURVE_TAGS = {
 
 def trained_by(run_dir: Path) -> list[str]:
     """The code versions that trained a run, from its newest checkpoint ('unknown' where it lacks them)."""
-    import torch
-
-    state = torch.load(latest_checkpoint(run_dir), map_location="cpu", weights_only=False)
-    return list(state.get("commits", ["unknown"]))
+    return list(read_checkpoint(latest_checkpoint(run_dir)).get("commits", ["unknown"]))
 
 
 def read_curves(run_dir: Path) -> dict[str, list]:
@@ -155,11 +152,11 @@ def main(argv=None) -> None:
             finished = continued_at is not None and continued_at >= iterations
             run_dir = cut if finished else training.main(train_args)  # finished: only its collection was lost
             run = {"task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
-                   "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started, "commit": commit,
+                   "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started,
+                   "commit": commit if continued_at is None else " + ".join(trained_by(Path(run_dir))),
                    "run_dir": str(run_dir), "curves": read_curves(Path(run_dir)), "evals": read_evals(Path(run_dir))}
             if continued_at is not None:  # its wall_s is this last piece's alone
                 run["continued_at"] = continued_at
-                run["commit"] = " + ".join(trained_by(Path(run_dir)))
             results["runs"].append(run)
             write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one
