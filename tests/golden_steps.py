@@ -7,15 +7,28 @@ inside the 40 steps, so the resets and their random draws are covered).
 Recorded per step: the policy and critic observations, each reward term, the
 reward, the dones and time-outs, and the ctrl written to the simulation.
 
-    python -m tests.golden_steps        # rewrites tests/data/golden_steps.npz
+    python -m tests.golden_steps                 # rewrites tests/data/golden_steps.npz
+    python -m tests.golden_steps --out NOW.npz   # what the code does now (the test compares the two)
+
+It runs as a process of its own so that torch's CPU kernels are the same on
+every x86 machine: its vectorised kernels (AVX2, AVX-512) and MKL's differ
+in the last bit by processor, and the latent decoder's ctrl feeds such a bit
+into the physics, where 40 steps grow it. The settings are read when torch
+starts, hence the environment, set before torch is imported.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
-import numpy as np
-import torch
+if __name__ == "__main__":
+    os.environ.update(ATEN_CPU_CAPABILITY="default", MKL_CBWR="COMPATIBLE", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+
+import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
 TASKS = ("a1_flat", "a1_flat_latent_style")
 NUM_ENVS, STEPS, ACTION_SEED = 8, 40, 1234
@@ -51,6 +64,11 @@ def record_all() -> dict[str, np.ndarray]:
 if __name__ == "__main__":
     from lap_warp.files import atomic_path
 
-    with atomic_path(GOLDEN) as tmp:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", type=Path, default=GOLDEN)
+    out = parser.parse_args().out
+    torch.backends.mkldnn.enabled = False  # one BLAS (MKL, in its processor-independent mode) for every matmul
+    assert torch.backends.cpu.get_cpu_capability() == "DEFAULT", torch.backends.cpu.get_cpu_capability()
+    with atomic_path(out) as tmp:
         np.savez_compressed(tmp, **record_all())
-    print(f"wrote {GOLDEN}")
+    print(f"wrote {out}")
