@@ -119,9 +119,10 @@ def test_a_cut_run_is_continued_from_its_checkpoint_with_the_budgets_evaluations
     assert Path(run["run_dir"]) == cut and (cut / "model_3.pt").is_file()
     assert run["continued_at"] == 2  # its wall time is the last piece's: the report leaves it out
     assert run["commit"] == source_commit()  # both pieces ran this code: named once
-    assert torch.load(cut / "model_1.pt", weights_only=False)["commits"] == [source_commit()]
+    first_piece = torch.load(cut / "model_1.pt", weights_only=False)
+    assert first_piece["commits"] == [source_commit()]
     # Training time goes on from the first piece's: the walking point's seconds are the whole run's.
-    first_piece_s = torch.load(cut / "model_1.pt", weights_only=False)["train_time_s"]
+    first_piece_s = first_piece["train_time_s"]
     assert first_piece_s > 0 and run["evals"][-1]["train_time_s"] > first_piece_s
     assert torch.load(cut / "model_3.pt", weights_only=False)["train_time_s"] >= run["evals"][-1]["train_time_s"]
     assert "| - (0 of 1 runs;" in report.throughput(json.loads(out.read_text()))
