@@ -117,11 +117,12 @@ def test_sigkill_at_random_points_leaves_files_that_load(tmp_path):
 
 def test_a_second_ctrl_c_stops_at_once(tmp_path):
     # Long iterations, so that the second Ctrl-C comes inside the one the first is waiting for.
-    proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.num_steps_per_env=400")
+    # 60 steps of 4 worlds: seconds of collection on a CPU (the step's cost barely depends on the worlds).
+    proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.num_steps_per_env=60")
     wait_for_line(proc, "it    0/1000")
-    time.sleep(1.0)  # into iteration 1 (4 s of collection on this CPU), past iteration 0's stop check
+    time.sleep(0.3)  # into iteration 1, past iteration 0's stop check (right after its line)
     proc.send_signal(signal.SIGINT)
-    time.sleep(0.5)
+    time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err[-2000:]

@@ -58,15 +58,24 @@ def test_merge_joins_parts_and_rejects_mismatches():
         report.merge([one, other], ["a.json", "c.json"])
 
 
+def _sweep_args(tmp_path, out, *args) -> list[str]:
+    return ["--tasks", "a1_flat", "--num_envs", "4", "--device", "cpu", "--log_root", str(tmp_path / "logs"),
+            "--out", str(out), *args, "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]",
+            "eval.num_envs=2", "env.episode_length=10"]
+
+
 def sweep(tmp_path, out, *args):
-    cmd = [sys.executable, "-m", "lap_warp.tools.sweep", "--tasks", "a1_flat", "--num_envs", "4", "--device", "cpu",
-           "--log_root", str(tmp_path / "logs"), "--out", str(out), *args,
-           "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=2",
-           "env.episode_length=10"]
+    cmd = [sys.executable, "-m", "lap_warp.tools.sweep", *_sweep_args(tmp_path, out, *args)]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
 
 
-def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
+def sweep_in_process(tmp_path, out, *args) -> None:
+    from lap_warp.tools import sweep as sweep_tool
+
+    sweep_tool.main(_sweep_args(tmp_path, out, *args))
+
+
+def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path, capsys):
     out = tmp_path / "grid.json"
     done = sweep(tmp_path, out, "--seeds", "0", "--max_iterations", "2")
     assert done.returncode == 0, done.stderr[-3000:]
@@ -82,17 +91,16 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path):
     assert all(e["episodes"] == 2 and 0 < e["task_return"] <= 10 for e in run["evals"])
 
     png = tmp_path / "grid.png"
-    shown = subprocess.run([sys.executable, "-m", "lap_warp.tools.report", str(out), "--plot", str(png)],
-                           capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert shown.returncode == 0, shown.stderr[-3000:]
-    assert "| a1_flat | 1 |" in shown.stdout and png.stat().st_size > 10_000
-    assert shown.stdout.index("task return per episode") < shown.stdout.index("task_per_step (training")
+    report.main([str(out), "--plot", str(png)])
+    shown = capsys.readouterr().out
+    assert "| a1_flat | 1 |" in shown and png.stat().st_size > 10_000
+    assert shown.index("task return per episode") < shown.index("task_per_step (training")
 
     # A grid file is never overwritten by accident; --resume runs only what it lacks.
-    again = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "2")
-    assert again.returncode == 2 and "--resume" in again.stderr
-    other = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "3", "--resume")
-    assert other.returncode == 2 and "max_iterations is 2" in other.stderr
+    with pytest.raises(LapWarpError, match="--resume"):
+        sweep_in_process(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "2")
+    with pytest.raises(LapWarpError, match="max_iterations is 2"):
+        sweep_in_process(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "3", "--resume")
     resumed = sweep(tmp_path, out, "--seeds", "0", "1", "--max_iterations", "2", "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "a1_flat seed 0: in" in resumed.stdout and resumed.stdout.count("iterations x 4 envs") == 1

@@ -21,7 +21,7 @@ def train(*args, log_root):
     )
 
 
-def test_train_checkpoint_and_resume(tmp_path):
+def test_train_checkpoint_and_resume(tmp_path, capsys):
     first = train("--task", "a1_flat", "--max_iterations", "2", "--run_name", "t", *FAST, log_root=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
     run_dir = next((tmp_path / "a1_flat").iterdir())
@@ -45,10 +45,11 @@ def test_train_checkpoint_and_resume(tmp_path):
     until = train("--task", "a1_flat", "--until", "5", "--resume", "latest", *FAST, log_root=tmp_path)
     assert until.returncode == 0, until.stderr[-3000:]
     assert "it 4/5 | " in until.stdout and (run_dir / "model_4.pt").is_file()
-    again = train("--task", "a1_flat", "--until", "5", "--resume", "latest", *FAST, log_root=tmp_path)
-    assert again.returncode == 2 and "at iteration 5 already" in again.stderr
-    alone = train("--task", "a1_flat", "--until", "5", *FAST, log_root=tmp_path)
-    assert alone.returncode == 2 and "--until N needs --resume" in alone.stderr
+    again = _one_line_error(["--task", "a1_flat", "--until", "5", "--resume", "latest", *FAST,
+                             "--log_root", str(tmp_path)], capsys)
+    assert "at iteration 5 already" in again
+    alone = _one_line_error(["--task", "a1_flat", "--until", "5", *FAST, "--log_root", str(tmp_path)], capsys)
+    assert "--until N needs --resume" in alone
 
 
 def test_unknown_task_fails_clearly(tmp_path):
@@ -58,20 +59,21 @@ def test_unknown_task_fails_clearly(tmp_path):
     assert "Traceback" not in r.stderr
 
 
-def test_unknown_config_key_fails_clearly(tmp_path):
-    r = train("--task", "a1_flat", "--set", "rewards_task=1", *FAST, log_root=tmp_path)
-    assert r.returncode == 2
-    assert "unknown config key 'rewards_task'" in r.stderr and "rewards" in r.stderr
+def test_unknown_config_key_fails_clearly(tmp_path, capsys):
+    err = _one_line_error(["--task", "a1_flat", "--set", "rewards_task=1", *FAST, "--log_root", str(tmp_path)], capsys)
+    assert "unknown config key 'rewards_task'" in err and "rewards" in err
 
 
-def test_bad_reward_name_fails_clearly(tmp_path):
-    r = train("--task", "a1_flat", *FAST[:4], "--set", "rewards.speedy=1.0", log_root=tmp_path)
-    assert r.returncode == 2 and "unknown reward term" in r.stderr
+def test_bad_reward_name_fails_clearly(tmp_path, capsys):
+    err = _one_line_error(["--task", "a1_flat", *FAST[:4], "--set", "rewards.speedy=1.0", "--log_root", str(tmp_path)],
+                          capsys)
+    assert "unknown reward term" in err
 
 
-def test_list_tasks(tmp_path):
-    r = train("--list", log_root=tmp_path)
-    assert r.returncode == 0 and "a1_flat" in r.stdout
+def test_list_tasks(capsys):
+    with pytest.raises(SystemExit) as e:
+        _train_module().main(["--list"])
+    assert e.value.code == 0 and "a1_flat" in capsys.readouterr().out
 
 
 def readme_task_module() -> str:
@@ -139,17 +141,17 @@ def latent_run(tmp_path_factory):
     return root, next((root / "a1_flat_latent").iterdir())
 
 
-def test_a_refused_resume_writes_nothing(latent_run, tmp_path):
+def test_a_refused_resume_writes_nothing(latent_run, tmp_path, capsys):
     root, run_dir = latent_run
     before = _tree(root)
     # Another task's checkpoint, with another action term: refused, and its run untouched.
-    r = train("--task", "a1_flat", "--resume", str(run_dir / "model_0.pt"), *FAST[:4], log_root=root)
-    assert r.returncode == 2 and "is from task 'a1_flat_latent', not 'a1_flat'" in r.stderr, r.stderr[-2000:]
-    assert "Traceback" not in r.stderr
+    err = _one_line_error(["--task", "a1_flat", "--resume", str(run_dir / "model_0.pt"), *FAST[:4],
+                           "--log_root", str(root)], capsys)
+    assert "is from task 'a1_flat_latent', not 'a1_flat'" in err
     # Its own task, but networks of another size: refused when the weights do not fit.
-    r = train("--task", "a1_flat_latent", "--resume", str(run_dir), *FAST[:5], "runner.hidden_dims=[16, 16]",
-              log_root=root)
-    assert r.returncode == 2 and "does not fit this task's networks" in r.stderr, r.stderr[-2000:]
+    err = _one_line_error(["--task", "a1_flat_latent", "--resume", str(run_dir), *FAST[:5], "runner.hidden_dims=[16, 16]",
+                           "--log_root", str(root)], capsys)
+    assert "does not fit this task's networks" in err
     assert _tree(root) == before  # no config.yaml rewritten, no folder made (not logs/a1_flat either)
     saved = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert saved["task"] == "a1_flat_latent" and saved["runner"]["hidden_dims"] == [32, 32]

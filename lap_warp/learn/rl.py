@@ -285,7 +285,7 @@ class Runner(OnPolicyRunner):
         try:
             self.alg.load(state, None, True)
         except RuntimeError as e:
-            raise LapWarpError(f"checkpoint {path} does not fit this task's networks: {e}") from None
+            raise LapWarpError(f"checkpoint {path} does not fit this task's networks: {_first_mismatch(e)}") from None
         # rsl-rl stores the iteration it saved at; training resumes after it.
         self.current_learning_iteration = int(state["iter"]) + 1
         self.train_time_before_s = float(state.get("train_time_s", 0.0))  # 0 for checkpoints that lack it
@@ -393,3 +393,11 @@ def find_checkpoint(spec: str, log_root: Path, task_name: str) -> Path:
     if path.is_file():
         return path
     raise LapWarpError(f"checkpoint not found: {spec} (give a file, a run folder, or 'latest')")
+
+
+def _first_mismatch(error: RuntimeError) -> str:
+    """torch's load_state_dict error (a header, then a line per tensor) as one line: the first tensor's."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    details = lines[1:] or lines
+    more = f" (and {len(details) - 1} more)" if len(details) > 1 else ""
+    return details[0].rstrip(".") + more

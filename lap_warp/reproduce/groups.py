@@ -151,8 +151,8 @@ def missing(group: str) -> str | None:
 
 def smoke(jobs: list[Job]) -> list[Job]:
     """The plumbing only: the first seed of each row, a few tiny CPU iterations,
-    evaluations of 2 worlds over 20-step episodes."""
-    tiny = ("eval.num_envs=2", "env.episode_length=20", "eval.at=[0.5,1.0]")
+    evaluations of 2 worlds over 10-step episodes."""
+    tiny = ("runner.num_steps_per_env=4", "eval.num_envs=2", "env.episode_length=10", "eval.at=[0.5,1.0]")
     seen, out = set(), []
     for job in jobs:
         if (job.budget, job.label) in seen:
