@@ -105,7 +105,8 @@ def run_main(main: Callable[[], None]) -> None:
     try:
         main()
     except LapWarpError as e:
-        print(f"error: {e}", file=sys.stderr)
+        # One line whatever a message quotes (a library's error may span several).
+        print("error: " + "; ".join(line.strip() for line in str(e).splitlines() if line.strip()), file=sys.stderr)
         raise SystemExit(2) from None
     except Interrupted as e:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # what was to be saved is: another Ctrl-C changes nothing

@@ -134,7 +134,7 @@ def parse_overrides(items: list[str]) -> dict:
         try:
             value = yaml.safe_load(raw) if raw.strip() else ""
         except yaml.YAMLError as e:
-            raise LapWarpError(f"bad override '{item}': value is not valid YAML ({e})") from None
+            raise LapWarpError(f"bad override '{item}': value is not valid YAML ({yaml_problem(e)})") from None
         node = out
         parts = key.split(".")
         for part in parts[:-1]:
@@ -145,6 +145,13 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
+def yaml_problem(error: yaml.YAMLError) -> str:
+    """PyYAML's error (several lines, with a caret under the text) as one line: what and where."""
+    problem = getattr(error, "problem", None) or str(error).strip().splitlines()[0]
+    mark = getattr(error, "problem_mark", None)
+    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else problem
+
+
 def load_yaml(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
@@ -152,7 +159,7 @@ def load_yaml(path: str | Path) -> dict:
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as e:
-        raise LapWarpError(f"config file {path} is not valid YAML: {e}") from None
+        raise LapWarpError(f"config file {path} is not valid YAML: {yaml_problem(e)}") from None
     if not isinstance(data, dict):
         raise LapWarpError(f"config file {path} must hold a mapping at the top level")
     return data

@@ -1,6 +1,6 @@
 import pytest
 
-from lap_warp.config import merge, parse_overrides
+from lap_warp.config import load_yaml, merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.registry import get_task
 
@@ -38,6 +38,17 @@ def test_bad_type_is_rejected():
 def test_bad_override_syntax():
     with pytest.raises(LapWarpError, match="expected key.path=value"):
         parse_overrides(["env.num_envs"])
+
+
+def test_bad_yaml_is_one_line_that_says_where(tmp_path):
+    with pytest.raises(LapWarpError) as e:
+        parse_overrides(["runner.hidden_dims=[64, 64"])
+    assert "not valid YAML (expected ',' or ']'" in str(e.value) and "\n" not in str(e.value)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("rewards:\n  task: [1, 2\nenv: {}\n")
+    with pytest.raises(LapWarpError) as e:
+        load_yaml(bad)
+    assert str(e.value).endswith("at line 3, column 4") and "\n" not in str(e.value)
 
 
 def test_factory_returns_fresh_configs():

@@ -229,6 +229,19 @@ def test_the_cpu_cap_applies_to_the_built_in_default_only(tmp_path, capsys):
     assert "worlds, not the task's default" not in capsys.readouterr().out
 
 
+def test_an_error_that_quotes_several_lines_is_printed_as_one(capsys):
+    from lap_warp.cli import run_main
+    from lap_warp.errors import LapWarpError
+
+    def fails():
+        raise LapWarpError("cannot read x: a library's text\n  that spans\n\nlines")
+
+    with pytest.raises(SystemExit) as e:
+        run_main(fails)
+    assert e.value.code == 2
+    assert capsys.readouterr().err == "error: cannot read x: a library's text; that spans; lines\n"
+
+
 def test_compact_line():
     from lap_warp.learn.rl import compact_line
 
