@@ -151,7 +151,8 @@ def test_a_refused_resume_writes_nothing(latent_run, tmp_path, capsys):
     # Its own task, but networks of another size: refused when the weights do not fit.
     err = _one_line_error(["--task", "a1_flat_latent", "--resume", str(run_dir), *FAST[:5], "runner.hidden_dims=[16, 16]",
                            "--log_root", str(root)], capsys)
-    assert "does not fit this task's networks" in err
+    assert "does not fit this task's networks: size mismatch for " in err  # torch's first tensor, not its block
+    assert "torch.Size([16, " in err and err.endswith(" more)")
     assert _tree(root) == before  # no config.yaml rewritten, no folder made (not logs/a1_flat either)
     saved = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert saved["task"] == "a1_flat_latent" and saved["runner"]["hidden_dims"] == [32, 32]
