@@ -13,9 +13,20 @@ device, checkpoint and its networks, log folder). Ctrl-C or SIGTERM stops
 the run after its iteration, with a checkpoint, and exits non-zero.
 """
 
-import tasks  # noqa: F401  (registers the built-in tasks)
-from lap_warp.cli import run_main
-from lap_warp.learn.training import main
+from pathlib import Path
+
+from lap_warp.cli_args import run_main
+from lap_warp.learn.train_args import parse_args
+
+
+def main(argv=None) -> Path:
+    """Train as ``train.py argv`` does; returns the run folder."""
+    args = parse_args(argv, description=__doc__)  # --help and a malformed argument answer before the slow imports
+    import tasks  # noqa: F401  (registers the built-in tasks)
+    from lap_warp.learn.training import main as train
+
+    return train(args=args)
+
 
 if __name__ == "__main__":
-    run_main(lambda: main(description=__doc__))
+    run_main(main)

@@ -19,7 +19,8 @@ import torch  # noqa: E402
 from torch.profiler import ProfilerActivity, profile  # noqa: E402
 
 import tasks  # noqa: E402, F401  (registers the built-in tasks)
-from lap_warp.cli import add_task_args, resolve_task_cfg, run_main  # noqa: E402
+from lap_warp.cli import resolve_task_cfg  # noqa: E402
+from lap_warp.cli_args import add_task_args, run_main  # noqa: E402
 from lap_warp.config import to_dict  # noqa: E402
 from lap_warp.learn.rl import Runner, RslRlVecEnv, runner_dict  # noqa: E402
 

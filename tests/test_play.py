@@ -189,7 +189,7 @@ def _fails(argv, capsys, message):
     with pytest.raises(LapWarpError, match=message):
         play.main(argv)
     with pytest.raises(SystemExit) as e:
-        from lap_warp.cli import run_main
+        from lap_warp.cli_args import run_main
 
         run_main(lambda: play.main(argv))
     assert e.value.code == 2 and "error:" in capsys.readouterr().err

@@ -76,6 +76,23 @@ def test_list_tasks(capsys):
     assert e.value.code == 0 and "a1_flat" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("script", ["train.py", "play.py"])
+def test_help_and_a_malformed_argument_answer_before_torch_is_imported(script):
+    """--help and argparse's own errors need no simulation: they must not wait for its imports."""
+    probe = ("import runpy, sys\n"
+             "sys.argv = [sys.argv[1], *sys.argv[2:]]\n"
+             "try:\n"
+             "    runpy.run_path(sys.argv[0], run_name='__main__')\n"
+             "finally:\n"
+             "    print('heavy:', sorted(m for m in ('torch', 'mujoco', 'mujoco_warp', 'tasks') if m in sys.modules))\n")
+    for argv, code in (["--help"], 0), (["--num_envs", "many"], 2):
+        r = subprocess.run([sys.executable, "-c", probe, str(ROOT / script), *argv],
+                           capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert r.returncode == code, r.stderr[-2000:]
+        assert r.stdout.strip().endswith("heavy: []"), r.stdout[-2000:]
+    assert "usage:" in r.stderr and "--num_envs: invalid int value: 'many'" in r.stderr
+
+
 def readme_task_module() -> str:
     """The README's "A task of your own" example, as written there."""
     readme = (ROOT / "README.md").read_text()
@@ -116,7 +133,7 @@ def _train_module():
 
 def _one_line_error(argv, capsys) -> str:
     """train.main(argv) through the front end: exit code 2 and one line on stderr."""
-    from lap_warp.cli import run_main
+    from lap_warp.cli_args import run_main
 
     train_main = _train_module().main
     with pytest.raises(SystemExit) as e:
@@ -206,7 +223,8 @@ def test_a_syntax_error_in_an_imported_file_is_one_line(tmp_path, capsys):
 
 
 def _resolve(argv):
-    from lap_warp.cli import add_task_args, resolve_task_cfg
+    from lap_warp.cli import resolve_task_cfg
+    from lap_warp.cli_args import add_task_args
 
     parser = argparse.ArgumentParser()
     add_task_args(parser)
@@ -231,7 +249,7 @@ def test_the_cpu_cap_applies_to_the_built_in_default_only(tmp_path, capsys):
 
 
 def test_an_error_that_quotes_several_lines_is_printed_as_one(capsys):
-    from lap_warp.cli import run_main
+    from lap_warp.cli_args import run_main
     from lap_warp.errors import LapWarpError
 
     def fails():

@@ -12,7 +12,6 @@ the caller (``import tasks``), as train.py does.
 
 from __future__ import annotations
 
-import argparse
 import shutil
 import time
 from datetime import datetime
@@ -21,7 +20,7 @@ from pathlib import Path
 import torch
 import yaml
 
-from lap_warp.cli import add_task_args, resolve_task_cfg
+from lap_warp.cli import resolve_task_cfg
 from lap_warp.config import to_dict
 from lap_warp.learn.distributed import rank_setup, single_process
 from lap_warp.learn.evaluation import Evaluator
@@ -29,26 +28,8 @@ from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
 from lap_warp.learn.stopping import GracefulStop
+from lap_warp.learn.train_args import parse_args
 
-
-def parse_args(argv=None, description: str = __doc__):
-    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_task_args(parser)
-    budget = parser.add_mutually_exclusive_group()
-    budget.add_argument("--max_iterations", type=int, help="PPO iterations to run (default: runner.max_iterations)")
-    budget.add_argument("--until", type=int, metavar="N",
-                        help="with --resume: train until the run has N iterations in all, evaluated at the "
-                             "points of those N (a run cut short, finished as if it never was)")
-    parser.add_argument("--resume", metavar="CKPT", help="checkpoint file, run folder, or 'latest' of this task")
-    parser.add_argument("--run_name", default="", help="suffix of the run folder name")
-    parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
-    parser.add_argument("--distributed", action="store_true",
-                        help="one rank per GPU under torchrun; --num_envs is per GPU, rank 0 logs and saves")
-    parser.add_argument("--verbose", action="store_true", help="rsl-rl's full block per iteration, not one line")
-    parser.add_argument("--eval_every", type=int, metavar="K",
-                        help="also evaluate whole episodes after every K-th iteration (eval.every); "
-                             "they run at 10, 25, 50 and 100 %% of the iterations anyway (eval.at)")
-    return parser.parse_args(argv)
 
 
 def write_config(path: Path, task_name: str, device: str, cfg) -> None:
@@ -62,9 +43,9 @@ def remove_run_dir(runner, log_dir: Path) -> None:
     shutil.rmtree(log_dir, ignore_errors=True)
 
 
-def main(argv=None, description: str = __doc__) -> Path:
-    """Train as ``train.py argv`` does; returns the run folder."""
-    args = parse_args(argv, description)
+def main(argv=None, description: str = __doc__, args=None) -> Path:
+    """Train as ``train.py argv`` does (or with ``args`` parsed already); returns the run folder."""
+    args = args if args is not None else parse_args(argv, description)
     ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
     task_name, task_class, cfg, device = resolve_task_cfg(args)
     ranks = ranks or single_process(device)

@@ -1,4 +1,4 @@
-from lap_warp.cli import run_main
+from lap_warp.cli_args import run_main
 from lap_warp.reproduce import main
 
 run_main(main)

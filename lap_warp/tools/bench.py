@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 import tasks  # noqa: F401  (registers the built-in tasks)
-from lap_warp.cli import add_task_args, resolve_task_cfg, run_main
+from lap_warp.cli import resolve_task_cfg
+from lap_warp.cli_args import add_task_args, run_main
 from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json

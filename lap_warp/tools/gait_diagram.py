@@ -110,6 +110,6 @@ def main(argv=None) -> Path:
 
 
 if __name__ == "__main__":
-    from lap_warp.cli import run_main
+    from lap_warp.cli_args import run_main
 
     run_main(main)

@@ -256,6 +256,6 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    from lap_warp.cli import run_main
+    from lap_warp.cli_args import run_main
 
     run_main(main)

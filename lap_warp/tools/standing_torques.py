@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 
 import tasks  # noqa: F401  (registers the built-in tasks)
-from lap_warp.cli import run_main
+from lap_warp.cli_args import run_main
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path
 from lap_warp.registry import get_task

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 import tasks  # noqa: F401  (registers the built-in tasks)
-from lap_warp.cli import run_main
+from lap_warp.cli_args import run_main
 from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json

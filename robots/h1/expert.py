@@ -14,7 +14,7 @@ the target (``robots.policy_expert``).
 
 from __future__ import annotations
 
-from lap_warp.cli import run_main
+from lap_warp.cli_args import run_main
 from robots import policy_expert
 from robots.policy_expert import cut_cycle, phase_index, walk_check  # noqa: F401  (the recorder's steps)
 

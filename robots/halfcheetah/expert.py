@@ -77,6 +77,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from lap_warp.cli import run_main
+    from lap_warp.cli_args import run_main
 
     run_main(main)

@@ -16,7 +16,7 @@ line claim C7 is measured against (``robots.policy_expert``).
 
 from __future__ import annotations
 
-from lap_warp.cli import run_main
+from lap_warp.cli_args import run_main
 from robots import policy_expert
 
 SPEC = policy_expert.ExpertSpec(

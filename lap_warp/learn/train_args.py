@@ -1,0 +1,27 @@
+"""train.py's arguments, parsed without importing torch or the simulation."""
+
+from __future__ import annotations
+
+import argparse
+
+from lap_warp.cli_args import add_task_args
+
+
+def parse_args(argv=None, description: str = __doc__):
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_task_args(parser)
+    budget = parser.add_mutually_exclusive_group()
+    budget.add_argument("--max_iterations", type=int, help="PPO iterations to run (default: runner.max_iterations)")
+    budget.add_argument("--until", type=int, metavar="N",
+                        help="with --resume: train until the run has N iterations in all, evaluated at the "
+                             "points of those N (a run cut short, finished as if it never was)")
+    parser.add_argument("--resume", metavar="CKPT", help="checkpoint file, run folder, or 'latest' of this task")
+    parser.add_argument("--run_name", default="", help="suffix of the run folder name")
+    parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
+    parser.add_argument("--distributed", action="store_true",
+                        help="one rank per GPU under torchrun; --num_envs is per GPU, rank 0 logs and saves")
+    parser.add_argument("--verbose", action="store_true", help="rsl-rl's full block per iteration, not one line")
+    parser.add_argument("--eval_every", type=int, metavar="K",
+                        help="also evaluate whole episodes after every K-th iteration (eval.every); "
+                             "they run at 10, 25, 50 and 100 %% of the iterations anyway (eval.at)")
+    return parser.parse_args(argv)

@@ -1,0 +1,121 @@
+"""play.py's work once its arguments are parsed: load the policy, export it,
+record a rollout in MuJoCo Warp (and, with ``--engine mujoco``, classic
+MuJoCo), film it and summarise it in the paper's metric. play.py documents
+the files written."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+from lap_warp.cli import resolve_task_cfg
+from lap_warp.errors import LapWarpError
+from lap_warp.files import atomic_path, write_json
+from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
+from lap_warp.output.classic import reference_solver, run_classic, solver_settings
+from lap_warp.output.export import export_policy, load_onnx, load_torchscript
+from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
+from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize
+
+def check_arguments(args) -> dict:
+    """Checks what needs no task; returns the classic engine's solver."""
+    for name in ("steps", "mujoco_envs", "video_worlds"):
+        if getattr(args, name) < 1:
+            raise LapWarpError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.video_fps <= 0 or min(args.video_size) < 16:
+        raise LapWarpError("--video_fps must be > 0 and --video_size at least 16 x 16")
+    return reference_solver(args.mujoco_iterations, args.mujoco_ls_iterations)
+
+
+def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict:
+    record = run_rollout(task, policy, args.steps).arrays(meta | {"engine": "warp"})
+    save_record(out / "rollout.npz", record)
+    summary = summarize(record) | {"solver": solver_settings(task.sim.mjm)}
+    if not args.no_video and gl.backend is None:
+        summary["video"] = {"skipped": gl.reason}
+        print(f"[lap-warp] video skipped: no OpenGL backend loads ({gl.reason}); for video: {GL_PACKAGES}")
+    elif not args.no_video:
+        stride = max(1, round(1.0 / (task.control_dt * args.video_fps)))
+        worlds = min(args.video_worlds, task.num_envs)
+        fps = 1.0 / (task.control_dt * stride)
+        w, h = (2 * (s // 2) for s in args.video_size)  # the encoder wants even sizes
+        with atomic_path(out / "rollout.mp4") as tmp:
+            markers = record["target_xy"][::stride, :worlds] if "target_xy" in record else None
+            frames = render_video(task.sim.mjm, record["qpos"][::stride, :worlds], tmp, fps, w, h, markers=markers)
+        summary["video"] = {"frames": frames, "fps": fps, "worlds": worlds}
+    return summary
+
+
+def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, meta: dict) -> dict:
+    """The exported policy in classic MuJoCo, a few worlds of a fresh task, with ``solver``."""
+    cfg = copy.deepcopy(cfg)
+    cfg.env.num_envs = args.mujoco_envs
+    task = task_class(cfg, device)
+    task.set_training_progress(1.0)
+    if args.mujoco_policy == "onnx":
+        policy = load_onnx(out / "policy.onnx")
+    else:
+        net = load_torchscript(out / "policy.pt")
+        policy = lambda obs: net(obs.cpu())  # noqa: E731
+    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver)
+    policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
+    record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
+    save_record(out / "rollout_mujoco.npz", record)
+    # MuJoCo's warnings (an unstable state, say) are counts over every world and step.
+    return summarize(record) | {"solver": solver_settings(physics.models[0]), "mujoco_warnings": physics.warnings()}
+
+
+def play(args, gl: GlChoice) -> None:
+    """Everything play.py does once its arguments are parsed; ``gl`` is the OpenGL
+    provider chosen before mujoco was imported."""
+    solver = check_arguments(args)
+    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    out = check_out_dir(args.out or Path("exports") / task_name, args.overwrite)
+    checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name)
+    check_checkpoint_task(checkpoint, task_name)
+    apply_run_networks(cfg, checkpoint, args.set)
+
+    print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
+    task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
+    task.set_training_progress(1.0)  # the policy as deployed: any training-time guidance is over
+    prepare_out_dir(out, args.overwrite)  # every input is valid: the first write
+    policy = runner.get_inference_policy(device)
+    check = export_policy(policy, task, out)
+    worst = max(check["torchscript_max_abs_error"], check["onnx_max_abs_error"])
+    print(f"[lap-warp] wrote policy.pt and policy.onnx (largest difference to the torch pipeline {worst:.1e})")
+
+    meta = {"task": task_name, "checkpoint": str(checkpoint)}
+    summary = {"task": task_name, "checkpoint": str(checkpoint), "num_envs": cfg.env.num_envs, "steps": args.steps,
+               "engine": args.engine, "device": device, "export_check": check}
+    summary["warp"] = record_warp(task, policy, args, out, meta, gl)
+    if args.engine == "mujoco":
+        summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta)
+    write_json(out / "summary.json", summary)
+    for engine in ("warp", "mujoco"):
+        if engine in summary:
+            print(engine_line(engine, summary[engine]))
+    print(f"[lap-warp] done: {out}")
+
+
+def engine_line(engine: str, s: dict) -> str:
+    """One engine's results, with the solver it ran and MuJoCo's warnings."""
+    fmt = lambda v, spec=".3f": "-" if v is None else format(v, spec)  # noqa: E731  (no style term: None)
+    solver = s["solver"]
+    e = s["first_episodes"]
+    if e.get("episodes"):
+        walks = ", walks" if e["walks"] else ""
+        if e.get("success_share") is not None:
+            walks += f", success {100 * e['success_share']:.1f} %"
+        running = f", {e['running']} still running" if e["running"] else ""
+        scored = (f"first episodes: task return {fmt(e['task_return'], '.1f')}, style return "
+                  f"{fmt(e['style_return'], '.1f')}, falls {100 * e['fall_share']:.1f} % of {e['episodes']}"
+                  f"{running}{walks}; ")
+    else:
+        scored = f"first episodes: none ended in {s['steps']} steps; "
+    line = (f"[lap-warp] {engine:>6}: {scored}task reward/step {fmt(s['task_reward_per_step'])}, style/step "
+            f"{fmt(s['style_reward_per_step'])}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}; "
+            f"solver {solver['iterations']} / {solver['ls_iterations']} iterations, tolerance {solver['tolerance']:g}")
+    if "mujoco_warnings" in s:
+        warnings = ", ".join(f"{name} x{n}" for name, n in s["mujoco_warnings"].items())
+        line += f"; MuJoCo warnings: {warnings or 'none'}"
+    return line
