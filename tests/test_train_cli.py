@@ -76,21 +76,27 @@ def test_list_tasks(capsys):
     assert e.value.code == 0 and "a1_flat" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("script", ["train.py", "play.py"])
-def test_help_and_a_malformed_argument_answer_before_torch_is_imported(script):
+@pytest.mark.parametrize("front_end, malformed", [
+    (["train.py"], ["--num_envs", "many"]),
+    (["play.py"], ["--num_envs", "many"]),
+    (["-m", "lap_warp.reproduce"], ["--out", "x", "--time_limit", "many"]),
+])
+def test_help_and_a_malformed_argument_answer_before_torch_is_imported(front_end, malformed):
     """--help and argparse's own errors need no simulation: they must not wait for its imports."""
     probe = ("import runpy, sys\n"
-             "sys.argv = [sys.argv[1], *sys.argv[2:]]\n"
+             "module = sys.argv[1] == '-m'\n"
+             "target = sys.argv[2] if module else sys.argv[1]\n"
+             "sys.argv = [target, *sys.argv[3 if module else 2:]]\n"
              "try:\n"
-             "    runpy.run_path(sys.argv[0], run_name='__main__')\n"
+             "    (runpy.run_module if module else runpy.run_path)(target, run_name='__main__')\n"
              "finally:\n"
              "    print('heavy:', sorted(m for m in ('torch', 'mujoco', 'mujoco_warp', 'tasks') if m in sys.modules))\n")
-    for argv, code in (["--help"], 0), (["--num_envs", "many"], 2):
-        r = subprocess.run([sys.executable, "-c", probe, str(ROOT / script), *argv],
+    for argv, code in (["--help"], 0), (malformed, 2):
+        r = subprocess.run([sys.executable, "-c", probe, *front_end, *argv],
                            capture_output=True, text=True, cwd=ROOT, timeout=120)
         assert r.returncode == code, r.stderr[-2000:]
         assert r.stdout.strip().endswith("heavy: []"), r.stdout[-2000:]
-    assert "usage:" in r.stderr and "--num_envs: invalid int value: 'many'" in r.stderr
+    assert "usage:" in r.stderr and "invalid" in r.stderr and "'many'" in r.stderr, r.stderr
 
 
 def readme_task_module() -> str:

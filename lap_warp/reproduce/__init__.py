@@ -38,12 +38,7 @@ from lap_warp.errors import LapWarpError
 
 
 def main(argv=None) -> Path:
-    import tasks  # noqa: F401  (registers the built-in tasks)
-    from lap_warp.files import check_writable
-    from lap_warp.learn import prior
-    from lap_warp.paths import resolve_path, source_commit
-    from lap_warp.reproduce import groups, summary
-    from lap_warp.reproduce.scheduler import Scheduler, adopt, expected_s, result_path, weight
+    from lap_warp.reproduce import groups
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="folder of the grid: results, logs, report")
@@ -61,7 +56,14 @@ def main(argv=None) -> Path:
     parser.add_argument("--adopt", nargs="+", default=[], metavar="SWEEP_JSON",
                         help="take the finished runs of earlier sweeps as the results of the jobs they ran "
                              "(same task, seed, worlds, iterations and training overrides)")
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
+    import tasks  # noqa: F401  (registers the built-in tasks)
+    from lap_warp.files import check_writable
+    from lap_warp.learn import prior
+    from lap_warp.paths import resolve_path, source_commit
+    from lap_warp.reproduce import summary
+    from lap_warp.reproduce.scheduler import Scheduler, adopt, expected_s, result_path, weight
+
     if args.time_limit is not None and args.time_limit <= 0:
         raise LapWarpError(f"--time_limit must be > 0 s, got {args.time_limit:g}")
     if args.capacity is not None and args.capacity < 1:
