@@ -80,6 +80,10 @@ def test_list_tasks(capsys):
     (["train.py"], ["--num_envs", "many"]),
     (["play.py"], ["--num_envs", "many"]),
     (["-m", "lap_warp.reproduce"], ["--out", "x", "--time_limit", "many"]),
+    (["-m", "lap_warp.tools.bench"], ["--steps", "many"]),
+    (["-m", "lap_warp.tools.sweep"], ["--tasks", "a1_flat", "--num_envs", "many", "--max_iterations", "1", "--out", "x"]),
+    (["-m", "lap_warp.tools.standing_torques"], ["--task", "a1_flat", "--kp", "many", "--kd", "1", "--out", "x"]),
+    (["-m", "lap_warp.tools.gait_diagram"], ["x.npz", "--start", "many"]),
 ])
 def test_help_and_a_malformed_argument_answer_before_torch_is_imported(front_end, malformed):
     """--help and argparse's own errors need no simulation: they must not wait for its imports."""

@@ -20,17 +20,19 @@ import shlex
 import sys
 from pathlib import Path
 
-import torch
-
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.cli_args import run_main
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path
-from lap_warp.registry import get_task
-from lap_warp.sim.core import motor_torque_limits
 
 
 def measure(task_name: str, kp: float, kd: float, seconds: float, device: str = "cpu") -> dict:
+    # Imported here, so that --help and a malformed argument answer at once.
+    import torch
+
+    import tasks  # noqa: F401  (registers the built-in tasks)
+    from lap_warp.registry import get_task
+    from lap_warp.sim.core import motor_torque_limits
+
     entry = get_task(task_name)
     cfg = entry.make_cfg()
     cfg.env.num_envs, cfg.eval.num_envs = 1, 0

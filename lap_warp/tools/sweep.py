@@ -24,15 +24,11 @@ import math
 import time
 from pathlib import Path
 
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.cli_args import run_main
 from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import write_json
-from lap_warp.learn.evaluation import read_evals
-from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint, read_checkpoint
 from lap_warp.paths import source_commit
-from lap_warp.registry import get_task
 
 # TensorBoard tags kept in the curves (rsl-rl's own and the task's episode logs).
 CURVE_TAGS = {
@@ -51,6 +47,8 @@ CURVE_TAGS = {
 
 def trained_by(run_dir: Path) -> list[str]:
     """The code versions that trained a run, from its newest checkpoint ('unknown' where it lacks them)."""
+    from lap_warp.learn.rl import latest_checkpoint, read_checkpoint
+
     return list(read_checkpoint(latest_checkpoint(run_dir)).get("commits", ["unknown"]))
 
 
@@ -96,8 +94,6 @@ def cut_run(task_root: Path, run_name: str) -> Path | None:
 
 
 def main(argv=None) -> None:
-    from lap_warp.learn import training  # every run of the grid is an ordinary training run, as train.py's
-
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", required=True)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
@@ -113,7 +109,13 @@ def main(argv=None) -> None:
     existing = parser.add_mutually_exclusive_group()
     existing.add_argument("--resume", action="store_true", help="keep the runs already in --out, run the rest")
     existing.add_argument("--overwrite", action="store_true", help="start --out afresh")
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
+    import tasks  # noqa: F401  (registers the built-in tasks)
+    from lap_warp.learn import training  # every run of the grid is an ordinary training run, as train.py's
+    from lap_warp.learn.evaluation import read_evals
+    from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
+    from lap_warp.registry import get_task
+
     # Each task's rollout length as its runs will see it; a bad task name or
     # override fails here, before the first run, not after hours.
     overrides = parse_overrides(args.set)
