@@ -8,6 +8,7 @@ argument at once.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from typing import Callable
@@ -33,7 +34,8 @@ def add_task_args(parser: argparse.ArgumentParser, several_sizes: bool = False) 
 
 def run_main(main: Callable[[], None]) -> None:
     """Run a front end: a user error is one line on stderr and exit code 2; a
-    run stopped by a signal says what it saved and exits with 128 + the signal."""
+    run stopped by a signal says what it saved and exits with 128 + the signal;
+    a reader that closes the output early (``--list | head``) ends it quietly."""
     try:
         main()
     except LapWarpError as e:
@@ -47,3 +49,7 @@ def run_main(main: Callable[[], None]) -> None:
     except KeyboardInterrupt:  # Ctrl-C outside a training loop: nothing to save
         print("[lap-warp] interrupted", file=sys.stderr)
         raise SystemExit(128 + signal.SIGINT) from None
+    except BrokenPipeError:
+        # Point stdout at /dev/null so that the interpreter's final flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(128 + signal.SIGPIPE) from None

@@ -271,6 +271,21 @@ def test_an_error_that_quotes_several_lines_is_printed_as_one(capsys):
     assert capsys.readouterr().err == "error: cannot read x: a library's text; that spans; lines\n"
 
 
+def test_a_reader_that_closes_early_ends_the_front_end_quietly():
+    # What `--list | head -1` does: the reader goes away while lines are still being printed.
+    script = ("from lap_warp.cli_args import run_main\n"
+              "def main():\n"
+              "    for i in range(100000):\n"
+              "        print(f'line {i}')\n"
+              "run_main(main)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline() == b"line 0\n"
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 141, err.decode()
+    assert err == b""
+
+
 def test_compact_line():
     from lap_warp.learn.rl import compact_line
 
