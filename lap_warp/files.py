@@ -55,6 +55,15 @@ def check_writable(path, what: str) -> None:
         raise LapWarpError(f"{what} {path} is not writable: {e.strerror or e} ({existing})") from None
 
 
+def check_output_file(path, what: str) -> None:
+    """Raise unless a file can be written at ``path`` (its folder made later
+    if absent): checked before long work, so that its result is not lost."""
+    path = Path(path)
+    if path.is_dir():
+        raise LapWarpError(f"{what} {path}: a folder, not a file")
+    check_writable(path.parent, what)
+
+
 def write_json(path, data, indent: int | None = 1) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(data, indent=indent) + "\n")

@@ -180,3 +180,21 @@ def test_report_tables_the_returns_and_marks_the_walking_point():
     # Seed 0 first walks at its third evaluation: iteration 9, 10 x 32 env steps, 20 s of training.
     assert "| 1 of 2 |" in walk and "s0: 9 / 0.00 / 20" in walk and "s1: never" in walk
     assert report.first_walk(runs[0])["iteration"] == 9 and report.first_walk(runs[1]) is None
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "no such file"),
+    ("# a README\n", "not JSON (line 1"),
+    ('{"runs": []}', "not a sweep's results"),
+])
+def test_report_refuses_a_file_that_is_not_a_sweep_in_one_line(tmp_path, capsys, content, message):
+    from lap_warp.cli_args import run_main
+
+    path = tmp_path / "sweep.json"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(SystemExit) as e:
+        run_main(lambda: report.main([str(path)]))
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: {message}") and err.count("\n") == 1

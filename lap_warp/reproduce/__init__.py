@@ -63,6 +63,7 @@ def main(argv=None) -> Path:
     from lap_warp.paths import resolve_path, source_commit
     from lap_warp.reproduce import summary
     from lap_warp.reproduce.scheduler import Scheduler, adopt, expected_s, result_path, weight
+    from lap_warp.tools.report import load as load_sweep
 
     if args.time_limit is not None and args.time_limit <= 0:
         raise LapWarpError(f"--time_limit must be > 0 s, got {args.time_limit:g}")
@@ -83,9 +84,11 @@ def main(argv=None) -> Path:
         jobs = [j for j in jobs if j.budget in args.budgets]
     if args.smoke:
         jobs = groups.smoke(jobs)
-    for path in args.adopt:
-        if not Path(path).is_file():
-            raise LapWarpError(f"--adopt: no sweep file {path}")
+    for path in args.adopt:  # every file is checked before the first adopted run is written
+        try:
+            load_sweep(path)
+        except LapWarpError as e:
+            raise LapWarpError(f"--adopt: {e}") from None
     check_writable(out, "--out")
     todo = [j for j in jobs if not result_path(out, j).exists()]
     if len(todo) < len(jobs) and not (args.resume or args.report_only):

@@ -23,6 +23,7 @@ from lap_warp.files import write_json
 from lap_warp.learn.evaluation import read_evals
 from lap_warp.paths import source_commit
 from lap_warp.reproduce.groups import Job
+from lap_warp.tools.report import load as load_sweep
 
 STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
 START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
@@ -110,7 +111,7 @@ def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path]) -> list[Job]:
 
     adopted = []
     for path in sweep_paths:
-        data = json.loads(Path(path).read_text())
+        data = load_sweep(path)
         for run in data["runs"]:
             for job in jobs:
                 if (job.learner, job.task, job.seed, job.num_envs) != ("ppo", run["task"], run["seed"], run["num_envs"]):

@@ -21,7 +21,7 @@ import numpy as np
 
 from lap_warp.cli_args import add_task_args, run_main
 from lap_warp.errors import LapWarpError
-from lap_warp.files import write_json
+from lap_warp.files import check_output_file, write_json
 from lap_warp.paths import source_commit
 
 
@@ -90,6 +90,8 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         raise LapWarpError(f"--repeats must be >= 1, got {args.repeats}")
+    if args.json:
+        check_output_file(args.json, "--json")
     # After parsing, so that --help and a malformed argument answer at once.
     import torch
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lap_warp.errors import LapWarpError
+from lap_warp.files import check_output_file
 
 # The A1's feet by leg (foot geom names end with the leg's code).
 PAIRS = {"diagonal": (("FR", "RL"), ("FL", "RR")), "lateral": (("FR", "RR"), ("FL", "RL")),
@@ -98,6 +99,7 @@ def main(argv=None) -> Path:
         raise LapWarpError("--seconds must be > 0 and --start >= 0")
     if args.out.suffix.lower() != ".png":
         raise LapWarpError(f"--out {args.out}: a .png file")
+    check_output_file(args.out, "--out")
     panels = [(label, *load_contacts(p, args.world, args.start, args.seconds, args.threshold))
               for label, p in zip(labels, args.rollouts)]
     plot(panels, args.out)

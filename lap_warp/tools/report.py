@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from lap_warp.errors import LapWarpError
+from lap_warp.files import check_output_file
 
 POINTS = (0.1, 0.25, 0.5, 1.0)  # fractions of the budget reported
 WINDOW = 0.05  # half-width of the averaging window, as a fraction of the budget
@@ -33,7 +34,18 @@ EVAL_METRICS = (("task_return", "task return per episode", 1.0, ".1f"),
 
 
 def load(path) -> dict:
-    return json.loads(Path(path).read_text())
+    """A sweep's JSON, or a one-line error saying why the file is not one."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise LapWarpError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise LapWarpError(f"{path}: cannot read: {e}") from None
+    except json.JSONDecodeError as e:
+        raise LapWarpError(f"{path}: not JSON (line {e.lineno}: {e.msg})") from None
+    if not (isinstance(data, dict) and isinstance(data.get("meta"), dict) and isinstance(data.get("runs"), list)):
+        raise LapWarpError(f"{path}: not a sweep's results (expected 'meta' and 'runs')")
+    return data
 
 
 def merge(datasets: list[dict], names: list[str]) -> dict:
@@ -232,11 +244,13 @@ def main(argv=None) -> None:
     parser.add_argument("--plot", help="PNG of the curves (one file per sweep: _<i> added if several)")
     parser.add_argument("--merge", action="store_true", help="report the files as one grid (same budget)")
     args = parser.parse_args(argv)
+    if args.plot:
+        check_output_file(args.plot, "--plot")
     loaded = [load(path) for path in args.sweeps]
     if args.merge:
         loaded, args.sweeps = [merge(loaded, args.sweeps)], [" + ".join(args.sweeps)]
     for i, (path, data) in enumerate(zip(args.sweeps, loaded)):
-        print(f"## {path}: {data['meta']['num_envs']} envs\n")
+        print(f"## {path}: {data['meta'].get('num_envs', '?')} envs\n")
         if has_evals(data):
             for key, label, scale, spec in EVAL_METRICS:
                 print(f"{label} (whole evaluation episodes of the mean action, mean ± std over seeds):\n\n"

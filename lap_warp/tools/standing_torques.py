@@ -22,7 +22,7 @@ from pathlib import Path
 
 from lap_warp.cli_args import run_main
 from lap_warp.errors import LapWarpError
-from lap_warp.files import atomic_path
+from lap_warp.files import atomic_path, check_output_file
 
 
 def measure(task_name: str, kp: float, kd: float, seconds: float, device: str = "cpu") -> dict:
@@ -76,6 +76,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.seconds <= 0:
         raise LapWarpError(f"--seconds must be > 0, got {args.seconds}")
+    check_output_file(args.out, "--out")
     result = measure(args.task, args.kp, args.kd, args.seconds, args.device)
     result["command_line"] = " ".join(shlex.quote(a) for a in [sys.executable, "-m", "lap_warp.tools.standing_torques",
                                                                   *(argv if argv is not None else sys.argv[1:])])

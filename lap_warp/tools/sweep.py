@@ -27,7 +27,7 @@ from pathlib import Path
 from lap_warp.cli_args import run_main
 from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
-from lap_warp.files import write_json
+from lap_warp.files import check_output_file, write_json
 from lap_warp.paths import source_commit
 
 # TensorBoard tags kept in the curves (rsl-rl's own and the task's episode logs).
@@ -122,6 +122,7 @@ def main(argv=None) -> None:
     steps_per_env = {name: merge(get_task(name).make_cfg(), overrides).runner.num_steps_per_env for name in args.tasks}
 
     out = Path(args.out)
+    check_output_file(out, "--out")
     meta = {"num_envs": args.num_envs, "env_steps": args.env_steps, "max_iterations": args.max_iterations,
             "set": args.set, "date": time.strftime("%Y-%m-%d %H:%M")}
     results = {"meta": meta, "runs": previous_runs(out, meta, args.resume, args.overwrite)}
