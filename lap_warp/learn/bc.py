@@ -86,15 +86,15 @@ def main(argv=None) -> Path:
         loss.backward()
         optimiser.step()
         if (epoch + 1) % max(1, args.epochs // 10) == 0:
-            print(f"[bc] epoch {epoch + 1}/{args.epochs}: mse {float(loss):.3e}", flush=True)
+            print(f"[bc] epoch {epoch + 1}/{args.epochs}: mse {loss.item():.3e}", flush=True)
     actor.eval()
     stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     run_dir = new_run_dir(log_root / task_name, f"{stamp}_{args.run_name}")
     write_config(run_dir / "config.yaml", task_name, device, cfg)
     runner.current_learning_iteration = args.epochs
     runner.save(str(run_dir / f"model_{args.epochs}.pt"), infos={"behavioural_cloning": {
-        "epochs": args.epochs, "lr": args.lr, "final_mse": float(loss), "pairs": int(target.shape[0])}})
-    print(f"[bc] {target.shape[0]} pairs, final mse {float(loss):.3e} in {time.time() - started:.1f} s: {run_dir}")
+        "epochs": args.epochs, "lr": args.lr, "final_mse": loss.item(), "pairs": int(target.shape[0])}})
+    print(f"[bc] {target.shape[0]} pairs, final mse {loss.item():.3e} in {time.time() - started:.1f} s: {run_dir}")
 
     # Judged like every other policy: whole episodes of its mean action on worlds of their own.
     if cfg.eval.num_envs > 0:
