@@ -47,3 +47,21 @@ def test_spread_over_repeats():
     assert figures[8]["env_steps_per_s"] == (200.0, 100.0, 100.0, 300.0)
     assert figures[8]["train_steps_per_s"][0] == 400.0 and "physics_share" not in figures[8]
     assert figures[16]["env_steps_per_s"] == (10.0, 0.0, 10.0, 10.0)
+
+
+def test_a_policy_time_below_the_noise_is_marked_not_printed_negative(capsys):
+    from lap_warp.tools.bench import print_table
+
+    row = {"num_envs": 4, "env_steps_per_s": 100.0, "physics_share": None, "physics_substeps_per_s_in_step": None,
+           "train_steps_per_s": 90.0, "train_over_env": 0.9, "train_learn_share": 0.2, "contacts_per_world": 5.0,
+           "nconmax": 95, "rows_per_world_max": 40, "njmax": 330, "solver_limit_share": 0.0,
+           "solver_iterations_mean": 3.0, "solver_iterations_max": 5, "startup_s": 1.0, "update": "PPO",
+           "ms_per_step": {"physics": None, "task": None, "env_step": 10.0, "policy_and_storage": 1.25,
+                           "ppo_update": 2.0}}
+    print_table([row], "a1_flat", "cpu")
+    out = capsys.readouterr().out
+    assert "   1.250 |" in out and "<0*" not in out and "below the two timings' noise" not in out
+    row["ms_per_step"]["policy_and_storage"] = -1.332
+    print_table([row], "a1_flat", "cpu")
+    out = capsys.readouterr().out
+    assert "-1.332" not in out and "<0*" in out and "below the two timings' noise" in out

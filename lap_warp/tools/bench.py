@@ -46,10 +46,18 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
             f"{fmt(r.get('device_memory_used_gib'), '7.1f')} {r['startup_s']:>7.1f}"
         )
     print("\nms per control step of all worlds: physics | task (rest of the env step) | policy + storage | PPO update")
+    below_noise = False
     for r in rows:
         t = r["ms_per_step"]
+        # policy + storage is a difference of two timings (a training step less a random-action env step);
+        # below zero it says only that the difference is lost in their noise.
+        rest = t["policy_and_storage"]
+        below_noise |= rest < 0
         print(f"{r['num_envs']:>7}  {fmt(t['physics'], '8.3f')} | {fmt(t['task'], '8.3f')} | "
-              f"{t['policy_and_storage']:8.3f} | {t['ppo_update']:8.3f}   ({r.get('update', '?')})")
+              f"{format(rest, '8.3f') if rest >= 0 else '     <0*'} | {t['ppo_update']:8.3f}   ({r.get('update', '?')})")
+    if below_noise:
+        print("* the training rollout's env steps ran faster than the random-action ones: "
+              "policy + storage is below the two timings' noise (more --steps and --train_iterations narrow it)")
 
 
 SPREAD_KEYS = ("env_steps_per_s", "train_steps_per_s", "physics_share", "train_over_env")
