@@ -13,8 +13,8 @@ Groups (they do not overlap; see ``lap_warp.reproduce.groups``):
   style        style weight in {.1, .33, .5, .7} for PPO + style and latent + style
   position     joint-target control, with and without a joint-position prior
   h1, rod      the H1 (5M) and rod (3M) tasks' four methods, and at 4096 x 300 (3 seeds)
-  gym          the Gymnasium systems in the project (so far the half-cheetah): PPO, latent, latent + style
-               at 4096 x 300 and at a tenth of it, 3 seeds
+  gym          the Gymnasium systems whose demo and prior are made (half-cheetah, ant, humanoid):
+               PPO, latent, latent + style at 4096 x 300 and at a tenth of it, 3 seeds
 
 Every job is one ordinary training run (its folder under OUT/logs); it runs
 side by side with others on the card and writes OUT/runs/<job>.json when it
