@@ -294,3 +294,16 @@ def test_compact_line():
         "it  12/300 | 2,345 steps/s | ETA 0:04:31 | task 0.512 style 0.301 per step | ep len 87.0 | falls 92 %")
     none = dict.fromkeys(values)
     assert compact_line(0, 5, 10.0, 0.0, none).endswith("task - style - per step | ep len - | falls -")
+
+
+@pytest.mark.parametrize("flag", ["--max_iterations", "--eval_every"])
+def test_a_bad_count_is_refused_before_the_task_is_set_up(flag, tmp_path, capsys):
+    from lap_warp.cli_args import run_main
+
+    train_main = _train_module().main
+    with pytest.raises(SystemExit) as e:  # the CPU's default world count is not announced first
+        run_main(lambda: train_main(["--task", "a1_flat", "--device", "cpu", flag, "-3", "--log_root", str(tmp_path)]))
+    out, err = capsys.readouterr()
+    assert e.value.code == 2 and out == "", out
+    assert err.strip() == f"error: {flag} must be >= 1, got -3"
+    assert not (tmp_path / "a1_flat").exists()

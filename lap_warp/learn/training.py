@@ -43,22 +43,27 @@ def remove_run_dir(runner, log_dir: Path) -> None:
     shutil.rmtree(log_dir, ignore_errors=True)
 
 
+def check_counts(args) -> None:
+    """The iteration counts given on the command line are whole and positive."""
+    if args.max_iterations is not None and args.max_iterations < 1:
+        raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
+    if args.until is not None and (args.until < 1 or not args.resume):
+        raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")
+    if args.eval_every is not None and args.eval_every < 1:
+        raise LapWarpError(f"--eval_every must be >= 1, got {args.eval_every}")
+
+
 def main(argv=None, description: str = __doc__, args=None) -> Path:
     """Train as ``train.py argv`` does (or with ``args`` parsed already); returns the run folder."""
     args = args if args is not None else parse_args(argv, description)
+    check_counts(args)  # before the task's set-up prints anything
     ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
     task_name, task_class, cfg, device = resolve_task_cfg(args)
     ranks = ranks or single_process(device)
     device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
     if args.max_iterations is not None:
-        if args.max_iterations < 1:
-            raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
         cfg.runner.max_iterations = args.max_iterations
-    if args.until is not None and (args.until < 1 or not args.resume):
-        raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")
     if args.eval_every is not None:
-        if args.eval_every < 1:
-            raise LapWarpError(f"--eval_every must be >= 1, got {args.eval_every}")
         cfg.eval.every = args.eval_every
     log_root = Path(args.log_root)
     checkpoint = find_checkpoint(args.resume, log_root, task_name) if args.resume else None
