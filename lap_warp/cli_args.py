@@ -53,3 +53,12 @@ def run_main(main: Callable[[], None]) -> None:
         # Point stdout at /dev/null so that the interpreter's final flush cannot fail again.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         raise SystemExit(128 + signal.SIGPIPE) from None
+
+
+def check_at_least(**flags: tuple) -> None:
+    """Each ``flag=(value, least)`` given on the command line is at least ``least``
+    (a list of values, each of them); the first that is not is one error line."""
+    for flag, (value, least) in flags.items():
+        for v in value if isinstance(value, (list, tuple)) else [value]:
+            if v is not None and not v >= least:  # "not >=" refuses a NaN as well
+                raise LapWarpError(f"--{flag} must be >= {least}, got {v}")

@@ -19,8 +19,7 @@ import time
 
 import numpy as np
 
-from lap_warp.cli_args import add_task_args, run_main
-from lap_warp.errors import LapWarpError
+from lap_warp.cli_args import add_task_args, check_at_least, run_main
 from lap_warp.files import check_output_file, write_json
 from lap_warp.paths import source_commit
 
@@ -96,8 +95,9 @@ def main(argv=None) -> None:
                         help="measure each size this many times (a fresh task each time): the run-to-run spread")
     parser.add_argument("--json", help="write the results to this file")
     args = parser.parse_args(argv)
-    if args.repeats < 1:
-        raise LapWarpError(f"--repeats must be >= 1, got {args.repeats}")
+    # Before any world is built: a bad size or count must not cost the sizes measured before it.
+    check_at_least(num_envs=(args.num_envs, 1), steps=(args.steps, 1), train_iterations=(args.train_iterations, 1),
+                   warmup_steps=(args.warmup_steps, 0), repeats=(args.repeats, 1))
     if args.json:
         check_output_file(args.json, "--json")
     # After parsing, so that --help and a malformed argument answer at once.

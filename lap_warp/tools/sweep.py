@@ -24,7 +24,7 @@ import math
 import time
 from pathlib import Path
 
-from lap_warp.cli_args import run_main
+from lap_warp.cli_args import check_at_least, run_main
 from lap_warp.config import merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file, write_json
@@ -110,6 +110,12 @@ def main(argv=None) -> None:
     existing.add_argument("--resume", action="store_true", help="keep the runs already in --out, run the rest")
     existing.add_argument("--overwrite", action="store_true", help="start --out afresh")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
+    check_at_least(num_envs=(args.num_envs, 1), max_iterations=(args.max_iterations, 1))
+    if args.env_steps is not None and not 0 < args.env_steps < math.inf:
+        raise LapWarpError(f"--env_steps must be a positive number, got {args.env_steps:g}")
+    for flag, values in (("--tasks", args.tasks), ("--seeds", args.seeds)):
+        if len(set(values)) < len(values):  # the second of a pair would be a second run of one (task, seed)
+            raise LapWarpError(f"{flag} names {sorted({v for v in values if values.count(v) > 1})} more than once")
     import tasks  # noqa: F401  (registers the built-in tasks)
     from lap_warp.learn import training  # every run of the grid is an ordinary training run, as train.py's
     from lap_warp.learn.evaluation import read_evals
