@@ -31,7 +31,9 @@ import numpy as np
 import torch
 
 import tasks  # noqa: F401  (registers the built-in tasks)
+from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
+from lap_warp.files import check_output_file
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.math_utils import quat_to_rpy
@@ -102,12 +104,13 @@ def cut_cycle(record: dict, world: int, start: int, cycle: int, phase_slice: sli
 
 def main(argv, description: str, spec: ExpertSpec) -> None:
     args = parse_args(argv, description, spec)
-    for name in ("worlds", "steps"):
-        if getattr(args, name) < 1:
-            raise LapWarpError(f"--{name} must be >= 1")
+    check_at_least(worlds=(args.worlds, 1), steps=(args.steps, 1), settle=(args.settle, 0))
+    if not args.speed_tolerance > 0:
+        raise LapWarpError(f"--speed_tolerance must be > 0 m/s, got {args.speed_tolerance}")
     out = Path(args.out)
     if out.suffix != ".npz":
         raise LapWarpError(f"--out must be a .npz file, got {out}")
+    check_output_file(out, "--out")  # before the rollout, whose result it is to hold
     entry = get_task(spec.task)
     cfg = entry.make_cfg()
     cfg.env.num_envs, cfg.eval.num_envs = args.worlds, 0

@@ -143,3 +143,21 @@ def test_the_recorder_refuses_an_expert_that_does_not_walk(tmp_path):
         expert.main(["--checkpoint", str(run), "--out", str(out), "--device", "cpu", "--worlds", "2",
                      "--steps", "120", "--settle", "20"])
     assert not out.exists()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--settle", "-5"], "--settle must be >= 0, got -5"),
+    (["--worlds", "0"], "--worlds must be >= 1, got 0"),
+    (["--speed_tolerance", "0"], "--speed_tolerance must be > 0 m/s"),
+    (["--out", "{tmp}"], "a folder, not a file"),
+])
+def test_the_recorder_refuses_bad_arguments_before_any_rollout(tmp_path, flags, message):
+    from lap_warp.errors import LapWarpError
+    from robots.h1 import expert
+
+    flags = [f.format(tmp=tmp_path / "x.npz") for f in flags]
+    (tmp_path / "x.npz").mkdir()  # a folder where the demo file is to go
+    argv = ["--checkpoint", "latest", "--log_root", str(tmp_path / "none"), "--device", "cpu"]
+    with pytest.raises(LapWarpError, match=message):  # before the checkpoint is looked for
+        expert.main(argv + (flags if "--out" in flags else flags + ["--out", str(tmp_path / "demo.npz")]))
+    assert not (tmp_path / "demo.npz").exists()
