@@ -127,3 +127,20 @@ def test_committed_prior_fits_committed_demo(actions):
     with torch.no_grad():
         out = decoder(torch.rand(256, 6, generator=torch.Generator().manual_seed(0)) * 2 - 1)
     assert torch.isfinite(out).all()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--epochs", "0"], "--epochs must be >= 1, got 0"),
+    (["--out", "{tmp}/prior.json"], "--out must be a .pt file"),
+    (["--out", "{tmp}/folder.pt"], "a folder, not a file"),
+])
+def test_the_fit_refuses_bad_arguments_before_it_starts(tmp_path, capsys, flags, message):
+    from lap_warp.learn.prior import main
+
+    (tmp_path / "folder.pt").mkdir()
+    flags = [f.format(tmp=tmp_path) for f in flags]
+    out = [] if "--out" in flags else ["--out", str(tmp_path / "prior.pt")]
+    assert main(["--demo", str(DEMO), "--epochs", "5", *flags, *out]) == 2
+    shown = capsys.readouterr()
+    assert message in shown.err and "PCA" not in shown.out  # refused before the demo's PCA is printed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.pt"]

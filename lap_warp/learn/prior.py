@@ -27,9 +27,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from lap_warp.cli_args import check_at_least
 from lap_warp.learn.demos import file_checksum, load_demo
 from lap_warp.errors import LapWarpError
-from lap_warp.files import atomic_path
+from lap_warp.files import atomic_path, check_output_file
 
 # Latent norm term: zero inside [-LATENT_FREE, LATENT_FREE], then a steep wall
 # exp((z / LATENT_SCALE) ** 10) - 1 that is ~1.7 at |z| = 1.2 and explodes beyond.
@@ -298,6 +299,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     command = f"python -m lap_warp.learn.prior {shlex.join(sys.argv[1:] if argv is None else argv)}"
     try:
+        check_at_least(epochs=(args.epochs, 1))
+        if Path(args.out).suffix != ".pt":  # its report and plot go beside it as .json and .png
+            raise LapWarpError(f"--out must be a .pt file, got {args.out}")
+        check_output_file(args.out, "--out")  # before the fit, whose result it is to hold
         demo = load_demo(args.demo)
         if not 1 <= args.latent_dim <= demo.num_joints:
             raise LapWarpError(f"--latent-dim must be in [1, {demo.num_joints}], got {args.latent_dim}")
