@@ -188,6 +188,12 @@ def test_bad_arguments_fail_before_anything_is_written(tmp_path):
     assert not out.exists()
 
 
+def test_a_usage_error_names_the_command_to_run(capsys):
+    with pytest.raises(SystemExit):
+        main(["--only", "nope"])
+    assert capsys.readouterr().err.splitlines()[-1].startswith("python -m lap_warp.reproduce: error: argument --only")
+
+
 def test_a_job_that_fails_is_reported_and_leaves_no_result(tmp_path, monkeypatch):
     monkeypatch.setattr(scheduler, "command", lambda job, out, device: [sys.executable, "-c", "raise SystemExit(3)"])
     job = _fake_job("bad", 1)

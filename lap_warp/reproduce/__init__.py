@@ -40,7 +40,9 @@ from lap_warp.errors import LapWarpError
 def main(argv=None) -> Path:
     from lap_warp.reproduce import groups
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    # The prog is named: run as a package (-m), argparse would call it "__main__.py".
+    parser = argparse.ArgumentParser(prog="python -m lap_warp.reproduce", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="folder of the grid: results, logs, report")
     parser.add_argument("--only", nargs="+", choices=groups.GROUPS, help="groups to run (default: all)")
     parser.add_argument("--budgets", nargs="+", metavar="BUDGET",
