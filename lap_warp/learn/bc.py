@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 
 from lap_warp.cli import resolve_task_cfg
-from lap_warp.cli_args import add_task_args, run_main
+from lap_warp.cli_args import add_task_args, check_at_least, run_main
 from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_writable
@@ -61,8 +61,7 @@ def main(argv=None) -> Path:
     parser.add_argument("--log_root", default="logs")
     parser.add_argument("--run_name", default="bc")
     args = parser.parse_args(argv)
-    if args.epochs < 1:
-        raise LapWarpError(f"--epochs must be >= 1, got {args.epochs}")
+    check_at_least(epochs=(args.epochs, 1))
     task_name, task_class, cfg, device = resolve_task_cfg(args)
     if cfg.actions.type != "torque":
         raise LapWarpError(f"task {task_name} acts through '{cfg.actions.type}' actions; behavioural cloning "

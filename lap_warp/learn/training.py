@@ -21,6 +21,7 @@ import torch
 import yaml
 
 from lap_warp.cli import resolve_task_cfg
+from lap_warp.cli_args import check_at_least
 from lap_warp.config import to_dict
 from lap_warp.learn.distributed import rank_setup, single_process
 from lap_warp.learn.evaluation import Evaluator
@@ -45,12 +46,9 @@ def remove_run_dir(runner, log_dir: Path) -> None:
 
 def check_counts(args) -> None:
     """The iteration counts given on the command line are whole and positive."""
-    if args.max_iterations is not None and args.max_iterations < 1:
-        raise LapWarpError(f"--max_iterations must be >= 1, got {args.max_iterations}")
+    check_at_least(max_iterations=(args.max_iterations, 1), eval_every=(args.eval_every, 1))
     if args.until is not None and (args.until < 1 or not args.resume):
         raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")
-    if args.eval_every is not None and args.eval_every < 1:
-        raise LapWarpError(f"--eval_every must be >= 1, got {args.eval_every}")
 
 
 def main(argv=None, description: str = __doc__, args=None) -> Path:

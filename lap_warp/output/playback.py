@@ -12,6 +12,7 @@ from lap_warp.cli import resolve_task_cfg
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, write_json
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
+from lap_warp.cli_args import check_at_least
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
@@ -19,9 +20,7 @@ from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout,
 
 def check_arguments(args) -> dict:
     """Checks what needs no task; returns the classic engine's solver."""
-    for name in ("steps", "mujoco_envs", "video_worlds"):
-        if getattr(args, name) < 1:
-            raise LapWarpError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    check_at_least(steps=(args.steps, 1), mujoco_envs=(args.mujoco_envs, 1), video_worlds=(args.video_worlds, 1))
     if args.video_fps <= 0 or min(args.video_size) < 16:
         raise LapWarpError("--video_fps must be > 0 and --video_size at least 16 x 16")
     return reference_solver(args.mujoco_iterations, args.mujoco_ls_iterations)

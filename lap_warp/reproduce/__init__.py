@@ -34,6 +34,7 @@ import signal
 import time
 from pathlib import Path
 
+from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 
 
@@ -69,8 +70,7 @@ def main(argv=None) -> Path:
 
     if args.time_limit is not None and args.time_limit <= 0:
         raise LapWarpError(f"--time_limit must be > 0 s, got {args.time_limit:g}")
-    if args.capacity is not None and args.capacity < 1:
-        raise LapWarpError(f"--capacity must be >= 1, got {args.capacity}")
+    check_at_least(capacity=(args.capacity, 1))
     out = Path(args.out)
     names = args.only or (["main"] if args.smoke else list(groups.GROUPS))
     if args.smoke and set(names) != {"main"}:
