@@ -48,8 +48,11 @@ def check_device(device: str) -> None:
 
 
 
-def resolve_task_cfg(args) -> tuple[str, type, TaskCfg, str]:
-    """(task name, task class, config with every override applied, device)."""
+def resolve_task_cfg(args, notify=print) -> tuple[str, type, TaskCfg, str]:
+    """(task name, task class, config with every override applied, device).
+
+    ``notify`` takes the notices (such as the CPU's smaller world count), so that a
+    caller with more inputs to check can hold them back until those pass."""
     for spec in args.imports:
         import_user_module(spec)
     if args.list:
@@ -70,8 +73,8 @@ def resolve_task_cfg(args) -> tuple[str, type, TaskCfg, str]:
     elif device == "cpu" and cfg.env.num_envs > CPU_DEFAULT_ENVS and not any(
         "num_envs" in (update.get("env") or {}) for update in updates
     ):  # only the task's built-in default is capped; a number the user gave stands
-        print(f"[lap-warp] on the CPU: {CPU_DEFAULT_ENVS} worlds, not the task's default {cfg.env.num_envs} "
-              "(--num_envs or env.num_envs sets them)")
+        notify(f"[lap-warp] on the CPU: {CPU_DEFAULT_ENVS} worlds, not the task's default {cfg.env.num_envs} "
+               "(--num_envs or env.num_envs sets them)")
         cfg.env.num_envs = CPU_DEFAULT_ENVS
     if args.seed is not None:
         cfg.env.seed = args.seed

@@ -193,6 +193,18 @@ def test_failed_starts_leave_no_run_folder(tmp_path, capsys):
     assert not any(tmp_path.iterdir())
 
 
+def test_a_refused_resume_is_the_only_thing_printed(tmp_path, capsys):
+    # The CPU's smaller world count is told only once the inputs pass: not before this error.
+    from lap_warp.cli_args import run_main
+
+    with pytest.raises(SystemExit) as e:
+        run_main(lambda: _train_module().main(["--task", "a1_flat", "--device", "cpu", "--resume", str(tmp_path / "nope"),
+                                                "--log_root", str(tmp_path)]))
+    captured = capsys.readouterr()
+    assert e.value.code == 2 and "nope" in captured.err, captured.err
+    assert captured.out == "", captured.out
+
+
 def test_a_run_that_fails_before_its_first_checkpoint_leaves_no_folder(tmp_path):
     # A contact pool of one contact a world overflows at the first step, found by the first capacity check.
     r = train("--task", "a1_flat", "--max_iterations", "3", *FAST, "sim.nconmax=1", "env.capacity_check_interval=1",

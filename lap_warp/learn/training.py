@@ -56,7 +56,8 @@ def main(argv=None, description: str = __doc__, args=None) -> Path:
     args = args if args is not None else parse_args(argv, description)
     check_counts(args)  # before the task's set-up prints anything
     ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
-    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    notices = []  # printed once the checkpoint and the log folder pass too
+    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append)
     ranks = ranks or single_process(device)
     device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
     if args.max_iterations is not None:
@@ -69,6 +70,8 @@ def main(argv=None, description: str = __doc__, args=None) -> Path:
         check_checkpoint_task(checkpoint, task_name)  # before the costly set-up
     if ranks.is_main:
         check_writable(checkpoint.parent if checkpoint else log_root / task_name, "--log_root")
+    for notice in notices:
+        print(notice)
     ranks_note = f" (rank {ranks.rank} of {ranks.world_size})" if ranks.world_size > 1 else ""
     print(f"[lap-warp] task {task_name}: {cfg.env.num_envs} envs on {device}{ranks_note}")
     started = time.time()
