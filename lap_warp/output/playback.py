@@ -9,14 +9,15 @@ import copy
 from pathlib import Path
 
 from lap_warp.cli import resolve_task_cfg
+from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, write_json
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
-from lap_warp.cli_args import check_at_least
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
 from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize
+
 
 def check_arguments(args) -> dict:
     """Checks what needs no task; returns the classic engine's solver."""
