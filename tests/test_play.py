@@ -192,7 +192,9 @@ def _fails(argv, capsys, message):
         from lap_warp.cli_args import run_main
 
         run_main(lambda: play.main(argv))
-    assert e.value.code == 2 and "error:" in capsys.readouterr().err
+    captured = capsys.readouterr()
+    assert e.value.code == 2 and "error:" in captured.err
+    return captured.out
 
 
 def test_checkpoint_of_another_task_is_refused(checkpoint, tmp_path, capsys):
@@ -207,8 +209,9 @@ def test_checkpoint_of_another_task_is_refused(checkpoint, tmp_path, capsys):
 
 
 def test_missing_checkpoint_is_refused(tmp_path, capsys):
-    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(tmp_path / "nope.pt"), "--out", str(tmp_path / "o")],
-           capsys, "checkpoint not found")
+    printed = _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(tmp_path / "nope.pt"),
+                      "--out", str(tmp_path / "o")], capsys, "checkpoint not found")
+    assert printed == "", printed  # not even the CPU's world-count notice before the error
     _fails(["--task", TASK, "--device", "cpu", "--log_root", str(tmp_path), "--out", str(tmp_path / "o")],
            capsys, "no runs with checkpoints")
 

@@ -69,11 +69,14 @@ def play(args, gl: GlChoice) -> None:
     """Everything play.py does once its arguments are parsed; ``gl`` is the OpenGL
     provider chosen before mujoco was imported."""
     solver = check_arguments(args)
-    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    notices = []  # printed once the output folder and the checkpoint pass too
+    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append)
     out = check_out_dir(args.out or Path("exports") / task_name, args.overwrite)
     checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name)
     check_checkpoint_task(checkpoint, task_name)
     apply_run_networks(cfg, checkpoint, args.set)
+    for notice in notices:
+        print(notice)
 
     print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
     task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
