@@ -150,7 +150,8 @@ class LeggedTask:
         self.start_bases = [r.base for r in self.robots.values() if r.base.kind == "free"]
         self.start_bases += [self.joined_root] if self.joined_root is not None else []
         self.foot_geom_ids = [g for r in self.robots.values() for g in r.foot_geom_ids]
-        self._base_friction = torch.tensor(mjm.geom_friction[:, 0], device=self.device)
+        self._foot_geom_index = torch.tensor(self.foot_geom_ids, dtype=torch.long, device=self.device)
+        self._base_friction = torch.tensor(mjm.geom_friction[:, 0], dtype=torch.float32, device=self.device)
 
     def _setup_reference(self) -> None:
         """The demonstration that drives the phase, the style reward and demo resets."""
@@ -297,7 +298,7 @@ class LeggedTask:
             qpos[:, each.qpos_ids], qvel[:, each.dof_ids] = each.sample_start(n, self._uniform, ic, self.sim.default_qpos)
         root = self.joined_root
         if root is not None:
-            qpos[:, root.qpos_ids], qvel[:, root.dof_ids] = sample_root_start(
+            qpos[:, root.qpos_index], qvel[:, root.dof_index] = sample_root_start(
                 root, n, self._uniform, ic, self._root_height, self.sim.default_qpos)
         phase = torch.zeros(n, dtype=torch.long, device=self.device)
         if self.cycle_length > 1:
@@ -346,7 +347,7 @@ class LeggedTask:
         lo, hi = self.cfg.randomization.friction_range
         scale = lo + (hi - lo) * torch.rand(self.num_envs, generator=self.generator, device=self.device)
         self._friction_scale = torch.where(mask, scale, self._friction_scale)
-        feet = self.foot_geom_ids
+        feet = self._foot_geom_index  # on the device: a list index would wait for the physics
         self.sim.set_geom_friction(feet, self._base_friction[feet] * self._friction_scale[:, None])
 
     # ---------------------------------------------------------------- logging

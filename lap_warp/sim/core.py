@@ -368,9 +368,9 @@ class Sim:
         else:
             self.kinematics()
 
-    def set_geom_friction(self, geom_ids: list[int], sliding: torch.Tensor) -> None:
-        """Per-world sliding friction [N, len(geom_ids)] of the given geoms
-        (needs ``per_world_friction=True``)."""
+    def set_geom_friction(self, geom_ids: torch.Tensor, sliding: torch.Tensor) -> None:
+        """Per-world sliding friction [N, len(geom_ids)] of the given geoms (ids a
+        tensor on the device, in a step; needs ``per_world_friction=True``)."""
         if self.geom_friction.shape[0] != self.num_worlds:
             raise LapWarpError("friction randomisation needs the simulation built with per_world_friction=True")
         self.geom_friction[:, geom_ids, 0] = sliding

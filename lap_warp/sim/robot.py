@@ -45,6 +45,10 @@ class BodyView:
         dev = sim.torch_device
         self.qpos_ids = [int(mjm.jnt_qposadr[j]) + k for j in joints for k in range(_qpos_width(mjm.jnt_type[j]))]
         self.dof_ids = [int(mjm.jnt_dofadr[j]) + k for j in joints for k in range(_dof_width(mjm.jnt_type[j]))]
+        # The same ids on the device, for indexing in a step: a Python list index is
+        # copied to the GPU at every use, and that copy waits for the queued physics.
+        self.qpos_index = _index(self.qpos_ids, dev)
+        self.dof_index = _index(self.dof_ids, dev)
         if types == [_FREE]:
             self.kind = "free"
             self.qpos_adr, self.dof_adr = int(mjm.jnt_qposadr[joints[0]]), int(mjm.jnt_dofadr[joints[0]])
@@ -58,7 +62,8 @@ class BodyView:
             axes = torch.tensor(mjm.jnt_axis[joints], dtype=torch.float32, device=dev)
             slides = [i for i, t in enumerate(types) if t == _SLIDE]
             # Slides move along the body's fixed frame; hinges turn it in order, about their local axes.
-            self._slide_q = [self.qpos_ids[i] for i in slides]
+            self._slide_q = _index([self.qpos_ids[i] for i in slides], dev)
+            self._slide_dofs = _index([self.dof_ids[i] for i in slides], dev)
             self._slide_axes_w = quat_rotate(frame.expand(len(slides), 4), axes[slides]) if slides else axes[:0]
             self._hinge_q = [self.qpos_ids[i] for i in range(len(slides), len(types))]
             self._hinge_axes = axes[len(slides):]
@@ -101,8 +106,7 @@ class BodyView:
         if self.kind == "free":  # a free joint's linear velocity is in the world frame
             return s.qvel[:, self.dof_adr : self.dof_adr + 3]
         if self.kind == "planar":
-            slide_dofs = self.dof_ids[: len(self._slide_q)]
-            return s.qvel[:, slide_dofs] @ self._slide_axes_w
+            return s.qvel[:, self._slide_dofs] @ self._slide_axes_w
         # cvel is (angular, linear) about the subtree's centre of mass of the body's root.
         ang, lin = s.cvel[:, self.body_id, :3], s.cvel[:, self.body_id, 3:]
         return lin + torch.cross(ang, s.xpos_w[:, self.body_id] - s.subtree_com[:, self._root], dim=-1)
@@ -264,7 +268,7 @@ def sample_root_start(root: BodyView, n: int, uniform, init, height: float,
     """Start coordinates (qpos [n, 7], qvel [n, 6]) of the free body robots hang
     from: ``height`` with the height noise, the roll / pitch noise and the yaw
     range of ``init`` applied to its model orientation, the velocity noise."""
-    qpos = default_qpos[root.qpos_ids].expand(n, -1).clone()
+    qpos = default_qpos[root.qpos_index].expand(n, -1).clone()
     qpos[:, 2] = height + uniform(n, init.height_noise)
     rpy = torch.stack((uniform(n, init.rpy_noise), uniform(n, init.rpy_noise), uniform(n, init.yaw_range)), -1)
     qpos[:, 3:7] = quat_mul(rpy_to_quat(rpy), qpos[:, 3:7])
@@ -278,6 +282,10 @@ def _qpos_width(jnt_type) -> int:
 
 def _dof_width(jnt_type) -> int:
     return {_FREE: 6, mujoco.mjtJoint.mjJNT_BALL: 3}.get(int(jnt_type), 1)
+
+
+def _index(ids: list[int], device) -> torch.Tensor:
+    return torch.tensor(ids, dtype=torch.long, device=device)
 
 
 def _axis_angle(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
