@@ -2,6 +2,7 @@
 stepping and resetting, its fall limits and the expert's gait clock."""
 
 import dataclasses
+import hashlib
 import math
 
 import mujoco
@@ -13,7 +14,10 @@ import robots.h1 as h1
 import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.math_utils import rpy_to_quat
 from lap_warp.registry import get_task
-from tasks.h1_walk import GAIT_CYCLE, STANCE_SHARE
+from lap_warp.paths import resolve_path
+from tasks.h1_walk import DEMO as DEMO_PATH, GAIT_CYCLE, PRIOR as PRIOR_PATH, STANCE_SHARE
+
+DEMO, PRIOR = resolve_path(DEMO_PATH), resolve_path(PRIOR_PATH)
 
 
 def test_model_has_the_papers_motors_and_masses():
@@ -54,19 +58,18 @@ def test_a_pd_hold_keeps_it_standing_for_a_second():
     assert task.foot_contact().all()
 
 
-@pytest.mark.parametrize("name", ["h1_walk", "h1_expert"])
+@pytest.mark.parametrize("name", ["h1_walk", "h1_walk_style", "h1_walk_latent", "h1_walk_latent_style", "h1_expert"])
 def test_tasks_step_and_reset(name):
     task_class, cfg = make(name)
-    if name == "h1_walk":  # the style term needs the expert's demo, made on a GPU
-        cfg.style.demo, cfg.monitor = None, ()
     task = task_class(cfg, "cpu")
     obs = task.reset_all()
-    per_robot = 1 + 4 + 11 + 17 + 2 + (2 if name == "h1_expert" else 0)
-    assert obs["policy"].shape == (3, per_robot) and task.num_actions == 11
+    per_robot = 1 + 4 + 11 + 17 + 2 + (2 if "style" in name or name == "h1_expert" else 0)
+    assert obs["policy"].shape == (3, per_robot)
+    assert task.num_actions == (6 + 11 if "latent" in name else 11)  # latent size 6 and the residual
     gen = torch.Generator().manual_seed(0)
     ended = torch.zeros(3, dtype=torch.bool)
     for _ in range(60):
-        obs, reward, done, _ = task.step(torch.rand(3, 11, generator=gen) * 2 - 1)
+        obs, reward, done, _ = task.step(torch.rand(3, task.num_actions, generator=gen) * 2 - 1)
         ended |= done
         assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
     assert ended.any()  # random actions topple it; the world started again
@@ -75,7 +78,6 @@ def test_tasks_step_and_reset(name):
 
 def test_fall_limits_on_constructed_states():
     task_class, cfg = make("h1_walk")
-    cfg.style.demo, cfg.monitor = None, ()
     task = task_class(cfg, "cpu")
     task.reset_all()
     base = task.robot.base.qpos_adr
@@ -161,3 +163,47 @@ def test_the_recorder_refuses_bad_arguments_before_any_rollout(tmp_path, flags, 
     with pytest.raises(LapWarpError, match=message):  # before the checkpoint is looked for
         expert.main(argv + (flags if "--out" in flags else flags + ["--out", str(tmp_path / "demo.npz")]))
     assert not (tmp_path / "demo.npz").exists()
+
+
+def test_the_committed_demo_is_a_stable_walk_of_the_expert_that_fits_the_robot():
+    from lap_warp.learn.demos import load_demo, model_checksum
+
+    demo = load_demo(DEMO, joint_names=h1.JOINT_NAMES, nq=18, nv=17)
+    assert demo.rate_hz == 100.0 and demo.num_steps == GAIT_CYCLE  # one whole cycle of the expert's clock
+    meta = demo.metadata
+    assert meta["model_sha256"] == model_checksum(h1.MODEL_XML)
+    rollout = meta["rollout"]  # the recorder's check: 64 worlds, 1000 steps, no fall, at the target speed
+    assert rollout["worlds"] >= 64 and rollout["falls"] == rollout["diverged"] == rollout["capacity_resets"] == 0
+    assert abs(rollout["speed_mean_mps"] - h1.TARGET_SPEED) <= 0.1
+    assert abs(meta["speed_mps"] - h1.TARGET_SPEED) <= 0.1
+    assert np.abs(demo.actions).max() <= 1.0 and np.isfinite(demo.qpos).all()
+    # One cycle of a walk: the pelvis stays near its standing height and the robot moves forward.
+    assert (np.abs(demo.trunk_height - h1.STANDING_HEIGHT) < 0.15).all()
+    assert demo.qpos[-1, 0] - demo.qpos[0, 0] > 0.8 * h1.TARGET_SPEED * GAIT_CYCLE / 100.0
+
+
+def test_the_committed_prior_fits_the_demo_and_its_pca_report_holds():
+    from lap_warp.learn.demos import load_demo
+    from lap_warp.learn.prior import load_decoder, pca_report
+
+    demo = load_demo(DEMO, joint_names=h1.JOINT_NAMES)
+    decoder, meta = load_decoder(PRIOR, action_dim=11, joint_names=h1.JOINT_NAMES)
+    assert meta["latent_dim"] == 6 and meta["demo_sha256"] == hashlib.sha256(DEMO.read_bytes()).hexdigest()
+    pca = pca_report(demo.actions)
+    np.testing.assert_allclose(pca["cumulative"], meta["pca"]["cumulative"], atol=1e-9)
+    assert pca["components_for_target"] == meta["pca"]["components_for_target"] <= 6  # C1 for the H1
+    assert meta["final_mse"] < 1e-3
+
+
+def test_the_style_reward_is_one_on_the_demos_states_at_their_phase():
+    task_class, cfg = make("h1_walk_style")
+    task = task_class(cfg, "cpu")
+    task.reset_all()
+    demo = task.demo
+    phase = torch.tensor([0, GAIT_CYCLE // 3, GAIT_CYCLE - 1])
+    qpos, qvel = demo.start_states(phase, task.base_pos_w[:, :2].clone())
+    task.sim.reset(torch.ones(3, dtype=torch.bool), qpos, qvel)
+    task.phase = phase
+    torch.testing.assert_close(task.style(), torch.ones(3), atol=1e-4, rtol=0)
+    task.phase = (phase + GAIT_CYCLE // 2) % GAIT_CYCLE  # half a cycle off: the other leg leads
+    assert (task.style() < 0.9).all()
