@@ -14,7 +14,10 @@ demo: per control step, the state the step started from and the torques
 applied during it, averaged over the sub-steps and normalised by the motor
 limits (torque / gear, in [-1, 1], as the torque tasks' actions). The
 expert's task return of that first 1000-step episode, over the worlds, is
-recorded with it. Nothing is written unless every check passes.
+recorded with it. Nothing is written unless every check passes. An
+expert's falls rise and fall over its training, so ``--candidates K`` tries
+the run's newest K checkpoints in turn, newest first, and the first that
+passes makes the demo.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
-from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
+from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, checkpoint_iteration, find_checkpoint,
+                              load_runner)
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.output.rollout import run_rollout, summarize
 from lap_warp.paths import resolve_path
@@ -62,6 +66,9 @@ def parse_args(argv, description: str, spec: ExpertSpec):
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--settle", type=int, default=500, help="control steps before the recorded cycle")
     parser.add_argument("--speed_tolerance", type=float, default=0.1, help="m/s around the target speed")
+    parser.add_argument("--candidates", type=int, default=1, metavar="K",
+                        help="with a run folder or 'latest': try the run's newest K checkpoints, newest first, "
+                             "and keep the first that passes (an expert's falls rise and fall over training)")
     return parser.parse_args(argv)
 
 
@@ -102,9 +109,22 @@ def cut_cycle(record: dict, world: int, start: int, cycle: int, phase_slice: sli
     raise LapWarpError(f"no whole gait cycle after step {start}: record more --steps")
 
 
+def candidate_checkpoints(spec: str, log_root: Path, task_name: str, count: int) -> list[Path]:
+    """The checkpoint ``spec`` names and, with ``count`` > 1, the ``count - 1`` before it in its
+    run folder (newest first). A checkpoint file names one: it takes ``count`` 1."""
+    newest = find_checkpoint(spec, log_root, task_name)
+    if count == 1:
+        return [newest]
+    if spec != "latest" and not Path(spec).is_dir():
+        raise LapWarpError("--candidates above 1 needs --checkpoint to be a run folder or 'latest', not a file")
+    saved = sorted(newest.parent.glob("model_*.pt"), key=checkpoint_iteration, reverse=True)
+    return saved[:count]
+
+
 def main(argv, description: str, spec: ExpertSpec) -> None:
     args = parse_args(argv, description, spec)
-    check_at_least(worlds=(args.worlds, 1), steps=(args.steps, 1), settle=(args.settle, 0))
+    check_at_least(worlds=(args.worlds, 1), steps=(args.steps, 1), settle=(args.settle, 0),
+                   candidates=(args.candidates, 1))
     if not args.speed_tolerance > 0:
         raise LapWarpError(f"--speed_tolerance must be > 0 m/s, got {args.speed_tolerance}")
     out = Path(args.out)
@@ -114,18 +134,33 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
     entry = get_task(spec.task)
     cfg = entry.make_cfg()
     cfg.env.num_envs, cfg.eval.num_envs = args.worlds, 0
-    checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), spec.task)
-    check_checkpoint_task(checkpoint, spec.task)
-    apply_run_networks(cfg, checkpoint, [])
+    candidates = candidate_checkpoints(args.checkpoint, Path(args.log_root), spec.task, args.candidates)
+    for checkpoint in candidates:
+        check_checkpoint_task(checkpoint, spec.task)
+    apply_run_networks(cfg, candidates[0], [])
     cycle = cfg.env.phase_cycle
     if args.settle + cycle > args.steps:
         raise LapWarpError(f"--steps {args.steps} leave no whole cycle of {cycle} steps after --settle {args.settle}")
-    task, runner = load_runner(entry.task_class, cfg, args.device, checkpoint, spec.task)
-    policy = runner.get_inference_policy(args.device)
-    record = run_rollout(task, policy, args.steps).arrays({"task": spec.task, "checkpoint": str(checkpoint)})
-
     target = cfg.commands.speed if spec.min_speed is None else None
-    speed, stats = walk_check(record, args.settle, target, args.speed_tolerance, spec.min_speed)
+    task = runner = None
+    for i, checkpoint in enumerate(candidates):
+        if task is None:
+            task, runner = load_runner(entry.task_class, cfg, args.device, checkpoint, spec.task)
+        else:  # the same run's networks: only the weights change, and every world starts afresh
+            runner.load_checkpoint(checkpoint)
+            task.reset_all()
+        policy = runner.get_inference_policy(args.device)
+        record = run_rollout(task, policy, args.steps).arrays({"task": spec.task, "checkpoint": str(checkpoint)})
+        try:
+            speed, stats = walk_check(record, args.settle, target, args.speed_tolerance, spec.min_speed)
+            break
+        except LapWarpError as refused:
+            if i + 1 == len(candidates):
+                if len(candidates) == 1:
+                    raise
+                raise LapWarpError(f"none of the {len(candidates)} newest checkpoints passes; the last, "
+                                   f"{checkpoint.name}: {refused}") from None
+            print(f"[{spec.robot} expert] {checkpoint.name}: {refused}; trying the next", flush=True)
     world = int(np.argmin(np.abs(speed - target))) if target is not None else int(np.argmax(speed))
     steps = cut_cycle(record, world, args.settle, cycle, task.obs_policy.slices()["phase"])
 

@@ -147,7 +147,33 @@ def test_the_recorder_refuses_an_expert_that_does_not_walk(tmp_path):
     assert not out.exists()
 
 
+def test_the_recorder_tries_the_newest_checkpoints_in_turn(tmp_path, capsys):
+    from lap_warp.errors import LapWarpError
+    from lap_warp.learn import training
+    from robots.h1 import expert
+    from robots.policy_expert import candidate_checkpoints
+
+    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "3",
+                         "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
+                         "runner.save_interval=1", "--log_root", str(tmp_path)])
+    saved = sorted(run.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]), reverse=True)
+    assert len(saved) >= 3
+    assert candidate_checkpoints(str(run), tmp_path, "h1_expert", 2) == saved[:2]
+    assert candidate_checkpoints("latest", tmp_path, "h1_expert", 99) == saved
+    assert candidate_checkpoints(str(saved[1]), tmp_path, "h1_expert", 1) == [saved[1]]
+    with pytest.raises(LapWarpError, match="needs --checkpoint to be a run folder"):
+        candidate_checkpoints(str(saved[1]), tmp_path, "h1_expert", 2)
+    out = tmp_path / "demo.npz"
+    with pytest.raises(LapWarpError, match=f"none of the 2 newest checkpoints passes; the last, {saved[1].name}: "):
+        expert.main(["--checkpoint", str(run), "--candidates", "2", "--out", str(out), "--device", "cpu",
+                     "--worlds", "2", "--steps", "120", "--settle", "20"])
+    printed = capsys.readouterr().out
+    assert f"{saved[0].name}: the expert" in printed and "trying the next" in printed  # the newest was tried first
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("flags, message", [
+    (["--candidates", "0"], "--candidates must be >= 1, got 0"),
     (["--settle", "-5"], "--settle must be >= 0, got -5"),
     (["--worlds", "0"], "--worlds must be >= 1, got 0"),
     (["--speed_tolerance", "0"], "--speed_tolerance must be > 0 m/s"),
