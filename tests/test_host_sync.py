@@ -1,8 +1,8 @@
 """A task's step queues its work on the device and never waits for it.
 
 On a GPU, anything in a step that moves data between host and device (an
-index given as a Python list, a tensor built from host values, a value read
-back to Python) makes the host wait until the queued physics has run, and
+index given as a Python list, a boolean-mask index, a tensor built from host
+values, a value read back to Python) makes the host wait until the queued physics has run, and
 the rest of the step is then launched into an idle GPU. The CPU suite cannot
 see the wait, so it catches the calls that cause it, in one step of each
 kind of task: free, planar and hinged bases, torque, latent and PD actions,
@@ -29,8 +29,15 @@ def _caller() -> str:
     return f"{f.filename.rsplit('/', 2)[-2]}/{f.filename.rsplit('/', 1)[-1]}:{f.lineno} {f.line}"
 
 
-def _has_list(key) -> bool:
-    return isinstance(key, list) or (isinstance(key, tuple) and any(isinstance(k, list) for k in key))
+def _waits(key) -> str | None:
+    """What in an index makes the host wait: a Python list (copied to the device) or a
+    boolean mask (its size is read back)."""
+    for k in key if isinstance(key, tuple) else (key,):
+        if isinstance(k, list):
+            return "index by a Python list"
+        if isinstance(k, torch.Tensor) and k.dtype == torch.bool:
+            return "index by a boolean mask"
+    return None
 
 
 @contextlib.contextmanager
@@ -40,13 +47,13 @@ def host_round_trips(monkeypatch):
     get, put = torch.Tensor.__getitem__, torch.Tensor.__setitem__
 
     def getitem(self, key):
-        if _has_list(key):
-            seen.append(f"index by a Python list at {_caller()}")
+        if what := _waits(key):
+            seen.append(f"{what} at {_caller()}")
         return get(self, key)
 
     def setitem(self, key, value):
-        if _has_list(key):
-            seen.append(f"index by a Python list at {_caller()}")
+        if what := _waits(key):
+            seen.append(f"{what} at {_caller()}")
         return put(self, key, value)
 
     def read(name):
@@ -86,7 +93,8 @@ def test_the_recorder_sees_each_kind_of_round_trip(monkeypatch):
         bool(x.any())
         torch.tensor([1, 2])
         x[:, torch.tensor([0, 2]).clone()]  # noqa: B018  (a tensor built in the block: one entry)
-    assert len(seen) == 5, seen
+        x[x > 0] = 1.0
+    assert len(seen) == 6, seen
     with host_round_trips(monkeypatch) as seen:
         idx = torch.arange(2)
         x[:, idx] = torch.where(x[:, idx] > 0, 1.0, x[:, idx])
