@@ -143,6 +143,15 @@ def test_claims_verdicts_follow_the_numbers():
     assert c7 and c7[0].endswith("| confirmed |")
 
 
+def test_c1_reads_every_committed_prior_wherever_the_command_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the report is written from anywhere; the priors are the project's
+    c1 = [line for line in summary.claims({}).splitlines() if line.startswith("| C1")][0]
+    assert "A1 torques: 3 of 12 components reach 97%" in c1
+    assert "H1 torques: 6 of 11 components reach 97%" in c1 and c1.endswith("| measured |")
+    c7 = [line for line in summary.claims({}).splitlines() if line.startswith("| C7")]
+    assert any("halfcheetah" in line and "expert 1335.5" in line for line in c7)
+
+
 def test_final_table_uses_each_runs_last_evaluation():
     data = {"meta": {}, "runs": [_run("a", 0, 600), _run("a", 1, 800, walks=False)]}
     line = [r for r in summary.final_table(data).splitlines() if r.startswith("| a |")][0]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lap_warp.paths import resolve_path
 from lap_warp.reproduce import groups as g
 from lap_warp.tools import report
 
@@ -84,8 +85,9 @@ def claims(tables: dict) -> str:
     rows = ["| claim | budget | measured | verdict |", "|---|---|---|---|"]
     pca = []
     for name, path in (("A1 torques", "robots/a1/prior_decoder.json"), ("H1 torques", "robots/h1/prior_decoder.json"),
-                       ("half-cheetah", "robots/halfcheetah/prior_decoder.json"), ("ant", "robots/ant/prior_decoder.json")):
-        p = Path(path)
+                       ("half-cheetah", "robots/halfcheetah/prior_decoder.json"), ("ant", "robots/ant/prior_decoder.json"),
+                       ("humanoid", "robots/humanoid/prior_decoder.json")):
+        p = resolve_path(path)  # the project's files, wherever the command runs from
         if p.exists():
             report_ = json.loads(p.read_text()).get("pca", {})
             pca.append(f"{name}: {report_.get('components_for_target')} of {len(report_.get('cumulative', []))} "
@@ -132,7 +134,7 @@ def claims(tables: dict) -> str:
     else:
         rows.append("| C6 robust to w and latent size | 2M | - | not run |")
     for system in g.GYM_SYSTEMS:
-        demo = Path(f"robots/{system}/run_demo.npz")
+        demo = resolve_path(f"robots/{system}/run_demo.npz")
         if not demo.exists():
             continue
         expert = float(json.loads(str(np.load(demo)["metadata"]))["expert_return"])
