@@ -178,3 +178,26 @@ def test_capacities_count_contacts_between_geoms():
     assert nrows == 4 * (4 + 4 + 2 + 8 + 8) + 10 * (1 + 1 + 1)
     a1 = mujoco.MjModel.from_xml_path(str(MODEL_XML))
     assert contact_bound(a1) == (76, 264)  # its geoms touch the floor only (contype 0)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="the graphed passes need a GPU")
+def test_graphed_kinematics_passes_give_the_eager_passes_values():
+    """Each kinematics pass outside the step, replayed as a CUDA graph, computes what it computes
+    launched kernel by kernel, and a replay follows the state it is given (not the captured one)."""
+    from lap_warp.sim.streams import use_warp_stream
+
+    use_warp_stream("cuda:0")
+    graphed, eager = (Sim(MODEL_XML, 4, "cuda:0", SimCfg(graph_passes=flag)) for flag in (True, False))
+    gen = torch.Generator(device="cuda:0").manual_seed(0)
+    for _ in range(2):  # the second replay sees new states
+        qpos = graphed.default_qpos.expand(4, -1) + 0.1 * torch.randn(4, graphed.mjm.nq, device="cuda:0",
+                                                                       generator=gen)
+        qvel = torch.randn(4, graphed.mjm.nv, device="cuda:0", generator=gen)
+        for sim in (graphed, eager):
+            sim.qpos.copy_(qpos)
+            sim.qvel.copy_(qvel)
+            sim.refresh_bodies()
+        torch.cuda.synchronize()
+        for name in ("xpos_w", "xquat_w", "cvel", "subtree_com"):
+            torch.testing.assert_close(getattr(graphed, name), getattr(eager, name), rtol=0, atol=1e-6)
+    assert graphed._refresh_bodies.graph is not None and eager._refresh_bodies.graph is None

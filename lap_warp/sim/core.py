@@ -78,6 +78,9 @@ class SimCfg:
     njmax: int | None = None  # constraint rows per world; None: sized from the model
     capacity_headroom: float = 1.25  # factor on the sizes derived from the model
     cuda_graph: bool = True  # capture the sub-steps as a CUDA graph (CUDA devices only)
+    # Also the kinematics passes outside the sub-steps (a reset's, the hinged bodies' refresh),
+    # each one graph: on the host they are launched kernel by kernel otherwise.
+    graph_passes: bool = True
     # What a reset recomputes for the worlds it sets. "kinematics": body poses (cheap;
     # contact-dependent quantities such as touch sensors refresh at the next physics
     # step). "full": a whole forward pass, which costs about one more physics sub-step
@@ -160,6 +163,28 @@ def _mean_force(force: wp.array2d(dtype=float), mean: wp.array2d(dtype=float), w
         mean[world, actuator] = mean[world, actuator] + part
 
 
+class Replay:
+    """``fn`` (Warp launches only) run as one CUDA graph on a CUDA device,
+    captured at the first call; run as it is elsewhere or with ``graphed``
+    False. One graph launch replaces dozens of Python-side kernel launches."""
+
+    def __init__(self, device, fn, graphed: bool):
+        self.device, self.fn = device, fn
+        self.graphed = graphed and device.is_cuda
+        self.graph = None
+
+    def __call__(self) -> None:
+        with wp.ScopedDevice(self.device):
+            if not self.graphed:
+                self.fn()
+                return
+            if self.graph is None:
+                with wp.ScopedCapture() as capture:
+                    self.fn()
+                self.graph = capture.graph
+            wp.capture_launch(self.graph)
+
+
 class WarpPhysics:
     """The default backend: ``decimation`` MuJoCo Warp steps, replayed as one
     CUDA graph on a CUDA device (captured at the first call). With
@@ -168,8 +193,7 @@ class WarpPhysics:
 
     def __init__(self, sim: Sim):
         self.sim = sim
-        self.graph = None
-        self.use_graph = sim.wp_device.is_cuda and sim.cfg.cuda_graph
+        self.step = Replay(sim.wp_device, self._substeps, sim.cfg.cuda_graph)
 
     def _substeps(self) -> None:
         sim = self.sim
@@ -179,17 +203,6 @@ class WarpPhysics:
             if sim.track_force:
                 wp.launch(_mean_force, dim=(sim.num_worlds, sim.mjm.nu),
                           inputs=[sim.data.actuator_force, sim.force_mean_wp, 1.0 / n, int(i == 0)])
-
-    def step(self) -> None:
-        with wp.ScopedDevice(self.sim.wp_device):
-            if not self.use_graph:
-                self._substeps()
-                return
-            if self.graph is None:
-                with wp.ScopedCapture() as capture:
-                    self._substeps()
-                self.graph = capture.graph
-            wp.capture_launch(self.graph)
 
 
 class Sim:
@@ -244,6 +257,7 @@ class Sim:
             self.force_mean_wp = wp.zeros((num_worlds, max(self.mjm.nu, 1)), dtype=float)
         self.force_mean = wp.to_torch(self.force_mean_wp)[:, : self.mjm.nu]
         self.physics = WarpPhysics(self)  # the backend one control step runs on (``use_physics``)
+        self._make_passes()
         # Default state of every world: the model's first keyframe, or qpos0.
         mjd = mujoco.MjData(self.mjm)
         if self.mjm.nkey > 0:
@@ -328,22 +342,28 @@ class Sim:
     def forward(self) -> None:
         """Recompute every derived quantity from qpos / qvel (all worlds; a
         world whose state did not change gets the same values again)."""
-        with wp.ScopedDevice(self.wp_device):
-            mjw.forward(self.model, self.data)
+        self._forward()
 
     def kinematics(self) -> None:
         """Recompute body poses from qpos (all worlds): no collision, no solver."""
-        with wp.ScopedDevice(self.wp_device):
-            mjw.fwd_kinematics(self.model, self.data)
+        self._kinematics()
 
     def refresh_bodies(self) -> None:
         """Recompute body poses and velocities (xpos, xquat, subtree_com, cvel)
         from qpos / qvel (all worlds): after a step they hold the state the last
         sub-step started from. No collision, no solver."""
-        with wp.ScopedDevice(self.wp_device):
-            mjw.kinematics(self.model, self.data)
-            mjw.com_pos(self.model, self.data)
-            mjw.com_vel(self.model, self.data)
+        self._refresh_bodies()
+
+    def _make_passes(self) -> None:
+        m, d, graphed = self.model, self.data, self.cfg.graph_passes and self.cfg.cuda_graph
+
+        def refresh():
+            mjw.kinematics(m, d)
+            mjw.com_pos(m, d)
+            mjw.com_vel(m, d)
+        self._forward = Replay(self.wp_device, lambda: mjw.forward(m, d), graphed)
+        self._kinematics = Replay(self.wp_device, lambda: mjw.fwd_kinematics(m, d), graphed)
+        self._refresh_bodies = Replay(self.wp_device, refresh, graphed)
 
     def reset(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         """Set the worlds where ``mask`` [N] is true to (qpos [N, nq], qvel [N, nv]).
