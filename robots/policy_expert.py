@@ -38,8 +38,8 @@ from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
-from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, checkpoint_iteration, find_checkpoint,
-                              load_runner)
+from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner,
+                              run_checkpoints)
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.output.rollout import run_rollout, summarize
 from lap_warp.paths import resolve_path
@@ -117,8 +117,7 @@ def candidate_checkpoints(spec: str, log_root: Path, task_name: str, count: int)
         return [newest]
     if spec != "latest" and not Path(spec).is_dir():
         raise LapWarpError("--candidates above 1 needs --checkpoint to be a run folder or 'latest', not a file")
-    saved = sorted(newest.parent.glob("model_*.pt"), key=checkpoint_iteration, reverse=True)
-    return saved[:count]
+    return run_checkpoints(newest.parent)[::-1][:count]
 
 
 def main(argv, description: str, spec: ExpertSpec) -> None:

@@ -264,8 +264,7 @@ class Runner(OnPolicyRunner):
         except KeyboardInterrupt:
             if self.logger.writer is not None:
                 self.logger.writer.close()
-            saved = sorted(Path(self.logger.log_dir).glob("model_*.pt"), key=checkpoint_iteration) \
-                if self.logger.log_dir else []
+            saved = run_checkpoints(self.logger.log_dir) if self.logger.log_dir else []
             last = f"the newest checkpoint is {saved[-1]}" if saved else "no checkpoint was saved"
             raise Interrupted(f"stopped at once, the iteration unsaved; {last}", signal.SIGINT) from None
 
@@ -330,8 +329,13 @@ def checkpoint_iteration(path: Path) -> int:
     return int(path.stem.split("_")[-1])
 
 
+def run_checkpoints(run_dir: Path) -> list[Path]:
+    """A run folder's checkpoints (model_<iteration>.pt), oldest first."""
+    return sorted(Path(run_dir).glob("model_*.pt"), key=checkpoint_iteration)
+
+
 def latest_checkpoint(run_dir: Path) -> Path:
-    ckpts = sorted(run_dir.glob("model_*.pt"), key=checkpoint_iteration)
+    ckpts = run_checkpoints(run_dir)
     if not ckpts:
         raise LapWarpError(f"no checkpoint (model_<iteration>.pt) in {run_dir}")
     return ckpts[-1]
