@@ -201,3 +201,25 @@ def test_graphed_kinematics_passes_give_the_eager_passes_values():
         for name in ("xpos_w", "xquat_w", "cvel", "subtree_com"):
             torch.testing.assert_close(getattr(graphed, name), getattr(eager, name), rtol=0, atol=1e-6)
     assert graphed._refresh_bodies.graph is not None and eager._refresh_bodies.graph is None
+
+
+def test_a_pass_that_cannot_be_captured_runs_eagerly_with_one_warning(capsys):
+    """Capture is tried once; a failure (here, a host read inside the capture)
+    leaves the pass running uncaptured instead of ending the run."""
+    import warp as wp
+
+    from lap_warp.sim.core import Replay
+
+    calls = []
+
+    def host_reading_pass():
+        if wp.get_device("cpu").is_capturing:
+            raise RuntimeError("host read inside a capture")
+        calls.append(1)
+
+    replay = Replay(wp.get_device("cpu"), host_reading_pass, graphed=True)
+    replay.graphed = True  # as on a CUDA device: the CPU one is never graphed otherwise
+    replay()
+    replay()
+    assert calls == [1, 1] and replay.graph is None and not replay.graphed
+    assert capsys.readouterr().err.count("capture of host_reading_pass failed") == 1

@@ -10,6 +10,7 @@ so nothing in a step waits on the host.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -179,8 +180,15 @@ class Replay:
                 self.fn()
                 return
             if self.graph is None:
-                with wp.ScopedCapture() as capture:
+                try:
+                    with wp.ScopedCapture() as capture:
+                        self.fn()
+                except Exception as err:  # a pass that cannot be captured still runs, eagerly
+                    self.graphed = False
+                    print(f"[sim] CUDA graph capture of {getattr(self.fn, '__name__', self.fn)} failed "
+                          f"({type(err).__name__}: {err}); running it eagerly", file=sys.stderr)
                     self.fn()
+                    return
                 self.graph = capture.graph
             wp.capture_launch(self.graph)
 
