@@ -180,27 +180,44 @@ def test_capacities_count_contacts_between_geoms():
     assert contact_bound(a1) == (76, 264)  # its geoms touch the floor only (contype 0)
 
 
-@pytest.mark.skipif(not torch.cuda.is_available(), reason="the graphed passes need a GPU")
-def test_graphed_kinematics_passes_give_the_eager_passes_values():
-    """Each kinematics pass outside the step, replayed as a CUDA graph, computes what it computes
-    launched kernel by kernel, and a replay follows the state it is given (not the captured one)."""
-    from lap_warp.sim.streams import use_warp_stream
+DEVICES = ["cpu"] + (["cuda:0"] if torch.cuda.is_available() else [])
 
-    use_warp_stream("cuda:0")
-    graphed, eager = (Sim(MODEL_XML, 4, "cuda:0", SimCfg(graph_passes=flag)) for flag in (True, False))
-    gen = torch.Generator(device="cuda:0").manual_seed(0)
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_graphed_passes_give_the_eager_passes_values(device):
+    """The sub-steps and each kinematics pass outside them, replayed as a graph (a CUDA graph
+    on a GPU, Warp's recorded launches on the CPU), compute what they compute launched kernel
+    by kernel, and a replay follows the state it is given (not the captured one)."""
+    if device.startswith("cuda"):
+        from lap_warp.sim.streams import use_warp_stream
+
+        use_warp_stream(device)
+    graphed, eager = (Sim(MODEL_XML, 4, device, SimCfg(cuda_graph=flag, graph_passes=flag))
+                      for flag in (True, False))
+    gen = torch.Generator(device=device).manual_seed(0)
     for _ in range(2):  # the second replay sees new states
-        qpos = graphed.default_qpos.expand(4, -1) + 0.1 * torch.randn(4, graphed.mjm.nq, device="cuda:0",
+        qpos = graphed.default_qpos.expand(4, -1) + 0.1 * torch.randn(4, graphed.mjm.nq, device=device,
                                                                        generator=gen)
-        qvel = torch.randn(4, graphed.mjm.nv, device="cuda:0", generator=gen)
+        qvel = torch.randn(4, graphed.mjm.nv, device=device, generator=gen)
         for sim in (graphed, eager):
             sim.qpos.copy_(qpos)
             sim.qvel.copy_(qvel)
             sim.refresh_bodies()
-        torch.cuda.synchronize()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
         for name in ("xpos_w", "xquat_w", "cvel", "subtree_com"):
             torch.testing.assert_close(getattr(graphed, name), getattr(eager, name), rtol=0, atol=1e-6)
+    for sim in (graphed, eager):  # then the physics from one state, with contacts
+        sim.qpos.copy_(graphed.default_qpos.expand(4, -1))
+        sim.qvel.zero_()
+        sim.ctrl.copy_(0.3 * torch.randn(4, graphed.mjm.nu, device=device, generator=torch.Generator(
+            device=device).manual_seed(1)))
+    for sim in (graphed, eager):
+        for _ in range(20):
+            sim.step()
+    torch.testing.assert_close(graphed.qpos, eager.qpos, rtol=0, atol=1e-5)
     assert graphed._refresh_bodies.graph is not None and eager._refresh_bodies.graph is None
+    assert graphed.physics.step.graph is not None and eager.physics.step.graph is None
 
 
 def test_a_pass_that_cannot_be_captured_runs_eagerly_with_one_warning(capsys):
@@ -218,7 +235,6 @@ def test_a_pass_that_cannot_be_captured_runs_eagerly_with_one_warning(capsys):
         calls.append(1)
 
     replay = Replay(wp.get_device("cpu"), host_reading_pass, graphed=True)
-    replay.graphed = True  # as on a CUDA device: the CPU one is never graphed otherwise
     replay()
     replay()
     assert calls == [1, 1] and replay.graph is None and not replay.graphed

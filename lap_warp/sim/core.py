@@ -78,7 +78,9 @@ class SimCfg:
     nconmax: int | None = None  # contacts per world; None: sized from the model
     njmax: int | None = None  # constraint rows per world; None: sized from the model
     capacity_headroom: float = 1.25  # factor on the sizes derived from the model
-    cuda_graph: bool = True  # capture the sub-steps as a CUDA graph (CUDA devices only)
+    # Capture the sub-steps once and replay them: a CUDA graph on a GPU, Warp's recorded
+    # launch stream on the CPU (both replace Python-side launches, kernel by kernel).
+    cuda_graph: bool = True
     # Also the kinematics passes outside the sub-steps (a reset's, the hinged bodies' refresh),
     # each one graph: on the host they are launched kernel by kernel otherwise.
     graph_passes: bool = True
@@ -165,13 +167,14 @@ def _mean_force(force: wp.array2d(dtype=float), mean: wp.array2d(dtype=float), w
 
 
 class Replay:
-    """``fn`` (Warp launches only) run as one CUDA graph on a CUDA device,
-    captured at the first call; run as it is elsewhere or with ``graphed``
-    False. One graph launch replaces dozens of Python-side kernel launches."""
+    """``fn`` (Warp launches only) captured at the first call and replayed:
+    a CUDA graph on a CUDA device, Warp's recorded launch stream on the CPU.
+    One replay replaces dozens of Python-side kernel launches; with
+    ``graphed`` False ``fn`` runs as it is."""
 
     def __init__(self, device, fn, graphed: bool):
         self.device, self.fn = device, fn
-        self.graphed = graphed and device.is_cuda
+        self.graphed = graphed
         self.graph = None
 
     def __call__(self) -> None:
@@ -185,7 +188,7 @@ class Replay:
                         self.fn()
                 except Exception as err:  # a pass that cannot be captured still runs, eagerly
                     self.graphed = False
-                    print(f"[sim] CUDA graph capture of {getattr(self.fn, '__name__', self.fn)} failed "
+                    print(f"[sim] graph capture of {getattr(self.fn, '__name__', self.fn)} failed "
                           f"({type(err).__name__}: {err}); running it eagerly", file=sys.stderr)
                     self.fn()
                     return
@@ -195,7 +198,7 @@ class Replay:
 
 class WarpPhysics:
     """The default backend: ``decimation`` MuJoCo Warp steps, replayed as one
-    CUDA graph on a CUDA device (captured at the first call). With
+    graph (captured at the first call). With
     ``Sim.track_force`` a small kernel after each sub-step averages the
     actuator forces over the control step, inside the same graph."""
 
@@ -365,13 +368,19 @@ class Sim:
     def _make_passes(self) -> None:
         m, d, graphed = self.model, self.data, self.cfg.graph_passes and self.cfg.cuda_graph
 
-        def refresh():
+        def forward():
+            mjw.forward(m, d)
+
+        def kinematics():
+            mjw.fwd_kinematics(m, d)
+
+        def refresh_bodies():
             mjw.kinematics(m, d)
             mjw.com_pos(m, d)
             mjw.com_vel(m, d)
-        self._forward = Replay(self.wp_device, lambda: mjw.forward(m, d), graphed)
-        self._kinematics = Replay(self.wp_device, lambda: mjw.fwd_kinematics(m, d), graphed)
-        self._refresh_bodies = Replay(self.wp_device, refresh, graphed)
+        self._forward = Replay(self.wp_device, forward, graphed)
+        self._kinematics = Replay(self.wp_device, kinematics, graphed)
+        self._refresh_bodies = Replay(self.wp_device, refresh_bodies, graphed)
 
     def reset(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         """Set the worlds where ``mask`` [N] is true to (qpos [N, nq], qvel [N, nv]).
