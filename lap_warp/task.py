@@ -2,7 +2,7 @@
 
 One control step, in order (``LeggedTask.step``):
   1. action term: raw policy output -> normalised torque command -> ``ctrl``
-  2. ``Sim.step``: ``decimation`` physics sub-steps (one CUDA graph on a GPU)
+  2. ``Sim.step``: ``decimation`` physics sub-steps (one replayed graph)
   3. state read from the zero-copy views (trunk pose, joint angles, ...)
   4. terminations (falls, diverged worlds) and time-outs
   5. reward terms: sum of weight x term, per-term episode sums

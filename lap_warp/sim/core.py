@@ -2,9 +2,9 @@
 
 The task reads and writes the simulation only through zero-copy torch views
 (``Sim.qpos``, ``Sim.ctrl``, ...): writes land in the Warp arrays in place.
-On a CUDA device the ``decimation`` physics sub-steps of one control step are
-captured once as a CUDA graph and replayed; torch and Warp share one stream,
-so nothing in a step waits on the host.
+The ``decimation`` physics sub-steps of one control step are captured once
+and replayed (a CUDA graph on a GPU, Warp's recorded launches on the CPU); on
+a GPU torch and Warp share one stream, so nothing in a step waits on the host.
 """
 
 from __future__ import annotations
