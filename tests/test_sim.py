@@ -207,12 +207,11 @@ def test_graphed_passes_give_the_eager_passes_values(device):
             torch.cuda.synchronize()
         for name in ("xpos_w", "xquat_w", "cvel", "subtree_com"):
             torch.testing.assert_close(getattr(graphed, name), getattr(eager, name), rtol=0, atol=1e-6)
+    ctrl = 0.3 * torch.randn(4, graphed.mjm.nu, device=device, generator=gen)
     for sim in (graphed, eager):  # then the physics from one state, with contacts
         sim.qpos.copy_(graphed.default_qpos.expand(4, -1))
         sim.qvel.zero_()
-        sim.ctrl.copy_(0.3 * torch.randn(4, graphed.mjm.nu, device=device, generator=torch.Generator(
-            device=device).manual_seed(1)))
-    for sim in (graphed, eager):
+        sim.ctrl.copy_(ctrl)
         for _ in range(20):
             sim.step()
     torch.testing.assert_close(graphed.qpos, eager.qpos, rtol=0, atol=1e-5)
