@@ -9,7 +9,7 @@ import torch
 
 import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.errors import LapWarpError
-from lap_warp.learn.evaluation import EVAL_FILE, EpisodeScores, Evaluator, eval_iterations, evaluate, read_evals
+from lap_warp.learn.evaluation import ENDED_CHECK_EVERY, EVAL_FILE, EpisodeScores, Evaluator, eval_iterations, evaluate, read_evals
 from lap_warp.registry import get_task
 
 F, T = False, True
@@ -99,6 +99,24 @@ def test_evaluation_is_deterministic_and_runs_whole_episodes(small_cfg):
     assert 0 < first["episode_length"] <= 25 and 0 < first["task_return"] <= first["episode_length"]
     other = evaluate(task, act, seed=6)
     assert other["task_return"] != first["task_return"]  # other start states
+
+
+def test_evaluation_stops_once_every_episode_has_ended(small_cfg):
+    import copy
+
+    cfg = copy.deepcopy(small_cfg)
+    cfg.env.episode_length = 400
+    task = get_task("a1_flat_latent_style").task_class(cfg, "cpu")
+    gen = torch.Generator().manual_seed(0)
+    calls = []
+
+    def act(obs):  # torques strong enough to topple every world within a few dozen steps
+        calls.append(1)
+        return 5.0 * torch.randn(task.num_envs, task.num_actions, generator=gen)
+
+    result = evaluate(task, act, seed=5)
+    assert result["running"] == 0 and result["time_out_share"] == 0.0
+    assert len(calls) < 400 and len(calls) % ENDED_CHECK_EVERY == 0  # stopped at a check, early
 
 
 def test_bad_eval_settings_are_one_line_errors(small_cfg):

@@ -29,6 +29,7 @@ from lap_warp.errors import LapWarpError
 # A policy walks when at least this share of its evaluation episodes reach the time-out.
 WALKS_SHARE = 0.95
 EVAL_FILE = "eval.jsonl"
+ENDED_CHECK_EVERY = 50  # steps between the checks whether every evaluation episode has ended
 
 
 class EpisodeScores:
@@ -124,9 +125,12 @@ def evaluate(task, act, seed: int) -> dict:
     obs = task.reset_all(keep_place=False)
     scores = EpisodeScores(task.num_envs, task.device)
     with torch.no_grad():
-        for _ in range(task.max_episode_length):  # every episode has ended by its time-out
+        for t in range(task.max_episode_length):  # every episode has ended by its time-out
             obs, reward, done, _ = task.step(act(obs))
             scores.add_task_step(task, reward, done)
+            # Stop once every first episode has ended (the read waits for the device: rarely).
+            if (t + 1) % ENDED_CHECK_EVERY == 0 and not bool(scores.running.any()):
+                break
     return scores.result() | {"num_envs": task.num_envs, "time_s": time.time() - started}
 
 
