@@ -1,6 +1,7 @@
 """Stopping training: SIGINT / SIGTERM save a checkpoint that resumes; SIGKILL
 leaves only files that load (checkpoints and config.yaml are atomic)."""
 
+import dataclasses
 import os
 import random
 import signal
@@ -160,3 +161,37 @@ def test_ranks_agree_on_the_iteration_to_stop_at(tmp_path):
     for p, (out, err) in zip(procs, results):
         assert p.returncode == 0, err[-2000:]
         assert out.strip() == "[0, 15, 15]"  # rank 0 stops at the same iteration as rank 1
+
+
+class _RecordingEvaluator:
+    """Stands in for an Evaluator: due after every iteration, and notes the checkpoints that exist when it runs."""
+
+    def __init__(self, log_dir: Path):
+        self.log_dir, self.seen = log_dir, []
+
+    def plan(self, *args) -> None:
+        pass
+
+    def due(self, it: int) -> bool:
+        return True
+
+    def __call__(self, it: int, runner) -> None:
+        self.seen.append(sorted(p.name for p in self.log_dir.glob("model_*.pt")))
+
+
+def test_a_stop_at_an_evaluation_point_saves_before_evaluating(a1_task, tmp_path):
+    # The evaluation can outlast a timeout's grace: the checkpoint must not wait for it.
+    from lap_warp.config import to_dict
+    from lap_warp.errors import Interrupted
+    from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
+    from lap_warp.learn.stopping import GracefulStop
+
+    cfg = dataclasses.replace(a1_task.cfg.runner, hidden_dims=(16, 16), num_steps_per_env=2, save_interval=1000)
+    runner = Runner(RslRlVecEnv(a1_task, to_dict(a1_task.cfg)), runner_dict(cfg), log_dir=str(tmp_path), device="cpu")
+    runner.evaluator = _RecordingEvaluator(tmp_path)
+    runner.stop = GracefulStop()
+    runner.stop.signum = signal.SIGTERM  # arrived during iteration 0
+    with pytest.raises(Interrupted, match="stopped after iteration 0"):
+        runner.learn(5)
+    assert runner.evaluator.seen == [["model_0.pt"]]  # saved before the evaluation, and only once
+    assert torch.load(tmp_path / "model_0.pt", weights_only=False)["iter"] == 0

@@ -176,9 +176,13 @@ class Evaluator:
     def plan(self, start: int, count: int, budget_start: int | None = None) -> None:
         self.iterations = eval_iterations(start, count, self.cfg.at, self.cfg.every, budget_start)
 
+    def due(self, it: int) -> bool:
+        """Whether an evaluation is planned after iteration ``it``."""
+        return it in self.iterations
+
     def __call__(self, it: int, runner) -> dict | None:
         """Evaluate after iteration ``it`` if it is one of the planned ones."""
-        if it not in self.iterations:
+        if not self.due(it):
             return None
         steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size
         return self.run(runner.alg.get_policy(), it, steps, runner.train_time_s(), runner.progress,

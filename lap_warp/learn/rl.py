@@ -208,6 +208,7 @@ class Runner(OnPolicyRunner):
     train_time_before_s = 0.0  # training time of the pieces before a resume (rsl-rl's clock starts at 0)
     commits_before: tuple = ()  # the code versions that trained the pieces before a resume
     guidance_state: dict = {}
+    _stop_saved_at = -1  # the iteration whose stop checkpoint is written
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
         # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
@@ -237,6 +238,10 @@ class Runner(OnPolicyRunner):
             for key, value in self.guidance_state.items():
                 self.logger.writer.add_scalar(f"Train/{key}", value, it + 1)
         if self.evaluator is not None:
+            if self.stop is not None and self.stop.signum and self.evaluator.due(it):
+                # A stop is pending and an evaluation is due: the checkpoint first, so that a
+                # kill during the evaluation (a timeout's grace ending) loses no training.
+                self._save_stop_checkpoint(it)
             self.evaluator(it, self)
         if self.stop is not None:
             signum = self.stop.agreed(self.is_distributed, self.device)
@@ -256,8 +261,7 @@ class Runner(OnPolicyRunner):
             it = self.current_learning_iteration
             if self.logger.writer is None:  # a rank that does not write
                 raise Interrupted(f"stopped after iteration {it}; rank 0 saves the checkpoint", stop.signum) from None
-            path = os.path.join(self.logger.log_dir, f"model_{it}.pt")
-            self.save(path)
+            path = self._save_stop_checkpoint(it)
             self.logger.writer.close()
             raise Interrupted(f"stopped after iteration {it}; checkpoint {path} "
                               f"(continue with --resume {os.path.dirname(path)})", stop.signum) from None
@@ -267,6 +271,14 @@ class Runner(OnPolicyRunner):
             saved = run_checkpoints(self.logger.log_dir) if self.logger.log_dir else []
             last = f"the newest checkpoint is {saved[-1]}" if saved else "no checkpoint was saved"
             raise Interrupted(f"stopped at once, the iteration unsaved; {last}", signal.SIGINT) from None
+
+    def _save_stop_checkpoint(self, it: int) -> str:
+        """The checkpoint a stop leaves, written once per iteration (on the rank that logs)."""
+        path = os.path.join(self.logger.log_dir, f"model_{it}.pt")
+        if self.logger.writer is not None and self._stop_saved_at != it:
+            self.save(path)
+            self._stop_saved_at = it
+        return path
 
     def save(self, path: str, infos: dict | None = None) -> None:
         state = self.alg.save()
