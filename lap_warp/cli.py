@@ -12,6 +12,7 @@ from lap_warp.registry import get_task, import_user_module, task_names
 from lap_warp.task_cfg import TaskCfg
 
 CPU_DEFAULT_ENVS = 16  # a CPU run is a smoke run: few worlds
+CPU_DEFAULT_EVAL_ENVS = 32  # and so are its evaluations
 
 
 def default_device() -> str:
@@ -48,11 +49,12 @@ def check_device(device: str) -> None:
 
 
 
-def resolve_task_cfg(args, notify=print) -> tuple[str, type, TaskCfg, str]:
+def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, type, TaskCfg, str]:
     """(task name, task class, config with every override applied, device).
 
     ``notify`` takes the notices (such as the CPU's smaller world count), so that a
-    caller with more inputs to check can hold them back until those pass."""
+    caller with more inputs to check can hold them back until those pass. ``evaluates``: the
+    caller evaluates the policy, and the CPU caps the evaluation worlds as it caps the training's."""
     for spec in args.imports:
         import_user_module(spec)
     if args.list:
@@ -76,6 +78,12 @@ def resolve_task_cfg(args, notify=print) -> tuple[str, type, TaskCfg, str]:
         notify(f"[lap-warp] on the CPU: {CPU_DEFAULT_ENVS} worlds, not the task's default {cfg.env.num_envs} "
                "(--num_envs or env.num_envs sets them)")
         cfg.env.num_envs = CPU_DEFAULT_ENVS
+    if evaluates and device == "cpu" and cfg.eval.num_envs > CPU_DEFAULT_EVAL_ENVS and not any(
+        "num_envs" in (update.get("eval") or {}) for update in updates
+    ):
+        notify(f"[lap-warp] on the CPU: evaluations on {CPU_DEFAULT_EVAL_ENVS} worlds, not the task's default "
+               f"{cfg.eval.num_envs} (eval.num_envs sets them)")
+        cfg.eval.num_envs = CPU_DEFAULT_EVAL_ENVS
     if args.seed is not None:
         cfg.env.seed = args.seed
     if cfg.env.num_envs < 1:

@@ -244,13 +244,13 @@ def test_a_syntax_error_in_an_imported_file_is_one_line(tmp_path, capsys):
     assert "broken_tasks" not in sys.modules
 
 
-def _resolve(argv):
+def _resolve(argv, evaluates=False):
     from lap_warp.cli import resolve_task_cfg
     from lap_warp.cli_args import add_task_args
 
     parser = argparse.ArgumentParser()
     add_task_args(parser)
-    return resolve_task_cfg(parser.parse_args(argv))[2]
+    return resolve_task_cfg(parser.parse_args(argv), evaluates=evaluates)[2]
 
 
 def test_the_cpu_cap_applies_to_the_built_in_default_only(tmp_path, capsys):
@@ -268,6 +268,20 @@ def test_the_cpu_cap_applies_to_the_built_in_default_only(tmp_path, capsys):
     assert _resolve(["--task", "a1_flat", "--device", "cpu", "--set", "env.num_envs=48"]).env.num_envs == 48
     assert _resolve(["--task", "a1_flat", "--device", "cpu", "--num_envs", "40"]).env.num_envs == 40
     assert "worlds, not the task's default" not in capsys.readouterr().out
+
+
+def test_the_cpu_caps_a_training_runs_evaluation_worlds_unless_they_are_given(capsys):
+    from lap_warp.cli import CPU_DEFAULT_EVAL_ENVS
+    from lap_warp.registry import get_task
+
+    default = get_task("a1_flat").make_cfg().eval.num_envs
+    assert default > CPU_DEFAULT_EVAL_ENVS
+    cpu = ["--task", "a1_flat", "--device", "cpu"]
+    assert _resolve(cpu, evaluates=True).eval.num_envs == CPU_DEFAULT_EVAL_ENVS
+    assert f"evaluations on {CPU_DEFAULT_EVAL_ENVS} worlds, not the task's default {default}" in capsys.readouterr().out
+    assert _resolve([*cpu, "--set", "eval.num_envs=200"], evaluates=True).eval.num_envs == 200
+    assert _resolve(cpu).eval.num_envs == default  # play and bench do not evaluate: nothing to cap or say
+    assert "evaluations on" not in capsys.readouterr().out
 
 
 def test_an_error_that_quotes_several_lines_is_printed_as_one(capsys):

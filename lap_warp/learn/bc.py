@@ -62,7 +62,7 @@ def main(argv=None) -> Path:
     parser.add_argument("--run_name", default="bc")
     args = parser.parse_args(argv)
     check_at_least(epochs=(args.epochs, 1))
-    task_name, task_class, cfg, device = resolve_task_cfg(args)
+    task_name, task_class, cfg, device = resolve_task_cfg(args, evaluates=True)
     if cfg.actions.type != "torque":
         raise LapWarpError(f"task {task_name} acts through '{cfg.actions.type}' actions; behavioural cloning "
                            "regresses torque commands: choose a torque task (a1_flat, a1_flat_style)")

@@ -57,7 +57,7 @@ def main(argv=None, description: str = __doc__, args=None) -> Path:
     check_counts(args)  # before the task's set-up prints anything
     ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
     notices = []  # printed once the checkpoint and the log folder pass too
-    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append)
+    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append, evaluates=True)
     ranks = ranks or single_process(device)
     device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
     if args.max_iterations is not None:
