@@ -118,8 +118,9 @@ def test_sigkill_at_random_points_leaves_files_that_load(tmp_path):
 
 def test_a_second_ctrl_c_stops_at_once(tmp_path):
     # Long iterations, so that the second Ctrl-C comes inside the one the first is waiting for.
-    # 60 steps of 4 worlds: seconds of collection on a CPU (the step's cost barely depends on the worlds).
-    proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.num_steps_per_env=60")
+    # 300 steps of 4 worlds: seconds of collection on a CPU, even with the physics replayed
+    # (the step's cost barely depends on the worlds).
+    proc = start(tmp_path, "--max_iterations", "1000", "--set", "runner.num_steps_per_env=300")
     wait_for_line(proc, "it    0/1000")
     time.sleep(0.3)  # into iteration 1, past iteration 0's stop check (right after its line)
     proc.send_signal(signal.SIGINT)
