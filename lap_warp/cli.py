@@ -70,17 +70,16 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
         cfg = merge(cfg, update)
     device = args.device or default_device()
     check_device(device)
+    def capped(section) -> bool:  # only the task's built-in default is capped; a number the user gave stands
+        return device == "cpu" and not any("num_envs" in (update.get(section) or {}) for update in updates)
+
     if args.num_envs is not None:
         cfg.env.num_envs = args.num_envs[0] if isinstance(args.num_envs, list) else args.num_envs
-    elif device == "cpu" and cfg.env.num_envs > CPU_DEFAULT_ENVS and not any(
-        "num_envs" in (update.get("env") or {}) for update in updates
-    ):  # only the task's built-in default is capped; a number the user gave stands
+    elif cfg.env.num_envs > CPU_DEFAULT_ENVS and capped("env"):
         notify(f"[lap-warp] on the CPU: {CPU_DEFAULT_ENVS} worlds, not the task's default {cfg.env.num_envs} "
                "(--num_envs or env.num_envs sets them)")
         cfg.env.num_envs = CPU_DEFAULT_ENVS
-    if evaluates and device == "cpu" and cfg.eval.num_envs > CPU_DEFAULT_EVAL_ENVS and not any(
-        "num_envs" in (update.get("eval") or {}) for update in updates
-    ):
+    if evaluates and cfg.eval.num_envs > CPU_DEFAULT_EVAL_ENVS and capped("eval"):
         notify(f"[lap-warp] on the CPU: evaluations on {CPU_DEFAULT_EVAL_ENVS} worlds, not the task's default "
                f"{cfg.eval.num_envs} (eval.num_envs sets them)")
         cfg.eval.num_envs = CPU_DEFAULT_EVAL_ENVS
