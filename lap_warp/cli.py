@@ -70,6 +70,7 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
         cfg = merge(cfg, update)
     device = args.device or default_device()
     check_device(device)
+
     def capped(section) -> bool:  # only the task's built-in default is capped; a number the user gave stands
         return device == "cpu" and not any("num_envs" in (update.get(section) or {}) for update in updates)
 

@@ -240,7 +240,7 @@ class Runner(OnPolicyRunner):
         if self.evaluator is not None:
             if self.stop is not None and self.stop.signum and self.evaluator.due(it):
                 # A stop is pending and an evaluation is due: the checkpoint first, so that a
-                # kill during the evaluation (a timeout's grace ending) loses no training.
+                # kill that follows the signal during the evaluation loses no training.
                 self._save_stop_checkpoint(it)
             self.evaluator(it, self)
         if self.stop is not None:
