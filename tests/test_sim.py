@@ -214,7 +214,10 @@ def test_graphed_passes_give_the_eager_passes_values(device):
         sim.ctrl.copy_(ctrl)
         for _ in range(20):
             sim.step()
-    torch.testing.assert_close(graphed.qpos, eager.qpos, rtol=0, atol=1e-5)
+    # On a GPU the solver's float atomics add in no fixed order, so its results differ a little
+    # from run to run, graphed or not; the CPU adds in order.
+    atol = 1e-4 if device.startswith("cuda") else 1e-5
+    torch.testing.assert_close(graphed.qpos, eager.qpos, rtol=0, atol=atol)
     assert graphed._refresh_bodies.graph is not None and eager._refresh_bodies.graph is None
     assert graphed.physics.step.graph is not None and eager.physics.step.graph is None
 
