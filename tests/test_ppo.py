@@ -309,3 +309,15 @@ def test_the_sample_of_act_is_rsl_rls_distribution_without_a_host_check():
     assert abs(z.pow(3).mean().item()) < 0.1 and not torch.allclose(our_actions, mean)
     zt = (their_actions - mean) / std
     assert abs(zt.std().item() - z.std().item()) < 0.05
+
+
+def test_tf32_matmul_follows_each_runs_config(env):
+    cfg = copy.deepcopy(env.task.cfg.runner)
+    cfg.hidden_dims, cfg.num_steps_per_env = (32, 32), 8
+    try:
+        for wanted in (True, False):  # the second run must not inherit the first one's setting
+            cfg.tf32_matmul = wanted
+            Runner(env, runner_dict(cfg), log_dir=None, device="cpu")
+            assert torch.backends.cuda.matmul.allow_tf32 is wanted
+    finally:
+        torch.backends.cuda.matmul.allow_tf32 = False

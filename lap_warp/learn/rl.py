@@ -74,6 +74,7 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
         # sync); the task guarantees finite outputs instead: a diverged world
         # is reset before its observation and its reward is zeroed.
         "check_for_nan": False,
+        "tf32_matmul": cfg.tf32_matmul,
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "actor": model
         | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
@@ -211,6 +212,8 @@ class Runner(OnPolicyRunner):
     _stop_saved_at = -1  # the iteration whose stop checkpoint is written
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
+        # Process-wide in torch: set from each run's config, so that one run's choice never leaks into the next.
+        torch.backends.cuda.matmul.allow_tf32 = bool(train_cfg.get("tf32_matmul", False))
         # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
         with contextlib.nullcontext() if verbose else contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, train_cfg, log_dir=log_dir, device=device)
