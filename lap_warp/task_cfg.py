@@ -158,8 +158,8 @@ class RunnerCfg:
     # rsl-rl's update and policy on a GPU: graphed, training runs at about 0.86
     # of the env-step rate instead of 0.62 (docs/benchmarks.md). False: rsl-rl's own.
     graph_update: bool = True
-    # CUDA matmuls in TF32 (10-bit mantissa) instead of fp32: the 512 x 512 networks' update is
-    # matmul-bound at 8192 worlds. Off by default: every result in the docs trained in fp32.
+    # CUDA matmuls in TF32 (10-bit mantissa) instead of fp32, for the large networks' update
+    # (the H1's 512 x 512). Off by default: every result in the docs trained in fp32.
     tf32_matmul: bool = False
 
 
