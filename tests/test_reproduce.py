@@ -130,6 +130,13 @@ def test_claims_verdicts_follow_the_numbers():
     # latent + style: 800 ± 163 against 701 ± 0.8: above, within its spread.
     assert row["C3 style improves latent further 2M"] == "partly"
     assert row["C2 latent beats PPO 4096x300"] == "not run"
+    # The H1's rows read the h1 group: 960 ± 10 against 975 ± 5 is no gain.
+    h1 = _tables([_run("h1_walk", s, 970 + 5 * s, group="h1", budget="4096x300") for s in range(3)]
+                 + [_run("h1_walk_latent", s, 950 + 10 * s, group="h1", budget="4096x300") for s in range(3)])
+    h1_rows = [line for line in summary.claims(h1).splitlines() if "(H1)" in line]
+    assert [line.split(" | ")[1] for line in h1_rows] == ["5M", "5M", "4096x300", "4096x300"]
+    assert h1_rows[2].startswith("| C2 latent beats PPO (H1) |") and h1_rows[2].endswith("| refuted |")
+    assert h1_rows[0].endswith("| not run |")
     # The rod: success only for latent + style confirms; any other method's success refutes.
     rod = [_run("a1x2_rod" + s, 0, 100, group="rod", budget="3M", success=0.2 if s == "_latent_style" else 0.0)
            for s in groups.METHOD_SUFFIXES]

@@ -94,12 +94,15 @@ def claims(tables: dict) -> str:
                        f"components reach {report_.get('target', 0.97):.0%}")
     rows.append(f"| C1 few components explain the gait | - | {'; '.join(pca) or '-'} | "
                 f"{'measured' if pca else 'not run'} |")
-    for budget in ("2M", "4096x300"):
-        ppo, lat = (mean_final(tables, "main", budget, t) for t in ("a1_flat", "a1_flat_latent"))
-        style, lat_style = (mean_final(tables, "main", budget, t) for t in ("a1_flat_style", "a1_flat_latent_style"))
-        rows.append(f"| C2 latent beats PPO | {budget} | latent {_fmt(lat)} vs PPO {_fmt(ppo)} | {_beats(lat, ppo)} |")
-        rows.append(f"| C3 style improves latent further | {budget} | latent+style {_fmt(lat_style)} vs latent "
-                    f"{_fmt(lat)}; style {_fmt(style)} vs PPO {_fmt(ppo)} | {_beats(lat_style, lat)} |")
+    # C2 and C3 for each robot with the four methods: the A1 (group main) and the H1.
+    for group, base, budgets, robot in (("main", "a1_flat", ("2M", "4096x300"), ""),
+                                        ("h1", "h1_walk", ("5M", "4096x300"), " (H1)")):
+        for budget in budgets:
+            ppo, style, lat, lat_style = (mean_final(tables, group, budget, base + s) for s in g.METHOD_SUFFIXES)
+            rows.append(f"| C2 latent beats PPO{robot} | {budget} | latent {_fmt(lat)} vs PPO {_fmt(ppo)} | "
+                        f"{_beats(lat, ppo)} |")
+            rows.append(f"| C3 style improves latent further{robot} | {budget} | latent+style {_fmt(lat_style)} vs "
+                        f"latent {_fmt(lat)}; style {_fmt(style)} vs PPO {_fmt(ppo)} | {_beats(lat_style, lat)} |")
     verdicts, cells = [], []
     for base in g.TRANSFER:
         ppo, lat = (mean_final(tables, "transfer", "2M", base + s) for s in ("", "_latent"))
