@@ -130,13 +130,15 @@ def test_claims_verdicts_follow_the_numbers():
     # latent + style: 800 ± 163 against 701 ± 0.8: above, within its spread.
     assert row["C3 style improves latent further 2M"] == "partly"
     assert row["C2 latent beats PPO 4096x300"] == "not run"
-    # The H1's rows read the h1 group: 960 ± 10 against 975 ± 5 is no gain.
+    # The H1's rows read the h1 group: 965 ± 12 against 975 ± 4 is below, within the spreads: not shown.
     h1 = _tables([_run("h1_walk", s, 970 + 5 * s, group="h1", budget="4096x300") for s in range(3)]
-                 + [_run("h1_walk_latent", s, 950 + 10 * s, group="h1", budget="4096x300") for s in range(3)])
+                 + [_run("h1_walk_latent", s, 950 + 15 * s, group="h1", budget="4096x300") for s in range(3)])
     h1_rows = [line for line in summary.claims(h1).splitlines() if "(H1)" in line]
     assert [line.split(" | ")[1] for line in h1_rows] == ["5M", "5M", "4096x300", "4096x300"]
-    assert h1_rows[2].startswith("| C2 latent beats PPO (H1) |") and h1_rows[2].endswith("| refuted |")
+    assert h1_rows[2].startswith("| C2 latent beats PPO (H1) |") and h1_rows[2].endswith("| not shown |")
     assert h1_rows[0].endswith("| not run |")
+    assert summary._beats((900.0, 10.0, 3), (975.0, 5.0, 3)) == "refuted"  # below by more than the spreads
+    assert summary._beats((900.0, 10.0, 1), (975.0, 5.0, 3)) == "not shown"  # one seed: no spread to judge by
     # The rod: success only for latent + style confirms; any other method's success refutes.
     rod = [_run("a1x2_rod" + s, 0, 100, group="rod", budget="3M", success=0.2 if s == "_latent_style" else 0.0)
            for s in groups.METHOD_SUFFIXES]
@@ -245,3 +247,24 @@ def test_budgets_choose_jobs_and_an_unknown_one_is_refused(tmp_path):
         main(["--out", str(tmp_path / "g"), "--only", "main", "--budgets", "5M", "--report_only"])
     main(["--out", str(tmp_path / "g"), "--only", "main", "--budgets", "4096x300", "--report_only"])
     assert "12 of 12 jobs left" in (tmp_path / "g" / "report.md").read_text()
+
+
+def test_a_cut_run_is_expected_to_need_only_its_rest(tmp_path):
+    """A job with a checkpoint halfway is expected to take half its time; a running job counts with
+    what is left of it, so the estimate does not drop to nothing while the last jobs run."""
+    job = groups.Job("h1", "5M", "h1_walk", "h1_walk", 0, 512, env_steps=5e6)  # 407 iterations
+    fresh = groups.Job("h1", "5M", "h1_walk", "h1_walk", 1, 512, env_steps=5e6)
+    cut = tmp_path / "logs" / "h1" / "5M" / "h1_walk" / "h1_walk" / "2026-12-21_19-52-59_sweep_s0_n512"
+    cut.mkdir(parents=True)
+    for it in (100, 203):
+        (cut / f"model_{it}.pt").write_bytes(b"")
+    assert scheduler.done_share(job, tmp_path) == pytest.approx(204 / 407)
+    assert scheduler.done_share(fresh, tmp_path) == 0.0
+    run = scheduler.Scheduler(tmp_path, [job, fresh], capacity=2, device=None, time_limit_s=None, log=lambda s: None)
+    whole = scheduler.expected_s(fresh, {})
+    assert run.expected_job_s(fresh) == pytest.approx(whole)
+    assert run.expected_job_s(job) == pytest.approx(whole * 203 / 407)
+    now = time.monotonic()
+    run.pending.remove(fresh)
+    run.running[fresh] = (None, now - 100.0, None)  # started 100 s ago
+    assert run.expected_left_s(now) == pytest.approx((whole * 203 / 407 + whole - 100.0) / 2)

@@ -65,7 +65,7 @@ def main(argv=None) -> Path:
     from lap_warp.learn import prior
     from lap_warp.paths import resolve_path, source_commit
     from lap_warp.reproduce import summary
-    from lap_warp.reproduce.scheduler import Scheduler, adopt, expected_s, result_path, weight
+    from lap_warp.reproduce.scheduler import Scheduler, adopt, result_path
     from lap_warp.tools.report import load as load_sweep
 
     if args.time_limit is not None and args.time_limit <= 0:
@@ -120,11 +120,11 @@ def main(argv=None) -> Path:
             print(f"[reproduce] fitting the A1 prior of latent size {k}: {path}")
             path.parent.mkdir(parents=True, exist_ok=True)
             prior.main(["--demo", str(resolve_path(groups.A1_DEMO)), "--latent-dim", str(k), "--out", str(path)])
-    expected = sum(expected_s(j, {}) * weight(j) for j in todo) / capacity
+    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True))
+    expected = scheduler.expected_left_s()
     print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
           f"{'the GPU' if on_gpu else 'the CPU'}: expected {expected / 60:.0f} min"
           + (" (the table's rates are a GPU's)" if not on_gpu else ""), flush=True)
-    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True))
 
     def interrupted(signum, frame):
         print(f"[reproduce] {signal.Signals(signum).name}: stopping the running jobs (they save and exit)", flush=True)

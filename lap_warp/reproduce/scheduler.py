@@ -24,6 +24,7 @@ from lap_warp.learn.evaluation import read_evals
 from lap_warp.paths import source_commit
 from lap_warp.reproduce.groups import Job
 from lap_warp.tools.report import load as load_sweep
+from lap_warp.tools.sweep import cut_run
 
 STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
 START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
@@ -58,6 +59,19 @@ def expected_s(job: Job, finished: dict[tuple, list[float]]) -> float:
         return job.steps() * max(rates)
     per_million = SECONDS_PER_MILLION.get(job.num_envs, SECONDS_PER_MILLION[4096] * 4096 / job.num_envs)
     return job.steps() / 1e6 * per_million
+
+
+def done_share(job: Job, out: Path) -> float:
+    """The share of ``job``'s env steps that a cut run of it has already made (its newest checkpoint),
+    0 if it has none: a continued run needs only the rest of its expected time."""
+    if job.learner == "bc" or job.steps() <= 0:
+        return 0.0
+    cut = cut_run(out / "logs" / job.group / job.budget / job.label / job.task, f"sweep_s{job.seed}_n{job.num_envs}")
+    if cut is None:
+        return 0.0
+    iteration = max(int(p.stem.split("_")[-1]) for p in cut.glob("model_*.pt"))
+    iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * 24))  # as Job.steps counts
+    return min(1.0, (iteration + 1) / iterations)
 
 
 def command(job: Job, out: Path, device: str | None) -> list[str]:
@@ -141,10 +155,19 @@ class Scheduler:
         self.finished: dict[tuple, list[float]] = {}
         self.done, self.failed, self.stopped = [], [], []
         self.started = time.monotonic()
+        self.left_share = {job: 1.0 - done_share(job, out) for job in jobs}
 
-    def expected_left_s(self) -> float:
-        """The pending jobs' expected time at full load (their sum over the card's capacity)."""
-        return sum(expected_s(j, self.finished) * weight(j) for j in self.pending) / self.capacity
+    def expected_job_s(self, job: Job) -> float:
+        """The rest of ``job``'s expected wall time, from its start or from where its cut run stopped."""
+        return expected_s(job, self.finished) * self.left_share.get(job, 1.0)
+
+    def expected_left_s(self, now: float | None = None) -> float:
+        """The expected time of the waiting jobs and of the rest of the running ones, at full load
+        (their sum over the card's capacity)."""
+        now = time.monotonic() if now is None else now
+        waiting = sum(self.expected_job_s(j) * weight(j) for j in self.pending)
+        running = sum(max(0.0, self.expected_job_s(j) - (now - t0)) * weight(j) for j, (_, t0, _) in self.running.items())
+        return (waiting + running) / self.capacity
 
     def _launch(self, job: Job) -> None:
         log_path = self.out / "logs" / f"{job.key}.log"
@@ -198,7 +221,7 @@ class Scheduler:
             for job in list(self.pending):
                 fits_card = used + weight(job) <= self.capacity or not self.running
                 fits_time = self.deadline is None or self.deadline - now >= START_WINDOW_S \
-                    or now + expected_s(job, self.finished) <= self.deadline
+                    or now + self.expected_job_s(job) <= self.deadline
                 if fits_card and fits_time:
                     self.pending.remove(job)
                     self._launch(job)

@@ -68,12 +68,14 @@ def mean_final(tables: dict, group: str, budget: str, label: str, key: str = "ta
 
 def _beats(a: tuple, b: tuple) -> str:
     """confirmed: a's mean above b's by more than either spread (over 2 seeds or more each);
-    partly: above, within the spreads or with a single seed; refuted: not above."""
+    partly: above, within the spreads or with a single seed; refuted: below by more than either
+    spread; not shown: below, within the spreads (a few seeds cannot tell such a gap from none)."""
     if a[2] == 0 or b[2] == 0:
         return "not run"
-    if a[0] > b[0] + max(a[1], b[1]) and min(a[2], b[2]) > 1:
-        return "confirmed"
-    return "partly" if a[0] > b[0] else "refuted"
+    several = min(a[2], b[2]) > 1
+    if a[0] > b[0]:
+        return "confirmed" if a[0] > b[0] + max(a[1], b[1]) and several else "partly"
+    return "refuted" if b[0] > a[0] + max(a[1], b[1]) and several else "not shown"
 
 
 def _fmt(x: tuple) -> str:
