@@ -5,8 +5,8 @@ trunk hangs from one end. At every reset a target is drawn 1 m from the
 rod's start at an angle theta ~ U(-pi/4, pi/4) from the robots' heading.
 Task reward ``exp(-|| rod_xy - target ||)``. An episode succeeds when it
 reaches its time-out with the rod's centre within 0.1 m of the target (a
-fall never succeeds); ``Episode/reached`` is the share that came that close
-at any step. Falls: either robot beyond the A1 limits, or the two trunk
+fall never succeeds); ``Episode/reached`` (and the evaluations' ``reached_share``)
+is the share that came that close at any step. Falls: either robot beyond the A1 limits, or the two trunk
 heights more than 0.1 m apart.
 
 One policy acts for 24 motors: with the prior, the A1 decoder on each
@@ -49,6 +49,7 @@ class A1x2Rod(LeggedTask):
         self.target_xy = torch.zeros(n, 2, device=device)  # set at each reset (the base class resets at once)
         self.reached = torch.zeros(n, dtype=torch.bool, device=device)
         self.last_success = torch.zeros(n, dtype=torch.bool, device=device)
+        self.last_reached = torch.zeros(n, dtype=torch.bool, device=device)
         super().__init__(cfg, device)
 
     def build_scene(self) -> mujoco.MjSpec:
@@ -83,6 +84,7 @@ class A1x2Rod(LeggedTask):
         self.reached = self.reached | near
         # A time-out is no fall by definition; a fall never succeeds.
         self.last_success = done & self.time_out & near
+        self.last_reached = done & self.reached  # read by the evaluation before the reset clears it
         return {"success": self.last_success, "reached": self.reached}
 
 

@@ -64,6 +64,19 @@ def test_a_tasks_success_is_counted_once_per_episode():
                reward=torch.ones(3), success=torch.tensor([F, T, T]))  # world 1 is past its first episode
     r = scores.result()
     assert r["episodes"] == 3 and r["success_share"] == pytest.approx(2 / 3)
+    assert r["reached_share"] is None  # no task that reports it
+
+
+def test_a_goal_reached_at_some_step_counts_for_the_first_episode_only():
+    scores = EpisodeScores(3, "cpu")
+    no = torch.zeros(3, dtype=torch.bool)
+    ends = torch.tensor([True, True, False])
+    scores.add(done=ends, fell=ends, time_out=no, diverged=no, reward=torch.ones(3), success=no,
+               reached=torch.tensor([T, F, F]))  # world 0 came near and then fell: reached, no success
+    scores.add(done=torch.ones(3, dtype=torch.bool), fell=no, time_out=torch.ones(3, dtype=torch.bool), diverged=no,
+               reward=torch.ones(3), success=no, reached=torch.tensor([F, T, T]))  # world 1's second episode
+    r = scores.result()
+    assert r["reached_share"] == pytest.approx(2 / 3) and r["success_share"] == 0.0
     assert EpisodeScores(1, "cpu").result() == {"episodes": 0, "running": 1}
 
 

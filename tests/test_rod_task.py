@@ -73,6 +73,10 @@ def test_reward_success_and_reached_on_constructed_states(task):
     out = task.episode_outcomes(done)
     assert out["success"].tolist() == [True, True, False, False, False, False]
     assert out["reached"].tolist() == [True, True, False, True, False, False]
+    # What the evaluation reads after the step: the ended episodes that came near (4 and 5 go on).
+    assert task.last_reached.tolist() == [True, True, False, True, False, False]
+    place_rod(task, target + 1.0)  # far from the target: an episode that came near stays reached
+    assert task.episode_outcomes(done)["reached"].tolist() == [True, True, False, True, False, False]
 
 
 def test_the_trunks_heights_apart_end_the_episode(task):
@@ -116,6 +120,7 @@ def test_the_rollout_records_the_target_and_the_video_marks_it(task):
     task.reset_all()
     record = run_rollout(task, lambda obs: torch.zeros(task.num_envs, task.num_actions), 3).arrays({})
     assert record["target_xy"].shape == (3, WORLDS, 2)
+    assert record["success"].shape == record["reached"].shape == (3, WORLDS)  # what play.py scores the rod by
     np.testing.assert_allclose(record["target_xy"][-1], task.target_xy.numpy())
     assert record["foot_force"].shape == (3, WORLDS, 8) and record["foot_names"][4].startswith("b/")
 

@@ -41,10 +41,11 @@ class EpisodeScores:
         self.task_return, self.style_return, self.reward_return = zeros(), zeros(), zeros()
         self.length = zeros(torch.long)
         self.fell, self.timed_out, self.diverged = (zeros(torch.bool) for _ in range(3))
-        self.succeeded = zeros(torch.bool)
-        self.has_task = self.has_style = self.has_success = False
+        self.succeeded, self.reached = zeros(torch.bool), zeros(torch.bool)
+        self.has_task = self.has_style = self.has_success = self.has_reached = False
 
-    def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None, success=None) -> None:
+    def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None, success=None,
+            reached=None) -> None:
         """One step of every world ([n] each); a world counts until its episode's first end."""
         live = self.running
         self.length += live.long()
@@ -58,6 +59,9 @@ class EpisodeScores:
         if success is not None:  # a task's own success, where an episode ends now
             self.has_success = True
             self.succeeded |= live & success
+        if reached is not None:  # the episode that ends now came near its goal at some step (the rod task)
+            self.has_reached = True
+            self.reached |= live & reached
         self.fell |= live & fell
         self.timed_out |= live & time_out
         self.diverged |= live & diverged
@@ -69,7 +73,7 @@ class EpisodeScores:
         diverged = task.nonfinite | task.capacity_overflow
         self.add(done=done, fell=task.terminated & ~diverged, time_out=task.time_out, diverged=diverged,
                  reward=reward, task=values.get("task"), style=values.get("style"),
-                 success=getattr(task, "last_success", None))
+                 success=getattr(task, "last_success", None), reached=getattr(task, "last_reached", None))
 
     def result(self) -> dict:
         """Means over the episodes that ended (one host read); ``None`` where a term is absent."""
@@ -100,6 +104,7 @@ class EpisodeScores:
             "style_per_step": float((self.style_return * e).sum()) / steps if self.has_style else None,
             "walks": time_out_share >= WALKS_SHARE,
             "success_share": float((self.succeeded.float() * e).sum()) / n if self.has_success else None,
+            "reached_share": float((self.reached.float() * e).sum()) / n if self.has_reached else None,
         }
         return out
 
@@ -113,7 +118,7 @@ def scores_of_record(record: dict) -> dict:
         at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
         scores.add(done=done[t], fell=torch.as_tensor(record["terminated"][t]) & ~diverged[t],
                    time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
-                   task=at("reward_task"), style=at("reward_style"), success=at("success"))
+                   task=at("reward_task"), style=at("reward_style"), success=at("success"), reached=at("reached"))
     return scores.result()
 
 
@@ -219,6 +224,8 @@ def eval_line(r: dict) -> str:
     walks = " (walks)" if r["walks"] else ""
     if r.get("success_share") is not None:
         walks += f", success {100 * r['success_share']:.1f} %"
+    if r.get("reached_share") is not None:
+        walks += f", reached {100 * r['reached_share']:.1f} %"
     return (f"eval it {r.get('iteration', '-')}: task return {ret('task_return')}, style return {ret('style_return')} "
             f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %, "
             f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f} | "

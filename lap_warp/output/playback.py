@@ -109,6 +109,8 @@ def engine_line(engine: str, s: dict) -> str:
         walks = ", walks" if e["walks"] else ""
         if e.get("success_share") is not None:
             walks += f", success {100 * e['success_share']:.1f} %"
+        if e.get("reached_share") is not None:
+            walks += f", reached {100 * e['reached_share']:.1f} %"
         running = f", {e['running']} still running" if e["running"] else ""
         scored = (f"first episodes: task return {fmt(e['task_return'], '.1f')}, style return "
                   f"{fmt(e['style_return'], '.1f')}, falls {100 * e['fall_share']:.1f} % of {e['episodes']}"

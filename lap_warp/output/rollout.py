@@ -19,6 +19,7 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
   nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
   success [T, N]              where the task has one: the episode ends now in a success
+  reached [T, N]              with success: the episode ends now, and came within the goal's radius at some step
   command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir; the robots' mean)
   foot_force [T, N, F]        each foot's normal contact force (N), the robots' feet in order (foot_names)
   target_xy [T, N, 2]         where the task has one (the rod task): the target on the floor (m)
@@ -145,6 +146,7 @@ class Recorder:
         self._add("capacity_overflow", t.capacity_overflow)
         if hasattr(t, "last_success"):  # a task with its own success (the rod task)
             self._add("success", t.last_success)
+            self._add("reached", t.last_reached)
 
     def arrays(self, metadata: dict) -> dict:
         """The record as numpy arrays (one host transfer), with names and metadata."""

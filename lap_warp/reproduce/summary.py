@@ -18,7 +18,8 @@ from lap_warp.reproduce import groups as g
 from lap_warp.tools import report
 
 FINAL_KEYS = (("task_return", "task return", 1.0, ".1f"), ("style_return", "style return", 1.0, ".1f"),
-              ("fall_share", "falls %", 100.0, ".1f"), ("success_share", "success %", 100.0, ".1f"))
+              ("fall_share", "falls %", 100.0, ".1f"), ("success_share", "success %", 100.0, ".1f"),
+              ("reached_share", "reached %", 100.0, ".1f"))
 
 
 def load_results(out: Path, jobs: list[g.Job] = ()) -> dict[tuple[str, str], dict]:
