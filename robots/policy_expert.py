@@ -4,17 +4,18 @@ Where no expert can be downloaded and an open-loop gait does not keep the
 robot up, the expert is a policy of this project's own trainer on a task
 with a gait clock of its own (``env.phase_cycle``). ``main`` plays the
 policy's mean action in ``--worlds`` worlds for ``--steps`` control steps from
-their resets. The expert must move: no world may fall, and its mean forward
-speed over the steps after ``--settle`` must be within ``--speed_tolerance``
-of the task's commanded speed (or, for a task with none, at least the
-expert's ``min_speed``). Then, in the world whose speed is closest to the
-target (the fastest, with none), the first whole gait cycle after
+their resets. The expert must move: no world may fall (or at most a share
+``--max_fall_share`` of them), none may diverge, and the mean forward speed of
+the worlds that do not fall, over the steps after ``--settle``, must be within
+``--speed_tolerance`` of the task's commanded speed (or, for a task with none,
+at least the expert's ``min_speed``). Then, in the world that does not fall
+whose speed is closest to the target (the fastest, with none), the first whole gait cycle after
 ``--settle`` steps that starts at phase 0 of the expert's clock becomes the
 demo: per control step, the state the step started from and the torques
 applied during it, averaged over the sub-steps and normalised by the motor
 limits (torque / gear, in [-1, 1], as the torque tasks' actions). The
 expert's task return of that first 1000-step episode, over the worlds, is
-recorded with it. Nothing is written unless every check passes. An
+recorded with it, the falls' short episodes included. Nothing is written unless every check passes. An
 expert's falls rise and fall over its training, so ``--candidates K`` tries
 the run's newest K checkpoints in turn, newest first, and the first that
 passes makes the demo.
@@ -69,6 +70,9 @@ def parse_args(argv, description: str, spec: ExpertSpec):
     parser.add_argument("--candidates", type=int, default=1, metavar="K",
                         help="with a run folder or 'latest': try the run's newest K checkpoints, newest first, "
                              "and keep the first that passes (an expert's falls rise and fall over training)")
+    parser.add_argument("--max_fall_share", type=float, default=0.0, metavar="F",
+                        help="share of the worlds that may fall (default 0: none); the demo comes from one that "
+                             "does not, and the expert's return counts the falls")
     return parser.parse_args(argv)
 
 
@@ -79,19 +83,24 @@ def phase_index(obs_phase: np.ndarray, cycle: int) -> np.ndarray:
 
 
 def walk_check(record: dict, settle: int, target: float | None, tolerance: float,
-               min_speed: float | None = None) -> tuple[np.ndarray, dict]:
-    """Per-world speed over the steps after ``settle``, and what must hold for a demo:
-    no fall, and the mean speed at ``target`` +- ``tolerance`` (with no target, at least ``min_speed``)."""
+               min_speed: float | None = None, max_fall_share: float = 0.0) -> tuple[np.ndarray, dict]:
+    """Per-world speed over the steps after ``settle`` (NaN for a world that fell), and what must
+    hold for a demo: at most ``max_fall_share`` of the worlds fall, none diverges, and the mean
+    speed of the others is ``target`` +- ``tolerance`` (with no target, at least ``min_speed``)."""
     ended = summarize(record)
+    fell = (record["terminated"] & ~record["nonfinite"] & ~record["capacity_overflow"]).any(0)
     speed = record["forward_speed"][settle:].mean(0)
-    stats = {"worlds": int(speed.size), **{k: ended[k] for k in ("falls", "diverged", "capacity_resets")},
-             "speed_mean_mps": float(speed.mean()), "speed_min_mps": float(speed.min()),
-             "speed_max_mps": float(speed.max()),
+    stats = {"worlds": int(speed.size), "fell_worlds": int(fell.sum()),
+             **{k: ended[k] for k in ("falls", "diverged", "capacity_resets")},
              "task_return": ended["first_episodes"].get("task_return")}
-    if stats["falls"] or stats["diverged"] or stats["capacity_resets"]:
-        raise LapWarpError(f"the expert does not walk: {stats['falls']} falls, {stats['diverged']} diverged and "
-                           f"{stats['capacity_resets']} capacity-reset worlds in {record['done'].shape[0]} steps; "
+    if fell.mean() > max_fall_share or fell.all() or stats["diverged"] or stats["capacity_resets"]:
+        raise LapWarpError(f"the expert does not walk: {stats['fell_worlds']} of {stats['worlds']} worlds fell "
+                           f"(at most {max_fall_share:.0%} may), {stats['diverged']} diverged and "
+                           f"{stats['capacity_resets']} capacity-reset worlds in {record['terminated'].shape[0]} steps; "
                            "train it longer")
+    speed = np.where(fell, np.nan, speed)
+    stats |= {"speed_mean_mps": float(np.nanmean(speed)), "speed_min_mps": float(np.nanmin(speed)),
+              "speed_max_mps": float(np.nanmax(speed))}
     if target is not None and abs(stats["speed_mean_mps"] - target) > tolerance:
         raise LapWarpError(f"the expert walks at {stats['speed_mean_mps']:.3f} m/s, not {target} ± {tolerance}")
     if target is None and min_speed is not None and stats["speed_mean_mps"] < min_speed:
@@ -126,6 +135,8 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
                    candidates=(args.candidates, 1))
     if not args.speed_tolerance > 0:
         raise LapWarpError(f"--speed_tolerance must be > 0 m/s, got {args.speed_tolerance}")
+    if not 0.0 <= args.max_fall_share < 1.0:
+        raise LapWarpError(f"--max_fall_share must be in [0, 1), got {args.max_fall_share}")
     out = Path(args.out)
     if out.suffix != ".npz":
         raise LapWarpError(f"--out must be a .npz file, got {out}")
@@ -151,7 +162,8 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
         policy = runner.get_inference_policy(args.device)
         record = run_rollout(task, policy, args.steps).arrays({"task": spec.task, "checkpoint": str(checkpoint)})
         try:
-            speed, stats = walk_check(record, args.settle, target, args.speed_tolerance, spec.min_speed)
+            speed, stats = walk_check(record, args.settle, target, args.speed_tolerance, spec.min_speed,
+                                      args.max_fall_share)
             break
         except LapWarpError as refused:
             if i + 1 == len(candidates):
@@ -160,7 +172,7 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
                 raise LapWarpError(f"none of the {len(candidates)} newest checkpoints passes; the last, "
                                    f"{checkpoint.name}: {refused}") from None
             print(f"[{spec.robot} expert] {checkpoint.name}: {refused}; trying the next", flush=True)
-    world = int(np.argmin(np.abs(speed - target))) if target is not None else int(np.argmax(speed))
+    world = int(np.nanargmin(np.abs(speed - target))) if target is not None else int(np.nanargmax(speed))
     steps = cut_cycle(record, world, args.settle, cycle, task.obs_policy.slices()["phase"])
 
     robot = task.robot
@@ -191,7 +203,7 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
         },
     )
     save_demo(out, demo)
-    print(f"[{spec.robot} expert] {stats['worlds']} worlds x {args.steps} steps, no fall; speed "
+    print(f"[{spec.robot} expert] {stats['worlds']} worlds x {args.steps} steps, {stats['fell_worlds']} fell; speed "
           f"{stats['speed_mean_mps']:.3f} m/s (worlds {stats['speed_min_mps']:.3f} to {stats['speed_max_mps']:.3f}); "
           f"task return {stats['task_return'] or 0.0:.1f}; demo of world {world}, steps {steps.start} to "
           f"{steps.stop - 1}, {demo.metadata['speed_mps']:.3f} m/s: {out}")

@@ -110,13 +110,34 @@ def test_the_recorder_checks_the_experts_speed(monkeypatch):
 
     monkeypatch.setattr(policy_expert, "summarize", lambda record: {"falls": 0, "diverged": 0, "capacity_resets": 0,
                                                                    "first_episodes": {"task_return": 900.0}})
-    record = {"forward_speed": np.concatenate((np.zeros((10, 2)), np.full((10, 2), [0.8, 1.4])))}
+    no = np.zeros((20, 2), dtype=bool)
+    record = {"forward_speed": np.concatenate((np.zeros((10, 2)), np.full((10, 2), [0.8, 1.4]))),
+              "terminated": no, "nonfinite": no, "capacity_overflow": no}
     speed, stats = policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.0)  # the humanoid: 1.1 m/s on average
     assert speed.tolist() == pytest.approx([0.8, 1.4]) and stats["speed_mean_mps"] == pytest.approx(1.1)
     with pytest.raises(Exception, match="under 1.2 m/s"):
         policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.2)
     with pytest.raises(Exception, match="walks at 1.100 m/s, not 1.25"):  # the H1: a target speed
         policy_expert.walk_check(record, 10, 1.25, 0.1)
+
+
+def test_the_recorder_may_allow_a_share_of_falls_and_cuts_from_a_world_that_stands(monkeypatch):
+    from robots import policy_expert
+
+    monkeypatch.setattr(policy_expert, "summarize", lambda record: {"falls": 1, "diverged": 0, "capacity_resets": 0,
+                                                                   "first_episodes": {"task_return": 700.0}})
+    no = np.zeros((20, 4), dtype=bool)
+    fell = no.copy()
+    fell[12, 3] = True  # world 3 falls, and it was the fastest
+    record = {"forward_speed": np.concatenate((np.zeros((10, 4)), np.full((10, 4), [1.0, 1.2, 1.1, 3.0]))),
+              "terminated": fell, "nonfinite": no, "capacity_overflow": no}
+    with pytest.raises(Exception, match="1 of 4 worlds fell"):
+        policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.0)  # by default none may
+    with pytest.raises(Exception, match="1 of 4 worlds fell"):
+        policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.0, max_fall_share=0.2)
+    speed, stats = policy_expert.walk_check(record, 10, None, 0.1, min_speed=1.0, max_fall_share=0.25)
+    assert stats["fell_worlds"] == 1 and stats["speed_mean_mps"] == pytest.approx(1.1)  # the three that stand
+    assert int(np.nanargmax(speed)) == 1 and stats["task_return"] == 700.0  # the return counts the fall
 
 
 def test_the_recorder_refuses_an_expert_that_falls(tmp_path):
