@@ -69,8 +69,11 @@ def done_share(job: Job, out: Path) -> float:
     cut = cut_run(out / "logs" / job.group / job.budget / job.label / job.task, f"sweep_s{job.seed}_n{job.num_envs}")
     if cut is None:
         return 0.0
+    from lap_warp.registry import get_task
+
     iteration = max(int(p.stem.split("_")[-1]) for p in cut.glob("model_*.pt"))
-    iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * 24))  # as Job.steps counts
+    steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
+    iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
     return min(1.0, (iteration + 1) / iterations)
 
 
