@@ -9,16 +9,16 @@ their resets. The expert must move: no world may fall (or at most a share
 the worlds that do not fall, over the steps after ``--settle``, must be within
 ``--speed_tolerance`` of the task's commanded speed (or, for a task with none,
 at least the expert's ``min_speed``). Then, in the world that does not fall
-whose speed is closest to the target (the fastest, with none), the first whole gait cycle after
-``--settle`` steps that starts at phase 0 of the expert's clock becomes the
-demo: per control step, the state the step started from and the torques
-applied during it, averaged over the sub-steps and normalised by the motor
-limits (torque / gear, in [-1, 1], as the torque tasks' actions). The
-expert's task return of that first 1000-step episode, over the worlds, is
-recorded with it, the falls' short episodes included. Nothing is written unless every check passes. An
-expert's falls rise and fall over its training, so ``--candidates K`` tries
-the run's newest K checkpoints in turn, newest first, and the first that
-passes makes the demo.
+whose speed is closest to the target (the fastest, with none), the first
+whole gait cycle after ``--settle`` steps that starts at phase 0 of the
+expert's clock becomes the demo: per control step, the state the step
+started from and the torques applied during it, averaged over the sub-steps
+and normalised by the motor limits (torque / gear, in [-1, 1], as the torque
+tasks' actions). The expert's task return of that first 1000-step episode,
+over the worlds, is recorded with it, the falls' short episodes included.
+Nothing is written unless every check passes. An expert's falls rise and
+fall over its training, so ``--candidates K`` tries the run's newest K
+checkpoints in turn, newest first, and the first that passes makes the demo.
 """
 
 from __future__ import annotations

@@ -61,20 +61,25 @@ def expected_s(job: Job, finished: dict[tuple, list[float]]) -> float:
     return job.steps() / 1e6 * per_million
 
 
+def job_iterations(job: Job) -> int:
+    """The PPO iterations of a training job: its own, or those its env-step budget takes."""
+    from lap_warp.registry import get_task
+
+    steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
+    return job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
+
+
 def done_share(job: Job, out: Path) -> float:
-    """The share of ``job``'s env steps that a cut run of it has already made (its newest checkpoint),
+    """The share of ``job``'s iterations that a cut run of it has already made (its newest checkpoint),
     0 if it has none: a continued run needs only the rest of its expected time."""
     if job.learner == "bc" or job.steps() <= 0:
         return 0.0
     cut = cut_run(out / "logs" / job.group / job.budget / job.label / job.task, f"sweep_s{job.seed}_n{job.num_envs}")
     if cut is None:
         return 0.0
-    from lap_warp.registry import get_task
+    from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
 
-    iteration = max(int(p.stem.split("_")[-1]) for p in cut.glob("model_*.pt"))
-    steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
-    iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
-    return min(1.0, (iteration + 1) / iterations)
+    return min(1.0, (checkpoint_iteration(latest_checkpoint(cut)) + 1) / job_iterations(job))
 
 
 def command(job: Job, out: Path, device: str | None) -> list[str]:
@@ -124,8 +129,6 @@ def _training_overrides(overrides) -> list[str]:
 def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path]) -> list[Job]:
     """Take the finished runs of earlier sweeps (``lap_warp.tools.sweep``'s JSON) as the results of
     the jobs they ran: same task, seed, worlds, iterations and training overrides. Returns those jobs."""
-    from lap_warp.registry import get_task
-
     adopted = []
     for path in sweep_paths:
         data = load_sweep(path)
@@ -133,9 +136,7 @@ def adopt(out: Path, jobs: list[Job], sweep_paths: list[Path]) -> list[Job]:
             for job in jobs:
                 if (job.learner, job.task, job.seed, job.num_envs) != ("ppo", run["task"], run["seed"], run["num_envs"]):
                     continue
-                steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
-                iterations = job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
-                if run["iterations"] == iterations \
+                if run["iterations"] == job_iterations(job) \
                         and _training_overrides(data["meta"].get("set", [])) == _training_overrides(job.overrides) \
                         and not result_path(out, job).exists():
                     labelled = run | {"task_name": run["task"], "task": job.label, "group": job.group,
