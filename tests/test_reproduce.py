@@ -65,7 +65,7 @@ def test_time_limit_stops_a_long_job_and_starts_none_that_cannot_end(tmp_path, m
     monkeypatch.setattr(scheduler, "collect", collect)
     monkeypatch.setattr(scheduler, "STOP_MARGIN_S", 0.0)
     expected = {"short": 1.0, "long": 2.0, "too_long": 100.0}
-    monkeypatch.setattr(scheduler, "expected_s", lambda job, finished: expected[job.label])
+    monkeypatch.setattr(scheduler, "expected_s", lambda job, finished, under_mps: expected[job.label])
     short, long_, too_long = _fake_job("short", 1), _fake_job("long", 60), _fake_job("too_long", 1)
     lines = []
     run = scheduler.Scheduler(tmp_path, [short, long_, too_long], capacity=4, device=None, time_limit_s=4.0,
@@ -145,6 +145,11 @@ def test_claims_verdicts_follow_the_numbers():
     assert "| confirmed |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
     rod[0]["evals"][-1]["success_share"] = 0.1
     assert "| refuted |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
+    # Half the methods run: another's success already refutes; no success yet is incomplete.
+    assert "| refuted |" in [line for line in summary.claims(_tables(rod[:2])).splitlines() if "C5" in line][0]
+    rod[0]["evals"][-1]["success_share"] = 0.0
+    c5 = [line for line in summary.claims(_tables(rod[:2])).splitlines() if "C5" in line][0]
+    assert c5.endswith("not run yet: a1x2_rod_latent, a1x2_rod_latent_style | incomplete |")
     assert summary._beats((10.0, 0.0, 1), (5.0, 0.0, 1)) == "partly"  # one seed: no spread to judge by
     # C7 against the half-cheetah expert's own return, stored with its demo.
     gym = _tables([_run("halfcheetah_latent", s, 5000 + 10 * s, group="gym", budget="4096x300") for s in range(3)])
@@ -268,3 +273,15 @@ def test_a_cut_run_is_expected_to_need_only_its_rest(tmp_path):
     run.pending.remove(fresh)
     run.running[fresh] = (None, now - 100.0, None)  # started 100 s ago
     assert run.expected_left_s(now) == pytest.approx((whole * 203 / 407 + whole - 100.0) / 2)
+
+
+def test_a_jobs_log_keeps_every_piece(tmp_path, monkeypatch):
+    """A job run again (a cut run continued by --resume) appends to its log, under a dated line."""
+    monkeypatch.setattr(scheduler, "command", lambda job, out, device: [sys.executable, "-c", "print('piece')"])
+    monkeypatch.setattr(scheduler, "collect", lambda job, out, wall_s: True)
+    job = _fake_job("twice", 1)
+    for _ in range(2):
+        scheduler.Scheduler(tmp_path, [job], capacity=1, device=None, time_limit_s=None, log=lambda s: None).run(0.05)
+    lines = (tmp_path / "logs" / "main/2M/twice_s0.log").read_text().splitlines()
+    assert [line for line in lines if line == "piece"] == ["piece", "piece"]
+    assert sum(line.startswith("[reproduce] start main/2M/twice_s0 at 20") for line in lines) == 2

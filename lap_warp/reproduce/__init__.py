@@ -21,7 +21,9 @@ side by side with others on the card and writes OUT/runs/<job>.json when it
 ends. ``--resume`` runs only the jobs without a result, continuing a cut run
 from its checkpoint; ``--time_limit S`` stops the running jobs (they save a
 checkpoint) shortly before S seconds, and near the limit starts only jobs
-expected to end in time, so the grid can run in 10-minute pieces. At the
+expected to end in time, so the grid can run in 10-minute pieces. On a GPU
+the jobs run under a private CUDA MPS daemon where the driver has one
+(``--mps``; ``lap_warp.reproduce.mps``), so that their kernels overlap. At the
 end, and after every piece, OUT/report.md holds the tables, plots (OUT/img)
 and the claims table of whatever has finished, and what is left;
 OUT/bundle.tar.gz carries them and the results.
@@ -36,6 +38,12 @@ from pathlib import Path
 
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
+
+
+def _on_gpu(device: str | None) -> bool:
+    import torch
+
+    return (device or ("cuda" if torch.cuda.is_available() else "cpu")).startswith("cuda")
 
 
 def main(argv=None) -> Path:
@@ -55,6 +63,9 @@ def main(argv=None) -> Path:
     parser.add_argument("--capacity", type=int, help="jobs side by side, in 512-world units "
                         "(a 4096-world run counts 4; default 12 on a GPU, 1 on the CPU)")
     parser.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
+    parser.add_argument("--mps", choices=("auto", "on", "off"), default="auto",
+                        help="run the side-by-side jobs under a private CUDA MPS daemon, whose concurrent kernels "
+                             "make small runs several times faster (auto: on a GPU where the driver has it)")
     parser.add_argument("--smoke", action="store_true", help="the plumbing of main on the CPU: tiny runs, 1 seed")
     parser.add_argument("--adopt", nargs="+", default=[], metavar="SWEEP_JSON",
                         help="take the finished runs of earlier sweeps as the results of the jobs they ran "
@@ -64,7 +75,7 @@ def main(argv=None) -> Path:
     from lap_warp.files import check_writable
     from lap_warp.learn import prior
     from lap_warp.paths import resolve_path, source_commit
-    from lap_warp.reproduce import summary
+    from lap_warp.reproduce import mps, summary
     from lap_warp.reproduce.scheduler import Scheduler, adopt, result_path
     from lap_warp.tools.report import load as load_sweep
 
@@ -91,6 +102,8 @@ def main(argv=None) -> Path:
             load_sweep(path)
         except LapWarpError as e:
             raise LapWarpError(f"--adopt: {e}") from None
+    if args.mps == "on" and not args.report_only:  # its error comes before anything is written
+        mps.wanted("on", _on_gpu(device), args.capacity or 12)
     check_writable(out, "--out")
     todo = [j for j in jobs if not result_path(out, j).exists()]
     if len(todo) < len(jobs) and not (args.resume or args.report_only):
@@ -108,10 +121,9 @@ def main(argv=None) -> Path:
         print(f"[reproduce] report: {path}")
         return path
 
-    import torch
-
-    on_gpu = (device or ("cuda" if torch.cuda.is_available() else "cpu")).startswith("cuda")
+    on_gpu = _on_gpu(device)
     capacity = args.capacity or (12 if on_gpu else 1)
+    under_mps = mps.wanted(args.mps, on_gpu, capacity)
     for name, why in skipped.items():
         print(f"[reproduce] skipping group {name}: {why}")
     for k in sorted({j.latent_dim for j in todo if j.latent_dim}):
@@ -120,11 +132,36 @@ def main(argv=None) -> Path:
             print(f"[reproduce] fitting the A1 prior of latent size {k}: {path}")
             path.parent.mkdir(parents=True, exist_ok=True)
             prior.main(["--demo", str(resolve_path(groups.A1_DEMO)), "--latent-dim", str(k), "--out", str(path)])
-    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True))
+    daemon = mps.Daemon()
+    if under_mps:
+        try:
+            daemon.start()
+            print("[reproduce] MPS daemon started; it is quit when the grid ends", flush=True)
+        except LapWarpError as e:
+            if args.mps == "on":
+                raise
+            print(f"[reproduce] {e}: the jobs share the GPU by time slices instead", flush=True)
+            under_mps = False
+    try:
+        return _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps)
+    finally:  # a stop, a crash or the normal end: the jobs have exited, so the daemon can go
+        daemon.stop()
+
+
+def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps) -> Path:
+    """Runs the jobs (under the daemon where ``under_mps``) and writes the report."""
+    from lap_warp.reproduce import mps, summary
+    from lap_warp.reproduce.scheduler import Scheduler, result_path
+
+    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True),
+                          under_mps=under_mps)
     expected = scheduler.expected_left_s()
     print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
-          f"{'the GPU' if on_gpu else 'the CPU'}: expected {expected / 60:.0f} min"
+          f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}: expected {expected / 60:.0f} min"
           + (" (the table's rates are a GPU's)" if not on_gpu else ""), flush=True)
+    if on_gpu and capacity > 1 and not under_mps and args.mps == "auto" and not mps.available():
+        print(f"[reproduce] {mps.CONTROL} not found: the jobs share the GPU by time slices, which is slower",
+              flush=True)
 
     def interrupted(signum, frame):
         print(f"[reproduce] {signal.Signals(signum).name}: stopping the running jobs (they save and exit)", flush=True)

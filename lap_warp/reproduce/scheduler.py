@@ -33,6 +33,9 @@ START_WINDOW_S = 180.0  # with less time than this left, start only jobs expecte
 # 2M grid of docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds: its
 # 4096 x 300 grid (3 runs side by side on an H100: the slowest method's rate, rounded up).
 SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
+# The same under the MPS daemon. 512 worlds: the rod's 3M jobs, 4 side by side with two 4096-world
+# runs on an H200 (docs/results.md), the heaviest task measured so far, rounded up.
+SECONDS_PER_MILLION_MPS = {512: 100.0, 4096: 15.0}
 BC_SECONDS = 60.0
 
 
@@ -45,9 +48,9 @@ def weight(job: Job) -> int:
     return 1 if job.learner == "bc" else max(1, math.ceil(job.num_envs / 1024))
 
 
-def expected_s(job: Job, finished: dict[tuple, list[float]]) -> float:
+def expected_s(job: Job, finished: dict[tuple, list[float]], under_mps: bool = False) -> float:
     """Wall time expected for ``job``: that of finished jobs like it; else the slowest rate of finished
-    jobs of other tasks with as many worlds, per env step; else the table's."""
+    jobs of other tasks with as many worlds, per env step; else the table's (under MPS: its own)."""
     kind = (job.learner, job.task, job.num_envs, job.steps())
     if finished.get(kind):
         return sum(finished[kind]) / len(finished[kind])
@@ -57,7 +60,8 @@ def expected_s(job: Job, finished: dict[tuple, list[float]]) -> float:
              if learner == job.learner and num_envs == job.num_envs and steps > 0 for wall in walls]
     if rates:
         return job.steps() * max(rates)
-    per_million = SECONDS_PER_MILLION.get(job.num_envs, SECONDS_PER_MILLION[4096] * 4096 / job.num_envs)
+    table = SECONDS_PER_MILLION_MPS if under_mps else SECONDS_PER_MILLION
+    per_million = table.get(job.num_envs, table[4096] * 4096 / job.num_envs)
     return job.steps() / 1e6 * per_million
 
 
@@ -151,8 +155,9 @@ class Scheduler:
     """Side-by-side runs of the jobs on one device, up to ``capacity`` (in :func:`weight` units)."""
 
     def __init__(self, out: Path, jobs: list[Job], capacity: int, device: str | None, time_limit_s: float | None,
-                 log=print):
+                 log=print, under_mps: bool = False):
         self.out, self.pending, self.capacity, self.device = out, list(jobs), capacity, device
+        self.under_mps = under_mps
         self.deadline = None if time_limit_s is None else time.monotonic() + time_limit_s - STOP_MARGIN_S
         self.log = log
         self.running: dict[Job, tuple[subprocess.Popen, float, object]] = {}
@@ -163,7 +168,7 @@ class Scheduler:
 
     def expected_job_s(self, job: Job) -> float:
         """The rest of ``job``'s expected wall time, from its start or from where its cut run stopped."""
-        return expected_s(job, self.finished) * self.left_share.get(job, 1.0)
+        return expected_s(job, self.finished, self.under_mps) * self.left_share.get(job, 1.0)
 
     def expected_left_s(self, now: float | None = None) -> float:
         """The expected time of the waiting jobs and of the rest of the running ones, at full load
@@ -176,7 +181,10 @@ class Scheduler:
     def _launch(self, job: Job) -> None:
         log_path = self.out / "logs" / f"{job.key}.log"
         log_path.parent.mkdir(parents=True, exist_ok=True)
-        handle = open(log_path, "w")
+        handle = open(log_path, "a")  # a continued run's log keeps its earlier pieces
+        handle.write(f"[reproduce] {'continue' if self.left_share.get(job, 1.0) < 1.0 else 'start'} {job.key} at "
+                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+        handle.flush()
         env = os.environ | {"PYTHONUNBUFFERED": "1"}
         proc = subprocess.Popen(command(job, self.out, self.device), stdout=handle, stderr=subprocess.STDOUT, env=env,
                                 start_new_session=True)  # a Ctrl-C at the terminal reaches the scheduler alone

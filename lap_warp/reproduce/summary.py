@@ -122,8 +122,16 @@ def claims(tables: dict) -> str:
             rows.append(f"| C5 only latent+style succeeds (rod) | {budget} | - | not run |")
             continue
         succeed = {s for s in ran if shares[s][0] > 0}
-        verdict = "confirmed" if succeed == {"_latent_style"} else "refuted"
+        missing = [s for s in g.METHOD_SUFFIXES if s not in ran]
+        if succeed - {"_latent_style"}:
+            verdict = "refuted"  # another method succeeds: whatever the rest shows
+        elif missing:
+            verdict = "incomplete"
+        else:
+            verdict = "confirmed" if succeed == {"_latent_style"} else "refuted"
         text = "; ".join(f"a1x2_rod{s or ''}: {100 * shares[s][0]:.1f} %" for s in ran)
+        if missing:
+            text += "; not run yet: " + ", ".join(f"a1x2_rod{s}" for s in missing)
         rows.append(f"| C5 only latent+style succeeds (rod) | {budget} | success {text} | {verdict} |")
     best = mean_final(tables, "main", "2M", "a1_flat_latent")
     sens = [("w=0.1, latent=6", best)] + [
