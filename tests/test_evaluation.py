@@ -9,7 +9,8 @@ import torch
 
 import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.errors import LapWarpError
-from lap_warp.learn.evaluation import ENDED_CHECK_EVERY, EVAL_FILE, EpisodeScores, Evaluator, eval_iterations, evaluate, read_evals
+from lap_warp.learn.evaluation import (ENDED_CHECK_EVERY, EVAL_FILE, EpisodeScores, Evaluator, eval_iterations,
+                                      eval_line, evaluate, read_evals)
 from lap_warp.registry import get_task
 
 F, T = False, True
@@ -43,6 +44,27 @@ def test_returns_of_constructed_episodes_equal_hand_sums():
     assert r["episode_length"] == pytest.approx(sum(lengths) / 3)
     assert r["task_per_step"] == pytest.approx(sum(returns) / sum(lengths))
     assert r["walks"] is False
+
+
+def test_a_falls_causes_are_the_terms_true_when_it_fell():
+    """World 0 falls by term a, world 1 by a and b at once, world 2 times out; world 0's later fall
+    (by b, after its first episode) is not counted."""
+    scores = EpisodeScores(3, "cpu")
+    no = torch.zeros(3, dtype=torch.bool)
+    steps = [  # done, fell, time_out, causes [world, term]
+        ([T, F, F], [T, F, F], [F, F, F], [[T, F], [F, F], [F, F]]),
+        ([T, T, T], [T, T, F], [F, F, T], [[F, T], [T, T], [F, F]]),
+    ]
+    for done, fell, time_out, causes in steps:
+        scores.add(done=torch.tensor(done), fell=torch.tensor(fell), time_out=torch.tensor(time_out), diverged=no,
+                   reward=torch.ones(3), causes=torch.tensor(causes), cause_names=["a", "b"])
+    r = scores.result()
+    assert r["fall_share"] == pytest.approx(2 / 3)
+    assert r["fall_causes"] == pytest.approx({"a": 2 / 3, "b": 1 / 3})
+    assert "falls 66.7 % (a 66.7, b 33.3)," in eval_line(r | {"iteration": 3, "time_s": 1.0})
+    plain = EpisodeScores(3, "cpu")
+    plain.add(done=torch.ones(3, dtype=torch.bool), fell=no, time_out=~no, diverged=no, reward=torch.ones(3))
+    assert "fall_causes" not in plain.result()  # no terms given: nothing to tell
 
 
 def test_walks_needs_95_percent_time_outs():

@@ -157,6 +157,16 @@ def test_claims_verdicts_follow_the_numbers():
     assert c7 and c7[0].endswith("| confirmed |")
 
 
+def test_falls_are_tabled_by_the_limit_crossed_where_runs_record_it():
+    runs = [_run("a1x2_rod", s, 100, group="rod", budget="3M") for s in range(2)]
+    runs[0]["evals"][-1] |= {"fall_share": 0.5, "fall_causes": {"a_low": 0.1, "heights_apart": 0.4}}
+    runs[1]["evals"][-1] |= {"fall_share": 0.3, "fall_causes": {"a_low": 0.3, "heights_apart": 0.0}}
+    table = summary.fall_cause_table(_tables(runs)[("rod", "3M")])
+    assert table.splitlines()[0] == "| row | falls % | a_low % | heights_apart % |"
+    assert table.splitlines()[2] == "| a1x2_rod | 40.0 | 20.0 | 20.0 |"
+    assert summary.fall_cause_table(_tables([_run("a1_flat", 0, 100)])[("main", "2M")]) is None  # not recorded
+
+
 def test_c1_reads_every_committed_prior_wherever_the_command_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the report is written from anywhere; the priors are the project's
     c1 = [line for line in summary.claims({}).splitlines() if line.startswith("| C1")][0]

@@ -86,6 +86,10 @@ def test_the_trunks_heights_apart_end_the_episode(task):
         a, b = (task.robots[n].base.pos_w[:, 2] for n in ("a", "b"))
         assert ((a - b).abs() - math.sin(roll)).abs().max() < 1e-4
         assert task.check_terminations().tolist() == [falls] * WORLDS
+        # The fall is told apart by its term: the heights apart, no A1 limit.
+        causes = dict(zip(task.terminations.names, task.terminations.last_values.T.tolist()))
+        assert causes["heights_apart"] == [falls] * WORLDS
+        assert not any(any(v) for name, v in causes.items() if name != "heights_apart")
 
 
 def test_the_policy_sees_the_target_in_the_rods_heading_frame(task):
@@ -121,6 +125,8 @@ def test_the_rollout_records_the_target_and_the_video_marks_it(task):
     record = run_rollout(task, lambda obs: torch.zeros(task.num_envs, task.num_actions), 3).arrays({})
     assert record["target_xy"].shape == (3, WORLDS, 2)
     assert record["success"].shape == record["reached"].shape == (3, WORLDS)  # what play.py scores the rod by
+    assert record["fall_terms"].shape == (3, WORLDS, len(record["fall_term_names"])) and \
+        "heights_apart" in record["fall_term_names"].tolist()
     np.testing.assert_allclose(record["target_xy"][-1], task.target_xy.numpy())
     assert record["foot_force"].shape == (3, WORLDS, 8) and record["foot_names"][4].startswith("b/")
 

@@ -43,9 +43,11 @@ class EpisodeScores:
         self.fell, self.timed_out, self.diverged = (zeros(torch.bool) for _ in range(3))
         self.succeeded, self.reached = zeros(torch.bool), zeros(torch.bool)
         self.has_task = self.has_style = self.has_success = self.has_reached = False
+        self.cause_names: list[str] = []
+        self.causes = None  # [n, terms]: the termination terms true at the step the episode fell
 
     def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None, success=None,
-            reached=None) -> None:
+            reached=None, causes=None, cause_names=None) -> None:
         """One step of every world ([n] each); a world counts until its episode's first end."""
         live = self.running
         self.length += live.long()
@@ -62,6 +64,11 @@ class EpisodeScores:
         if reached is not None:  # the episode that ends now came near its goal at some step (the rod task)
             self.has_reached = True
             self.reached |= live & reached
+        if causes is not None and causes.shape[1]:
+            if self.causes is None:
+                self.cause_names = list(cause_names)
+                self.causes = torch.zeros(causes.shape, dtype=torch.bool, device=causes.device)
+            self.causes |= (live & fell).unsqueeze(1) & causes
         self.fell |= live & fell
         self.timed_out |= live & time_out
         self.diverged |= live & diverged
@@ -73,7 +80,8 @@ class EpisodeScores:
         diverged = task.nonfinite | task.capacity_overflow
         self.add(done=done, fell=task.terminated & ~diverged, time_out=task.time_out, diverged=diverged,
                  reward=reward, task=values.get("task"), style=values.get("style"),
-                 success=getattr(task, "last_success", None), reached=getattr(task, "last_reached", None))
+                 success=getattr(task, "last_success", None), reached=getattr(task, "last_reached", None),
+                 causes=task.terminations.last_values, cause_names=task.terminations.names)
 
     def result(self) -> dict:
         """Means over the episodes that ended (one host read); ``None`` where a term is absent."""
@@ -106,6 +114,9 @@ class EpisodeScores:
             "success_share": float((self.succeeded.float() * e).sum()) / n if self.has_success else None,
             "reached_share": float((self.reached.float() * e).sum()) / n if self.has_reached else None,
         }
+        if self.causes is not None:  # a fall can cross several limits at once: the shares may sum above it
+            shares = (self.causes.float() * e.unsqueeze(1)).sum(0) / n
+            out["fall_causes"] = {name: float(v) for name, v in zip(self.cause_names, shares.tolist())}
         return out
 
 
@@ -118,7 +129,8 @@ def scores_of_record(record: dict) -> dict:
         at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
         scores.add(done=done[t], fell=torch.as_tensor(record["terminated"][t]) & ~diverged[t],
                    time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
-                   task=at("reward_task"), style=at("reward_style"), success=at("success"), reached=at("reached"))
+                   task=at("reward_task"), style=at("reward_style"), success=at("success"), reached=at("reached"),
+                   causes=at("fall_terms"), cause_names=[str(n) for n in (record["fall_term_names"] if "fall_term_names" in record else [])])
     return scores.result()
 
 
@@ -207,6 +219,8 @@ class Evaluator:
                 if isinstance(value, (int, float)) and key not in ("iteration", "num_envs") and \
                         not (isinstance(value, float) and math.isnan(value)):
                     writer.add_scalar(f"Eval/{key}", float(value), iteration)
+            for term, share in (result.get("fall_causes") or {}).items():
+                writer.add_scalar(f"Eval/fall_cause/{term}", share, iteration)
         if self.log_dir is not None:
             with open(self.log_dir / EVAL_FILE, "a") as f:  # a crash loses at most the line being written
                 f.write(json.dumps(result) + "\n")
@@ -222,12 +236,15 @@ def eval_line(r: dict) -> str:
     if not r.get("episodes"):
         return f"eval it {r.get('iteration', '-')}: no episode ended"
     walks = " (walks)" if r["walks"] else ""
+    causes = {k: v for k, v in (r.get("fall_causes") or {}).items() if v > 0}
+    falls = f" ({', '.join(f'{k} {100 * v:.1f}' for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))})" \
+        if causes else ""
     if r.get("success_share") is not None:
         walks += f", success {100 * r['success_share']:.1f} %"
     if r.get("reached_share") is not None:
         walks += f", reached {100 * r['reached_share']:.1f} %"
     return (f"eval it {r.get('iteration', '-')}: task return {ret('task_return')}, style return {ret('style_return')} "
-            f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %, "
+            f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %{falls}, "
             f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f} | "
             f"{r.get('time_s', 0.0):.1f} s")
 

@@ -65,13 +65,18 @@ class Terminations:
 
     def __init__(self, task, terms: dict):
         self.task = task
+        self.names = list(terms)
         self.terms = []
         for term_name, cfg in terms.items():
             where = f"terminations.{term_name}"
             self.terms.append((TERMINATIONS.resolve(cfg.func, cfg.params, where), robot_of(task, cfg.robot, where)))
+        # Each term's value at the last step ([num_envs, terms]): which limit a fall crossed.
+        self.last_values = torch.zeros(task.num_envs, len(self.terms), dtype=torch.bool, device=task.device)
 
     def compute(self) -> torch.Tensor:
         fell = torch.zeros(self.task.num_envs, dtype=torch.bool, device=self.task.device)
-        for fn, robot in self.terms:
-            fell = fell | fn(self.task, robot)
+        for k, (fn, robot) in enumerate(self.terms):
+            value = fn(self.task, robot)
+            self.last_values[:, k] = value
+            fell = fell | value
         return fell

@@ -18,6 +18,7 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
   done, time_out, terminated [T, N]; episode_step [T, N] (steps already taken in the episode)
   nonfinite, capacity_overflow [T, N]  terminations that are no fall: the state diverged, or ran out of sim.njmax
+  fall_terms [T, N, K]        each termination term's value (fall_term_names [K]): which limit a fall crossed
   success [T, N]              where the task has one: the episode ends now in a success
   reached [T, N]              with success: the episode ends now, and came within the goal's radius at some step
   command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir; the robots' mean)
@@ -144,6 +145,7 @@ class Recorder:
         self._add("terminated", t.terminated)
         self._add("nonfinite", t.nonfinite)
         self._add("capacity_overflow", t.capacity_overflow)
+        self._add("fall_terms", t.terminations.last_values)
         if hasattr(t, "last_success"):  # a task with its own success (the rod task)
             self._add("success", t.last_success)
             self._add("reached", t.last_reached)
@@ -161,6 +163,7 @@ class Recorder:
         out["joint_names"] = np.array([joints[int(j)] for j in mjm.actuator_trnid[:, 0]], dtype=np.str_)
         out["body_names"] = np.array(t.sim.names(mujoco.mjtObj.mjOBJ_BODY, mjm.nbody), dtype=np.str_)
         out["reward_terms"] = np.array(self.terms, dtype=np.str_)
+        out["fall_term_names"] = np.array(t.terminations.names, dtype=np.str_)
         out["foot_names"] = np.array([r.prefix + g for r in t.robots.values() for g in r.cfg.foot_geoms], dtype=np.str_)
         out["model_sha256"] = np.array(",".join(model_checksum(resolve_path(r.cfg.model)) for r in t.robots.values()))
         out["control_dt"] = np.float64(t.control_dt)

@@ -59,6 +59,23 @@ def final_table(data: dict) -> str:
     return "\n".join(rows)
 
 
+def fall_cause_table(data: dict) -> str | None:
+    """Markdown: per row, the share of final-evaluation episodes that fell by each termination term
+    (mean over seeds; a fall may cross several at once). None where no run records the causes, or
+    its task has a single term."""
+    names = list(dict.fromkeys(n for r in data["runs"] if (e := final_eval(r)) for n in (e.get("fall_causes") or {})))
+    if len(names) < 2:
+        return None
+    rows = ["| row | falls % | " + " | ".join(f"{n} %" for n in names) + " |", "|---|---|" + "---|" * len(names)]
+    for label, runs in report.by_task(data).items():
+        evals = [e for r in runs if (e := final_eval(r)) and e.get("fall_causes") is not None]
+        if not evals:
+            continue
+        cells = [f"{100 * np.mean([e['fall_causes'].get(n, 0.0) for e in evals]):.1f}" for n in names]
+        rows.append(f"| {label} | {100 * np.mean([e['fall_share'] for e in evals]):.1f} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 def mean_final(tables: dict, group: str, budget: str, label: str, key: str = "task_return") -> tuple[float, float, int]:
     """(mean, std, seeds) of a row's final evaluation figure; nan where it has not run."""
     runs = [r for r in tables.get((group, budget), {"runs": []})["runs"] if r["task"] == label]
@@ -170,6 +187,8 @@ def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) ->
     for (group, budget), data in sorted(tables.items(), key=lambda kv: (g.GROUPS.index(kv[0][0]), kv[0][1])):
         lines.append(f"## {group}, {budget}\n")
         lines.append(f"Final whole-episode evaluation (mean ± std over seeds):\n\n{final_table(data)}\n")
+        if causes := fall_cause_table(data):
+            lines.append(f"Falls by the limit crossed (final evaluation, mean over seeds):\n\n{causes}\n")
         if any(r["steps_per_iteration"] for r in data["runs"]):
             trained = {"meta": data["meta"], "runs": [r for r in data["runs"] if r["steps_per_iteration"]]}
             lines.append(f"Task return at points of the budget:\n\n{report.eval_table(trained, 'task_return')}\n")
