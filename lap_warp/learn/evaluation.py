@@ -125,12 +125,13 @@ def scores_of_record(record: dict) -> dict:
     done = torch.as_tensor(record["done"])
     scores = EpisodeScores(done.shape[1], "cpu")
     diverged = torch.as_tensor(record["nonfinite"] | record["capacity_overflow"])
+    cause_names = [str(n) for n in record["fall_term_names"]] if "fall_term_names" in record else []
     for t in range(done.shape[0]):
         at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
         scores.add(done=done[t], fell=torch.as_tensor(record["terminated"][t]) & ~diverged[t],
                    time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
                    task=at("reward_task"), style=at("reward_style"), success=at("success"), reached=at("reached"),
-                   causes=at("fall_terms"), cause_names=[str(n) for n in (record["fall_term_names"] if "fall_term_names" in record else [])])
+                   causes=at("fall_terms"), cause_names=cause_names)
     return scores.result()
 
 

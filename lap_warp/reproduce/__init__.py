@@ -38,6 +38,7 @@ from pathlib import Path
 
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
+from lap_warp.reproduce import mps
 
 
 def _on_gpu(device: str | None) -> bool:
@@ -63,7 +64,7 @@ def main(argv=None) -> Path:
     parser.add_argument("--capacity", type=int, help="jobs side by side, in 512-world units "
                         "(a 4096-world run counts 4; default 12 on a GPU, 1 on the CPU)")
     parser.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
-    parser.add_argument("--mps", choices=("auto", "on", "off"), default="auto",
+    parser.add_argument("--mps", choices=mps.MODES, default="auto",
                         help="run the side-by-side jobs under a private CUDA MPS daemon, whose concurrent kernels "
                              "make small runs several times faster (auto: on a GPU where the driver has it)")
     parser.add_argument("--smoke", action="store_true", help="the plumbing of main on the CPU: tiny runs, 1 seed")
@@ -75,8 +76,8 @@ def main(argv=None) -> Path:
     from lap_warp.files import check_writable
     from lap_warp.learn import prior
     from lap_warp.paths import resolve_path, source_commit
-    from lap_warp.reproduce import mps, summary
-    from lap_warp.reproduce.scheduler import Scheduler, adopt, result_path
+    from lap_warp.reproduce import summary
+    from lap_warp.reproduce.scheduler import adopt, result_path
     from lap_warp.tools.report import load as load_sweep
 
     if args.time_limit is not None and args.time_limit <= 0:
@@ -150,7 +151,7 @@ def main(argv=None) -> Path:
 
 def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps) -> Path:
     """Runs the jobs (under the daemon where ``under_mps``) and writes the report."""
-    from lap_warp.reproduce import mps, summary
+    from lap_warp.reproduce import summary
     from lap_warp.reproduce.scheduler import Scheduler, result_path
 
     scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True),

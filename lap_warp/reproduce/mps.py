@@ -69,7 +69,10 @@ class Daemon:
     def stop(self) -> None:
         if self.root is None:
             return
-        subprocess.run([CONTROL], input="quit\n", capture_output=True, text=True, timeout=30)
+        try:  # in a finally clause: a daemon that does not answer must not hide the error being raised
+            subprocess.run([CONTROL], input="quit\n", capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired) as e:
+            print(f"[reproduce] the MPS daemon did not quit ({e}); it stops with the machine")
         self._restore()
         shutil.rmtree(self.root, ignore_errors=True)
         self.root = None
