@@ -375,6 +375,7 @@ def test_summary_scores_each_worlds_first_episode(played):
     rec = np.load(played / "rollout.npz")
     got = json.loads((played / "summary.json").read_text())["warp"]["first_episodes"]
     returns, falls, lengths = [], 0, []
+    causes = np.zeros(len(rec["fall_term_names"]))
     for n in range(rec["done"].shape[1]):
         ends = np.flatnonzero(rec["done"][:, n])
         if not len(ends):
@@ -382,8 +383,12 @@ def test_summary_scores_each_worlds_first_episode(played):
         end = ends[0]
         returns.append(rec["reward_task"][: end + 1, n].sum())
         lengths.append(end + 1)
-        falls += bool(rec["terminated"][end, n] and not rec["nonfinite"][end, n])
+        fell = bool(rec["terminated"][end, n] and not rec["nonfinite"][end, n])
+        falls += fell
+        causes += fell * rec["fall_terms"][end, n]
     assert got["episodes"] == len(returns) == ENVS and got["running"] == 0
     assert got["task_return"] == pytest.approx(np.mean(returns), rel=1e-5)
     assert got["fall_share"] == pytest.approx(falls / len(returns))
+    assert list(got["fall_causes"]) == rec["fall_term_names"].tolist()
+    assert list(got["fall_causes"].values()) == pytest.approx(list(causes / len(returns)))
     assert got["episode_length"] == pytest.approx(np.mean(lengths))

@@ -229,6 +229,13 @@ class Evaluator:
         return result
 
 
+def fall_causes_text(r: dict) -> str:
+    """`` (a_low 12.5, heights_apart 3.1)``: the shares (%) of episodes that fell by each term, largest
+    first; empty where none fell or the causes are not recorded."""
+    causes = sorted(((k, v) for k, v in (r.get("fall_causes") or {}).items() if v > 0), key=lambda kv: -kv[1])
+    return f" ({', '.join(f'{k} {100 * v:.1f}' for k, v in causes)})" if causes else ""
+
+
 def eval_line(r: dict) -> str:
     """``eval it 29: task return 812.3 ± 40.1, style return 501.2 ± 30.0 | falls 3.1 %, time-outs 96.9 % (walks) | 2.1 s``"""
     def ret(name):
@@ -237,9 +244,7 @@ def eval_line(r: dict) -> str:
     if not r.get("episodes"):
         return f"eval it {r.get('iteration', '-')}: no episode ended"
     walks = " (walks)" if r["walks"] else ""
-    causes = {k: v for k, v in (r.get("fall_causes") or {}).items() if v > 0}
-    falls = f" ({', '.join(f'{k} {100 * v:.1f}' for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))})" \
-        if causes else ""
+    falls = fall_causes_text(r)
     if r.get("success_share") is not None:
         walks += f", success {100 * r['success_share']:.1f} %"
     if r.get("reached_share") is not None:

@@ -12,6 +12,7 @@ from lap_warp.cli import resolve_task_cfg
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, write_json
+from lap_warp.learn.evaluation import fall_causes_text
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
@@ -114,6 +115,7 @@ def engine_line(engine: str, s: dict) -> str:
         running = f", {e['running']} still running" if e["running"] else ""
         scored = (f"first episodes: task return {fmt(e['task_return'], '.1f')}, style return "
                   f"{fmt(e['style_return'], '.1f')}, falls {100 * e['fall_share']:.1f} % of {e['episodes']}"
+                  f"{fall_causes_text(e)}"
                   f"{running}{walks}; ")
     else:
         scored = f"first episodes: none ended in {s['steps']} steps; "
