@@ -39,6 +39,7 @@ from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
+from lap_warp.learn.evaluation import record_falls
 from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner,
                               run_checkpoints)
 from lap_warp.math_utils import quat_to_rpy
@@ -88,7 +89,7 @@ def walk_check(record: dict, settle: int, target: float | None, tolerance: float
     hold for a demo: at most ``max_fall_share`` of the worlds fall, none diverges, and the mean
     speed of the others is ``target`` +- ``tolerance`` (with no target, at least ``min_speed``)."""
     ended = summarize(record)
-    fell = (record["terminated"] & ~record["nonfinite"] & ~record["capacity_overflow"]).any(0)
+    fell = record_falls(record).any(0)
     speed = record["forward_speed"][settle:].mean(0)
     stats = {"worlds": int(speed.size), "fell_worlds": int(fell.sum()),
              **{k: ended[k] for k in ("falls", "diverged", "capacity_resets")},

@@ -5,9 +5,10 @@ trunk hangs from one end. At every reset a target is drawn 1 m from the
 rod's start at an angle theta ~ U(-pi/4, pi/4) from the robots' heading.
 Task reward ``exp(-|| rod_xy - target ||)``. An episode succeeds when it
 reaches its time-out with the rod's centre within 0.1 m of the target (a
-fall never succeeds); ``Episode/reached`` (and the evaluations' ``reached_share``)
-is the share that came that close at any step. Falls: either robot beyond the A1 limits, or the two trunk
-heights more than 0.1 m apart.
+fall never succeeds); ``Episode/reached`` (and the evaluations'
+``reached_share``) is the share that came that close at any step. Falls:
+either robot beyond the A1 limits, or the two trunk heights more than 0.1 m
+apart.
 
 One policy acts for 24 motors: with the prior, the A1 decoder on each
 robot's slice with its own residual; the style term is each robot's against

@@ -120,15 +120,22 @@ class EpisodeScores:
         return out
 
 
+def record_falls(record: dict):
+    """[T, N] of a recorded rollout: the steps that ended an episode in a fall (a termination
+    that is no divergence or capacity overflow)."""
+    return record["terminated"] & ~(record["nonfinite"] | record["capacity_overflow"])
+
+
 def scores_of_record(record: dict) -> dict:
     """The first episode of each world of a recorded rollout (``lap_warp.output.rollout``)."""
     done = torch.as_tensor(record["done"])
     scores = EpisodeScores(done.shape[1], "cpu")
     diverged = torch.as_tensor(record["nonfinite"] | record["capacity_overflow"])
+    falls = torch.as_tensor(record_falls(record))
     cause_names = [str(n) for n in record["fall_term_names"]] if "fall_term_names" in record else []
     for t in range(done.shape[0]):
         at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
-        scores.add(done=done[t], fell=torch.as_tensor(record["terminated"][t]) & ~diverged[t],
+        scores.add(done=done[t], fell=falls[t],
                    time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
                    task=at("reward_task"), style=at("reward_style"), success=at("success"), reached=at("reached"),
                    causes=at("fall_terms"), cause_names=cause_names)

@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 from lap_warp.learn.demos import model_checksum
-from lap_warp.learn.evaluation import scores_of_record
+from lap_warp.learn.evaluation import record_falls, scores_of_record
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.paths import resolve_path
@@ -205,7 +205,7 @@ def summarize(record: dict, style_term: str = "style") -> dict:
     not scored), then per-step means and statistics of every episode of one
     record (numpy arrays)."""
     done, time_out = record["done"], record["time_out"]
-    falls = record["terminated"] & ~record["nonfinite"] & ~record["capacity_overflow"]
+    falls = record_falls(record)
     lengths = (record["episode_step"][done] + 1).astype(int)
     steps, worlds = done.shape
     summary = {
