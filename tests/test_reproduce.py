@@ -295,3 +295,21 @@ def test_a_jobs_log_keeps_every_piece(tmp_path, monkeypatch):
     lines = (tmp_path / "logs" / "main/2M/twice_s0.log").read_text().splitlines()
     assert [line for line in lines if line == "piece"] == ["piece", "piece"]
     assert sum(line.startswith("[reproduce] start main/2M/twice_s0 at 20") for line in lines) == 2
+
+
+def test_a_sensitivity_prior_is_used_only_if_fitted_on_the_demo_as_it_is(tmp_path):
+    """A prior carried in from elsewhere is kept only if it was fitted on this A1 demo, at its latent size."""
+    import torch
+
+    from lap_warp.reproduce import _stale_prior
+
+    path = tmp_path / "a1_latent2.pt"
+    assert _stale_prior(path, 2) == "none yet"
+    path.write_text("not a prior")
+    assert _stale_prior(path, 2) == "the file there is not a prior"
+    meta = torch.load(resolve_path("robots/a1/prior_decoder.pt"), map_location="cpu", weights_only=True)
+    torch.save(meta | {"latent_dim": 2}, path)
+    assert _stale_prior(path, 2) == ""  # the committed prior's demo is the A1 demo
+    assert "another demo or latent size" in _stale_prior(path, 4)
+    torch.save(meta | {"latent_dim": 2, "demo_sha256": "0" * 64}, path)
+    assert "another demo or latent size" in _stale_prior(path, 2)

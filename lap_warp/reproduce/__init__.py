@@ -129,8 +129,9 @@ def main(argv=None) -> Path:
         print(f"[reproduce] skipping group {name}: {why}")
     for k in sorted({j.latent_dim for j in todo if j.latent_dim}):
         path = groups.prior_path(out, k)
-        if not path.exists():
-            print(f"[reproduce] fitting the A1 prior of latent size {k}: {path}")
+        stale = _stale_prior(path, k)
+        if stale:
+            print(f"[reproduce] fitting the A1 prior of latent size {k} ({stale}): {path}")
             path.parent.mkdir(parents=True, exist_ok=True)
             prior.main(["--demo", str(resolve_path(groups.A1_DEMO)), "--latent-dim", str(k), "--out", str(path)])
     daemon = mps.Daemon()
@@ -147,6 +148,27 @@ def main(argv=None) -> Path:
         return _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps)
     finally:  # a stop, a crash or the normal end: the jobs have exited, so the daemon can go
         daemon.stop()
+
+
+def _stale_prior(path: Path, latent_dim: int) -> str:
+    """Why the sensitivity prior at ``path`` must be fitted (again), or "" if it fits the A1 demo as it is now:
+    a prior made elsewhere (or before the demo was re-recorded) is used only if it was fitted on this demo."""
+    import torch
+
+    from lap_warp.learn.demos import file_checksum
+    from lap_warp.paths import resolve_path
+    from lap_warp.reproduce import groups
+
+    if not path.exists():
+        return "none yet"
+    try:
+        meta = torch.load(path, map_location="cpu", weights_only=True)
+        fitted = (meta["demo_sha256"], int(meta["latent_dim"]))
+    except Exception:  # unreadable or not a prior: fitting it again replaces it
+        return "the file there is not a prior"
+    if fitted != (file_checksum(resolve_path(groups.A1_DEMO)), latent_dim):
+        return "the one there was fitted on another demo or latent size"
+    return ""
 
 
 def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps) -> Path:
