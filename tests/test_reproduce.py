@@ -285,6 +285,32 @@ def test_a_cut_run_is_expected_to_need_only_its_rest(tmp_path):
     assert run.expected_left_s(now) == pytest.approx((whole * 203 / 407 + whole - 100.0) / 2)
 
 
+def test_running_jobs_own_etas_replace_the_tables_guess(tmp_path):
+    """On a device the table does not know (the CPU), the estimate follows the runs' own ETAs: a
+    running job's time left is its log's last ETA, and a waiting job like it takes what it projects."""
+    running, waiting = (groups.Job("gym", "4096x30", "ant", "ant", s, 4096, max_iterations=30) for s in (0, 1))
+    log = tmp_path / "logs" / f"{running.key}.log"
+    log.parent.mkdir(parents=True)
+    log.write_text("[reproduce] start\nit  3/30 | 1,127 steps/s | ETA 0:37:25 | task -0.191\n"
+                   "it  4/30 | 1,114 steps/s | ETA 1 day, 0:36:08 | task -0.149\n"
+                   "eval it 4: task return -39.1\n")
+    assert scheduler.log_eta_s(log) == 86400 + 36 * 60 + 8
+    assert scheduler.log_eta_s(tmp_path / "none.log") is None
+    run = scheduler.Scheduler(tmp_path, [running, waiting], capacity=8, device=None, time_limit_s=None,
+                              log=lambda s: None)
+    guess = run.expected_job_s(waiting)
+    now = time.monotonic()
+    run.pending.remove(running)
+    run.running[running] = (None, now - 600.0, None)  # started 10 min ago
+    run.read_estimates(now)
+    eta = 86400 + 36 * 60 + 8
+    assert run.expected_job_s(waiting) == pytest.approx(600.0 + eta) and guess < 600.0 + eta
+    assert run.expected_left_s(now) == pytest.approx((eta + 600.0 + eta) * 4 / 8)
+    log.write_text("[reproduce] start\n")  # no progress line yet: back to the guess
+    run.read_estimates(now)
+    assert run.expected_job_s(waiting) == pytest.approx(guess)
+
+
 def test_a_jobs_log_keeps_every_piece(tmp_path, monkeypatch):
     """A job run again (a cut run continued by --resume) appends to its log, under a dated line."""
     monkeypatch.setattr(scheduler, "command", lambda job, out, device: [sys.executable, "-c", "print('piece')"])

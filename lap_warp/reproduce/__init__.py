@@ -181,7 +181,8 @@ def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under
     expected = scheduler.expected_left_s()
     print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
           f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}: expected {expected / 60:.0f} min"
-          + (" (the table's rates are a GPU's)" if not on_gpu else ""), flush=True)
+          + (" (the table's rates are a GPU's; the progress lines follow the runs' own ETAs)" if not on_gpu else ""),
+          flush=True)
     if on_gpu and capacity > 1 and not under_mps and args.mps == "auto" and not mps.available():
         print(f"[reproduce] {mps.CONTROL} not found: the jobs share the GPU by time slices, which is slower",
               flush=True)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,6 +38,8 @@ SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
 # runs on an H200 (docs/results.md), the heaviest task measured so far, rounded up.
 SECONDS_PER_MILLION_MPS = {512: 100.0, 4096: 15.0}
 BC_SECONDS = 60.0
+# The trainer's progress line (lap_warp.learn.rl): "... | ETA 0:04:31 | ..." (a timedelta: "1 day, 2:03:04").
+_ETA = re.compile(r"ETA (?:(\d+) days?, )?(\d+):(\d\d):(\d\d)")
 
 
 def result_path(out: Path, job: Job) -> Path:
@@ -63,6 +66,22 @@ def expected_s(job: Job, finished: dict[tuple, list[float]], under_mps: bool = F
     table = SECONDS_PER_MILLION_MPS if under_mps else SECONDS_PER_MILLION
     per_million = table.get(job.num_envs, table[4096] * 4096 / job.num_envs)
     return job.steps() / 1e6 * per_million
+
+
+def log_eta_s(path: Path) -> float | None:
+    """The run's own estimate of its training time left: the last ``ETA`` in the tail of its log."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 8192))
+            tail = f.read().decode(errors="replace")
+    except OSError:
+        return None
+    found = _ETA.findall(tail)
+    if not found:
+        return None
+    days, hours, minutes, seconds = found[-1]
+    return float(((int(days or 0) * 24 + int(hours)) * 60 + int(minutes)) * 60 + int(seconds))
 
 
 def job_iterations(job: Job) -> int:
@@ -165,17 +184,35 @@ class Scheduler:
         self.done, self.failed, self.stopped = [], [], []
         self.started = time.monotonic()
         self.left_share = {job: 1.0 - done_share(job, out) for job in jobs}
+        self.eta_s: dict[Job, float] = {}  # running jobs' own estimates of their time left
+        self.projected: dict[tuple, list[float]] = {}  # whole wall times those estimates imply, by job kind
+
+    def read_estimates(self, now: float | None = None) -> None:
+        """Take the running jobs' own ETAs from their logs. Until a job like it has finished, a waiting
+        job is expected to take what a running one like it projects (the table's rates are a guess,
+        and a GPU's: on the CPU they are far off)."""
+        now = time.monotonic() if now is None else now
+        self.eta_s, self.projected = {}, {}
+        for job, (_, t0, _) in self.running.items():
+            eta = log_eta_s(self.out / "logs" / f"{job.key}.log")
+            if eta is None:
+                continue
+            self.eta_s[job] = eta
+            whole = (now - t0 + eta) / max(self.left_share.get(job, 1.0), 1e-3)
+            self.projected.setdefault((job.learner, job.task, job.num_envs, job.steps()), []).append(whole)
 
     def expected_job_s(self, job: Job) -> float:
         """The rest of ``job``'s expected wall time, from its start or from where its cut run stopped."""
-        return expected_s(job, self.finished, self.under_mps) * self.left_share.get(job, 1.0)
+        walls = self.projected | self.finished  # a finished job's time outranks a projection
+        return expected_s(job, walls, self.under_mps) * self.left_share.get(job, 1.0)
 
     def expected_left_s(self, now: float | None = None) -> float:
         """The expected time of the waiting jobs and of the rest of the running ones, at full load
-        (their sum over the card's capacity)."""
+        (their sum over the card's capacity); a running job's own ETA, where its log has one."""
         now = time.monotonic() if now is None else now
         waiting = sum(self.expected_job_s(j) * weight(j) for j in self.pending)
-        running = sum(max(0.0, self.expected_job_s(j) - (now - t0)) * weight(j) for j, (_, t0, _) in self.running.items())
+        running = sum(self.eta_s.get(j, max(0.0, self.expected_job_s(j) - (now - t0))) * weight(j)
+                      for j, (_, t0, _) in self.running.items())
         return (waiting + running) / self.capacity
 
     def _launch(self, job: Job) -> None:
@@ -225,6 +262,7 @@ class Scheduler:
         while self.pending or self.running:
             self._reap()
             now = time.monotonic()
+            self.read_estimates(now)
             if self.deadline is not None and now >= self.deadline:
                 self.log("[reproduce] time limit: stopping the running jobs")
                 self.stop()
