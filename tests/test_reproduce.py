@@ -119,6 +119,18 @@ def _tables(runs):
     return out
 
 
+def test_a_gym_systems_table_has_no_walk_column():
+    """The legged tasks count the seeds that walk; a Gymnasium system is measured by its return."""
+    main_table = _tables([_run("a1_flat", s, 500 + s) for s in range(2)])[("main", "2M")]
+    gym_table = _tables([_run("halfcheetah", s, 900 + s, group="gym", budget="4096x30") for s in range(2)])
+    assert summary.final_table(main_table).splitlines()[0].endswith("| walk |")
+    assert "2 of 2" in summary.final_table(main_table)
+    text = summary.final_table(gym_table[("gym", "4096x30")], walk=False)
+    assert "walk" not in text and "of 2" not in text and "| halfcheetah | 2 |" in text
+    header, rule = text.splitlines()[:2]
+    assert header.count("|") == rule.count("|")
+
+
 def test_claims_verdicts_follow_the_numbers():
     tables = _tables([_run("a1_flat", s, 500 + s) for s in range(3)]
                      + [_run("a1_flat_latent", s, 700 + s) for s in range(3)]

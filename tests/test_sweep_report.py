@@ -198,3 +198,31 @@ def test_report_refuses_a_file_that_is_not_a_sweep_in_one_line(tmp_path, capsys,
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: {path}: {message}") and err.count("\n") == 1
+
+
+def test_a_plots_axes_hold_negative_returns_and_the_expert_line():
+    """The least range of a panel widens to show every value, and a reference is drawn as a line;
+    a metric no run logged gets no panel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [fake_run("halfcheetah", s, [-0.3, -0.1, 0.2]) for s in range(2)]
+    for r in runs:
+        r["evals"] = [{"iteration": i, "env_steps": (i + 1) * 256, "task_return": v}
+                      for i, v in enumerate((-190.0, 40.0, 560.0))]
+        del r["curves"]["style_per_step"]
+    data = {"meta": {"num_envs": 8}, "runs": runs}
+    fig, ax = plt.subplots()
+    report._panel(ax, data, lambda r: report.eval_curve(r, "task_return"), "return", (0, None), False,
+                  references=[("expert (1335)", 1335.5)])
+    bottom, top = ax.get_ylim()
+    assert bottom < -190.0 and top >= 1335.5
+    assert [line.get_label() for line in ax.get_lines()][-1] == "expert (1335)"
+    ax.cla()
+    report._panel(ax, {"meta": {}, "runs": [fake_run("a1", 0, [0.2, 0.4])]},
+                  lambda r: report.curve(r, "task_per_step"), "task", (0, 1), True)
+    assert ax.get_ylim() == (0.0, 1.0)  # within the least range: kept as it is
+    plt.close(fig)
+    assert not report._has_curve(data, "style_per_step") and report._has_curve(data, "task_per_step")

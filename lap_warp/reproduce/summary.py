@@ -47,15 +47,17 @@ def row_values(runs: list[dict], key: str, scale: float = 1.0) -> np.ndarray:
     return np.array([np.nan if v is None else scale * v for v in values], dtype=float)
 
 
-def final_table(data: dict) -> str:
-    """Markdown: per row, the final evaluation's figures (mean ± std over seeds) and how many seeds walk."""
+def final_table(data: dict, walk: bool = True) -> str:
+    """Markdown: per row, the final evaluation's figures (mean ± std over seeds) and, with ``walk``,
+    how many seeds walk."""
     keys = [k for k in FINAL_KEYS if any((e := final_eval(r)) and e.get(k[0]) is not None for r in data["runs"])]
-    rows = ["| row | seeds | " + " | ".join(label for _, label, _, _ in keys) + " | walk |",
-            "|---|---|" + "---|" * (len(keys) + 1)]
+    rows = ["| row | seeds | " + " | ".join(label for _, label, _, _ in keys) + (" | walk |" if walk else " |"),
+            "|---|---|" + "---|" * (len(keys) + walk)]
     for label, runs in report.by_task(data).items():
         cells = [report.format_cell(list(row_values(runs, key, scale)), spec) for key, _, scale, spec in keys]
         walking = sum(1 for r in runs if (e := final_eval(r)) and e.get("walks"))
-        rows.append(f"| {label} | {len(runs)} | " + " | ".join(cells) + f" | {walking} of {len(runs)} |")
+        rows.append(f"| {label} | {len(runs)} | " + " | ".join(cells)
+                    + (f" | {walking} of {len(runs)} |" if walk else " |"))
     return "\n".join(rows)
 
 
@@ -165,10 +167,9 @@ def claims(tables: dict) -> str:
     else:
         rows.append("| C6 robust to w and latent size | 2M | - | not run |")
     for system in g.GYM_SYSTEMS:
-        demo = resolve_path(f"robots/{system}/run_demo.npz")
-        if not demo.exists():
+        expert = expert_return(system)
+        if expert is None:
             continue
-        expert = float(json.loads(str(np.load(demo)["metadata"]))["expert_return"])
         for budget in ("4096x30", "4096x300"):
             lat = mean_final(tables, "gym", budget, f"{system}_latent")
             verdict = "not run" if lat[2] == 0 else "confirmed" if lat[0] - lat[1] > expert else \
@@ -178,6 +179,34 @@ def claims(tables: dict) -> str:
     return "\n".join(rows)
 
 
+def expert_return(system: str) -> float | None:
+    """The return of the expert that recorded ``system``'s demo (C7's line), or None if it has none yet."""
+    demo = resolve_path(f"robots/{system}/run_demo.npz")
+    if not demo.exists():
+        return None
+    return float(json.loads(str(np.load(demo)["metadata"]))["expert_return"])
+
+
+def _plots(out: Path, group: str, budget: str, trained: dict) -> list[str]:
+    """The group's figure; the Gymnasium systems get one each, with their expert's return drawn in."""
+    if group != "gym":
+        image = out / "img" / f"{group}_{budget}.png"
+        report.plot(trained, image, title=f"{group}, {budget}: mean ± std over seeds")
+        return [f"![{group} {budget}](img/{image.name})\n"]
+    lines = []
+    for system in g.GYM_SYSTEMS:
+        runs = [r for r in trained["runs"] if r["task"] == system or r["task"].startswith(system + "_")]
+        if not runs:
+            continue
+        expert = expert_return(system)
+        image = out / "img" / f"{group}_{budget}_{system}.png"
+        report.plot({"meta": trained["meta"], "runs": runs}, image,
+                    title=f"{system}, {budget}: mean ± std over seeds",
+                    references=[] if expert is None else [(f"expert ({expert:.0f})", expert)])
+        lines.append(f"![{system} {budget}](img/{image.name})\n")
+    return lines
+
+
 def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) -> Path:
     """``out/report.md`` with every table and plot of what has run, the list of what has not,
     the claims table; and ``out/bundle.tar.gz`` holding them with every result file."""
@@ -185,17 +214,19 @@ def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) ->
     done = {(r["group"], r["budget"], r["task"], r["seed"]) for t in tables.values() for r in t["runs"]}
     lines = [f"# Reproduction of the paper's results\n\n{header}\n"]
     for (group, budget), data in sorted(tables.items(), key=lambda kv: (g.GROUPS.index(kv[0][0]), kv[0][1])):
+        # "Walks" (95 % of episodes reach the time-out) is the legged tasks' criterion; a Gymnasium
+        # system is measured by its return, and the half-cheetah has no fall to end an episode.
+        legged = group != "gym"
         lines.append(f"## {group}, {budget}\n")
-        lines.append(f"Final whole-episode evaluation (mean ± std over seeds):\n\n{final_table(data)}\n")
+        lines.append(f"Final whole-episode evaluation (mean ± std over seeds):\n\n{final_table(data, legged)}\n")
         if causes := fall_cause_table(data):
             lines.append(f"Falls by the limit crossed (final evaluation, mean over seeds):\n\n{causes}\n")
         if any(r["steps_per_iteration"] for r in data["runs"]):
             trained = {"meta": data["meta"], "runs": [r for r in data["runs"] if r["steps_per_iteration"]]}
             lines.append(f"Task return at points of the budget:\n\n{report.eval_table(trained, 'task_return')}\n")
-            lines.append(f"Walking:\n\n{report.walk_table(trained)}\n")
-            image = out / "img" / f"{group}_{budget}.png"
-            report.plot(trained, image, title=f"{group}, {budget}: mean ± std over seeds")
-            lines.append(f"![{group} {budget}](img/{image.name})\n")
+            if legged:
+                lines.append(f"Walking:\n\n{report.walk_table(trained)}\n")
+            lines += _plots(out, group, budget, trained)
     lines.append(f"## Claims\n\n{claims(tables)}\n")
     left = [j for j in jobs if (j.group, j.budget, j.label, j.seed) not in done]
     lines.append(f"## Not run yet\n\n{len(left)} of {len(jobs)} jobs left" + (":" if left else "."))

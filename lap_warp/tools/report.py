@@ -188,7 +188,10 @@ def eval_curve(run: dict, key: str, scale: float = 1.0) -> tuple[np.ndarray, np.
     return np.array([e["env_steps"] for e in evals], dtype=float), np.array([scale * e[key] for e in evals])
 
 
-def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool) -> None:
+def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, references=()) -> None:
+    """One panel: per task, mean ± std over seeds; ``references`` are (label, value) lines. ``ylim``
+    is the least range shown: it widens to hold every value (a return can be negative)."""
+    lo, hi = np.inf, -np.inf
     for task, runs in by_task(data).items():
         curves = [c for c in (series(r) for r in runs) if len(c[0])]
         if not curves:
@@ -201,15 +204,29 @@ def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool) -> None:
         ax.plot(steps / 1e6, mean, marker="" if smooth_it else "o",
                 label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
         ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2)
+        if np.isfinite(mean).any():
+            lo, hi = min(lo, np.nanmin(mean - std)), max(hi, np.nanmax(mean + std))
+    for label, value in references:
+        ax.axhline(value, color="k", linestyle="--", linewidth=1, label=label)
+        lo, hi = min(lo, value), max(hi, value)
     ax.set_xlabel("env steps (millions)")
     ax.set_ylabel(ylabel)
     if ylim is not None:
-        ax.set_ylim(*ylim)
+        pad = 0.05 * (hi - lo) if np.isfinite(hi - lo) else 0.0
+        bottom = ylim[0] if ylim[0] is None or lo >= ylim[0] else lo - pad
+        top = ylim[1] if ylim[1] is None or hi <= ylim[1] else hi + pad
+        ax.set_ylim(bottom, top)
     ax.grid(alpha=0.3)
 
 
-def plot(data: dict, path, title: str = "") -> None:
-    """The evaluations' returns and fall share (where the runs have them), then the per-step curves."""
+def _has_curve(data: dict, metric: str) -> bool:
+    return any(np.isfinite(curve(r, metric)[1]).any() for r in data["runs"])
+
+
+def plot(data: dict, path, title: str = "", references=()) -> None:
+    """The evaluations' returns and fall share (where the runs have them), then the per-step curves
+    that the runs logged; ``references``, (label, value) pairs such as an expert's return, are drawn
+    as lines on the first panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -222,12 +239,12 @@ def plot(data: dict, path, title: str = "") -> None:
                 panels.append((lambda r, k=key, s=scale: eval_curve(r, k, s), f"eval: {label}",
                                (0, 100) if key == "fall_share" else (0, None), False))
     panels += [(lambda r, m=metric: curve(r, m), f"training: {metric.replace('_', ' ')}", (0, 1), True)
-               for metric in METRICS]
+               for metric in METRICS if metric == METRICS[0] or _has_curve(data, metric)]
     cols = min(3, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4.0 * rows), squeeze=False)
-    for ax, (series, label, ylim, smooth_it) in zip(axes.flat, panels):
-        _panel(ax, data, series, label, ylim, smooth_it)
+    for i, (ax, (series, label, ylim, smooth_it)) in enumerate(zip(axes.flat, panels)):
+        _panel(ax, data, series, label, ylim, smooth_it, references if i == 0 else ())
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     axes[0][0].legend(fontsize=8)
