@@ -224,5 +224,10 @@ def test_a_plots_axes_hold_negative_returns_and_the_expert_line():
     report._panel(ax, {"meta": {}, "runs": [fake_run("a1", 0, [0.2, 0.4])]},
                   lambda r: report.curve(r, "task_per_step"), "task", (0, 1), True)
     assert ax.get_ylim() == (0.0, 1.0)  # within the least range: kept as it is
+    ax.cla()
+    styled = {"meta": {}, "runs": [fake_run("a1", 0, [0.2, 0.4]), fake_run("a1_style", 0, [0.3, 0.5])]}
+    del styled["runs"][0]["curves"]["style_per_step"]
+    report._panel(ax, styled, lambda r: report.curve(r, "style_per_step"), "style", (0, 1), True)
+    assert [line.get_color() for line in ax.get_lines()] == ["C1"]  # the second task's colour, as elsewhere
     plt.close(fig)
     assert not report._has_curve(data, "style_per_step") and report._has_curve(data, "task_per_step")

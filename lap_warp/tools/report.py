@@ -192,7 +192,8 @@ def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, reference
     """One panel: per task, mean ± std over seeds; ``references`` are (label, value) lines. ``ylim``
     is the least range shown: it widens to hold every value (a return can be negative)."""
     lo, hi = np.inf, -np.inf
-    for task, runs in by_task(data).items():
+    for i, (task, runs) in enumerate(by_task(data).items()):  # a task keeps its colour on every panel
+        color = f"C{i % 10}"
         curves = [c for c in (series(r) for r in runs) if len(c[0])]
         if not curves:
             continue
@@ -201,9 +202,9 @@ def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, reference
         width = max(1, n // 30) if smooth_it else 1
         values = np.stack([smooth(c[1][:n], width) for c in curves])
         mean, std = values.mean(0), values.std(0)
-        ax.plot(steps / 1e6, mean, marker="" if smooth_it else "o",
+        ax.plot(steps / 1e6, mean, marker="" if smooth_it else "o", color=color,
                 label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
-        ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2)
+        ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2, color=color)
         if np.isfinite(mean).any():
             lo, hi = min(lo, np.nanmin(mean - std)), max(hi, np.nanmax(mean + std))
     for label, value in references:
