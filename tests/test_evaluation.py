@@ -77,6 +77,18 @@ def test_walks_needs_95_percent_time_outs():
         assert r["walks"] is walks and r["task_return"] is None  # no task term given
 
 
+def test_a_task_that_cannot_fall_is_not_said_to_walk():
+    """No termination term (the half-cheetah): every episode times out, and that says nothing."""
+    for terms, walks in ((0, None), (1, True)):
+        scores = EpisodeScores(4, "cpu")
+        yes = torch.ones(4, dtype=torch.bool)
+        scores.add(done=yes, fell=~yes, time_out=yes, diverged=~yes, reward=torch.ones(4),
+                   causes=torch.zeros(4, terms, dtype=torch.bool), cause_names=["low"][:terms])
+        r = scores.result()
+        assert r["walks"] is walks and r["time_out_share"] == 1.0
+        assert ("(walks)" in eval_line(r | {"iteration": 0})) is bool(walks)
+
+
 def test_a_tasks_success_is_counted_once_per_episode():
     scores = EpisodeScores(3, "cpu")
     no = torch.zeros(3, dtype=torch.bool)

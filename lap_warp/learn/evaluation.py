@@ -45,6 +45,7 @@ class EpisodeScores:
         self.has_task = self.has_style = self.has_success = self.has_reached = False
         self.cause_names: list[str] = []
         self.causes = None  # [n, terms]: the termination terms true at the step the episode fell
+        self.can_fall = True  # False once a step shows the task has no termination term (the half-cheetah)
 
     def add(self, *, done, fell, time_out, diverged, reward, task=None, style=None, success=None,
             reached=None, causes=None, cause_names=None) -> None:
@@ -64,6 +65,8 @@ class EpisodeScores:
         if reached is not None:  # the episode that ends now came near its goal at some step (the rod task)
             self.has_reached = True
             self.reached |= live & reached
+        if causes is not None and not causes.shape[1]:
+            self.can_fall = False
         if causes is not None and causes.shape[1]:
             if self.causes is None:
                 self.cause_names = list(cause_names)
@@ -110,7 +113,8 @@ class EpisodeScores:
             "episode_length": steps / n,
             "task_per_step": float((self.task_return * e).sum()) / steps if self.has_task else None,
             "style_per_step": float((self.style_return * e).sum()) / steps if self.has_style else None,
-            "walks": time_out_share >= WALKS_SHARE,
+            # "walks" means nothing where no episode can end early: every one reaches the time-out.
+            "walks": time_out_share >= WALKS_SHARE if self.can_fall else None,
             "success_share": float((self.succeeded.float() * e).sum()) / n if self.has_success else None,
             "reached_share": float((self.reached.float() * e).sum()) / n if self.has_reached else None,
         }
