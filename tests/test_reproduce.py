@@ -170,12 +170,12 @@ def test_claims_verdicts_follow_the_numbers():
 
 
 def test_falls_are_tabled_by_the_limit_crossed_where_runs_record_it():
-    runs = [_run("a1x2_rod", s, 100, group="rod", budget="3M") for s in range(2)]
+    runs = [_run("a1x2_rod", s, 100, group="rod", budget="3M") for s in range(3)]  # s2: from before causes
     runs[0]["evals"][-1] |= {"fall_share": 0.5, "fall_causes": {"a_low": 0.1, "heights_apart": 0.4}}
     runs[1]["evals"][-1] |= {"fall_share": 0.3, "fall_causes": {"a_low": 0.3, "heights_apart": 0.0}}
     table = summary.fall_cause_table(_tables(runs)[("rod", "3M")])
-    assert table.splitlines()[0] == "| row | falls % | a_low % | heights_apart % |"
-    assert table.splitlines()[2] == "| a1x2_rod | 40.0 | 20.0 | 20.0 |"
+    assert table.splitlines()[0] == "| row | seeds | falls % | a_low % | heights_apart % |"
+    assert table.splitlines()[2] == "| a1x2_rod | 2 of 3 | 40.0 | 20.0 | 20.0 |"
     assert summary.fall_cause_table(_tables([_run("a1_flat", 0, 100)])[("main", "2M")]) is None  # not recorded
 
 
@@ -351,3 +351,19 @@ def test_a_sensitivity_prior_is_used_only_if_fitted_on_the_demo_as_it_is(tmp_pat
     assert "another demo or latent size" in _stale_prior(path, 4)
     torch.save(meta | {"latent_dim": 2, "demo_sha256": "0" * 64}, path)
     assert "another demo or latent size" in _stale_prior(path, 2)
+
+
+def test_crowded_groups_get_a_figure_per_system_target_or_setting():
+    """16 transfer rows on one panel repeat colours: each target gets its four methods' figure."""
+    tasks = {"transfer": ["a1_flat_x2", "a1_flat_x2_style", "a1_flat_x2_latent", "a1_flat_x2_latent_style",
+                          "a1_anydir_latent"],
+             "sensitivity": ["w=0", "w=0.3", "latent=1"],
+             "gym": ["halfcheetah", "halfcheetah_latent_style", "ant_latent"],
+             "main": ["a1_flat", "a1_flat_latent"]}
+    sets = {group: {name: [r["task"] for r in runs]
+                    for name, runs in summary._figure_sets(group, [{"task": t} for t in names]).items()}
+            for group, names in tasks.items()}
+    assert sets["transfer"] == {"a1_flat_x2": tasks["transfer"][:4], "a1_anydir": ["a1_anydir_latent"]}
+    assert sets["sensitivity"] == {"w": ["w=0", "w=0.3"], "latent": ["latent=1"]}
+    assert sets["gym"] == {"halfcheetah": ["halfcheetah", "halfcheetah_latent_style"], "ant": ["ant_latent"]}
+    assert sets["main"] == {"": ["a1_flat", "a1_flat_latent"]}

@@ -63,18 +63,21 @@ def final_table(data: dict, walk: bool = True) -> str:
 
 def fall_cause_table(data: dict) -> str | None:
     """Markdown: per row, the share of final-evaluation episodes that fell by each termination term
-    (mean over seeds; a fall may cross several at once). None where no run records the causes, or
-    its task has a single term."""
+    (mean over the seeds that record them, counted in the table: runs from before the causes were
+    recorded are left out; a fall may cross several at once). None where no run records the causes,
+    or its task has a single term."""
     names = list(dict.fromkeys(n for r in data["runs"] if (e := final_eval(r)) for n in (e.get("fall_causes") or {})))
     if len(names) < 2:
         return None
-    rows = ["| row | falls % | " + " | ".join(f"{n} %" for n in names) + " |", "|---|---|" + "---|" * len(names)]
+    rows = ["| row | seeds | falls % | " + " | ".join(f"{n} %" for n in names) + " |",
+            "|---|---|---|" + "---|" * len(names)]
     for label, runs in report.by_task(data).items():
         evals = [e for r in runs if (e := final_eval(r)) and e.get("fall_causes") is not None]
         if not evals:
             continue
         cells = [f"{100 * np.mean([e['fall_causes'].get(n, 0.0) for e in evals]):.1f}" for n in names]
-        rows.append(f"| {label} | {100 * np.mean([e['fall_share'] for e in evals]):.1f} | " + " | ".join(cells) + " |")
+        rows.append(f"| {label} | {len(evals)} of {len(runs)} | {100 * np.mean([e['fall_share'] for e in evals]):.1f} | "
+                    + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
@@ -187,23 +190,33 @@ def expert_return(system: str) -> float | None:
     return float(json.loads(str(np.load(demo)["metadata"]))["expert_return"])
 
 
+def _figure_sets(group: str, runs: list[dict]) -> dict[str, list[dict]]:
+    """The runs of a group's figures, by figure name: one per Gymnasium system, per transfer target
+    (its four methods) and per swept setting of the sensitivity grid; one for the other groups."""
+    if group == "gym":
+        key = lambda task: next((s for s in g.GYM_SYSTEMS if task == s or task.startswith(s + "_")), task)  # noqa: E731
+    elif group == "transfer":
+        key = lambda task: task.removesuffix("_style").removesuffix("_latent")  # noqa: E731
+    elif group == "sensitivity":
+        key = lambda task: task.split("=")[0]  # noqa: E731  (w=0.3, latent=4)
+    else:
+        return {"": runs}
+    sets: dict[str, list[dict]] = {}
+    for r in runs:
+        sets.setdefault(key(r["task"]), []).append(r)
+    return sets
+
+
 def _plots(out: Path, group: str, budget: str, trained: dict) -> list[str]:
-    """The group's figure; the Gymnasium systems get one each, with their expert's return drawn in."""
-    if group != "gym":
-        image = out / "img" / f"{group}_{budget}.png"
-        report.plot(trained, image, title=f"{group}, {budget}: mean ± std over seeds")
-        return [f"![{group} {budget}](img/{image.name})\n"]
+    """The group's figures (``_figure_sets``); a Gymnasium system's has its expert's return drawn in."""
     lines = []
-    for system in g.GYM_SYSTEMS:
-        runs = [r for r in trained["runs"] if r["task"] == system or r["task"].startswith(system + "_")]
-        if not runs:
-            continue
-        expert = expert_return(system)
-        image = out / "img" / f"{group}_{budget}_{system}.png"
+    for name, runs in _figure_sets(group, trained["runs"]).items():
+        expert = expert_return(name) if group == "gym" else None
+        image = out / "img" / (f"{group}_{budget}_{name}.png" if name else f"{group}_{budget}.png")
         report.plot({"meta": trained["meta"], "runs": runs}, image,
-                    title=f"{system}, {budget}: mean ± std over seeds",
+                    title=f"{name or group}, {budget}: mean ± std over seeds",
                     references=[] if expert is None else [(f"expert ({expert:.0f})", expert)])
-        lines.append(f"![{system} {budget}](img/{image.name})\n")
+        lines.append(f"![{name or group} {budget}](img/{image.name})\n")
     return lines
 
 
@@ -220,7 +233,8 @@ def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) ->
         lines.append(f"## {group}, {budget}\n")
         lines.append(f"Final whole-episode evaluation (mean ± std over seeds):\n\n{final_table(data, legged)}\n")
         if causes := fall_cause_table(data):
-            lines.append(f"Falls by the limit crossed (final evaluation, mean over seeds):\n\n{causes}\n")
+            lines.append("Falls by the limit crossed (final evaluation, mean over the seeds that record it):"
+                         f"\n\n{causes}\n")
         if any(r["steps_per_iteration"] for r in data["runs"]):
             trained = {"meta": data["meta"], "runs": [r for r in data["runs"] if r["steps_per_iteration"]]}
             lines.append(f"Task return at points of the budget:\n\n{report.eval_table(trained, 'task_return')}\n")
