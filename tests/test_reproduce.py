@@ -167,6 +167,7 @@ def test_claims_verdicts_follow_the_numbers():
     gym = _tables([_run("halfcheetah_latent", s, 5000 + 10 * s, group="gym", budget="4096x300") for s in range(3)])
     c7 = [line for line in summary.claims(gym).splitlines() if "C7" in line and "4096x300" in line]
     assert c7 and c7[0].endswith("| confirmed |")
+    assert "latent+style - vs expert 1335.5" in c7[1] and c7[1].endswith("| not run |")  # a row per prior's method
 
 
 def test_falls_are_tabled_by_the_limit_crossed_where_runs_record_it():

@@ -174,11 +174,12 @@ def claims(tables: dict) -> str:
         if expert is None:
             continue
         for budget in ("4096x30", "4096x300"):
-            lat = mean_final(tables, "gym", budget, f"{system}_latent")
-            verdict = "not run" if lat[2] == 0 else "confirmed" if lat[0] - lat[1] > expert else \
-                "partly" if lat[0] > expert else "refuted"
-            rows.append(f"| C7 not held to the expert's reward ({system}) | {budget} | latent {_fmt(lat)} vs "
-                        f"expert {expert:.1f} | {verdict} |")
+            for suffix, method in (("_latent", "latent"), ("_latent_style", "latent+style")):  # the prior's policies
+                lat = mean_final(tables, "gym", budget, system + suffix)
+                verdict = "not run" if lat[2] == 0 else "confirmed" if lat[0] - lat[1] > expert else \
+                    "partly" if lat[0] > expert else "refuted"
+                rows.append(f"| C7 not held to the expert's reward ({system}, {method}) | {budget} | "
+                            f"{method} {_fmt(lat)} vs expert {expert:.1f} | {verdict} |")
     return "\n".join(rows)
 
 
