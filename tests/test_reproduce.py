@@ -56,7 +56,7 @@ def test_time_limit_stops_a_long_job_and_starts_none_that_cannot_end(tmp_path, m
     def command(job, out, device):
         return [sys.executable, "-c", f"import time; time.sleep({job.max_iterations})"]
 
-    def collect(job, out, wall_s):
+    def collect(job, out, wall_s, ran_on=None):
         scheduler.result_path(out, job).parent.mkdir(parents=True, exist_ok=True)
         scheduler.result_path(out, job).write_text("{}")
         return True  # made in one piece: its wall time is a rate to learn from
@@ -324,10 +324,32 @@ def test_running_jobs_own_etas_replace_the_tables_guess(tmp_path):
     assert run.expected_job_s(waiting) == pytest.approx(guess)
 
 
+def test_a_resumed_grid_expects_what_its_earlier_pieces_took_where_it_runs_now(tmp_path):
+    """Wall times of jobs finished in earlier pieces seed the estimate, but only those made in one piece
+    on the same kind of device, MPS and capacity: a GPU's minutes say nothing of a CPU's hour."""
+    cpu = {"device": "cpu", "mps": False, "capacity": 8}
+    ant = [groups.Job("gym", "4096x30", "ant", "ant", s, 4096, max_iterations=30) for s in range(4)]
+    latent = groups.Job("gym", "4096x30", "ant_latent", "ant_latent", 0, 4096, max_iterations=30)
+    for job, wall, extra in ((ant[0], 1800.0, {"ran_on": cpu}), (ant[1], 1700.0, {"ran_on": cpu}),
+                             (ant[2], 60.0, {"ran_on": cpu | {"device": "cuda"}}),
+                             (ant[3], 5.0, {"ran_on": cpu, "continued_at": 20})):
+        scheduler.result_path(tmp_path, job).parent.mkdir(parents=True, exist_ok=True)
+        scheduler.result_path(tmp_path, job).write_text(json.dumps({"runs": [{"wall_s": wall} | extra]}))
+    fresh = scheduler.Scheduler(tmp_path, [latent], capacity=8, device="cpu", time_limit_s=None, log=lambda s: None)
+    assert fresh.expected_job_s(latent) == pytest.approx(scheduler.expected_s(latent, {}))  # nothing said: the table
+    run = scheduler.Scheduler(tmp_path, [latent], capacity=8, device="cpu", time_limit_s=None, log=lambda s: None,
+                              ran_on=cpu, finished_jobs=ant)
+    assert run.finished == {scheduler.job_kind(ant[0]): [1800.0, 1700.0]}
+    assert run.expected_job_s(latent) == pytest.approx(1800.0)  # the slowest rate of another task, as many worlds
+    elsewhere = scheduler.Scheduler(tmp_path, [latent], capacity=12, device="cpu", time_limit_s=None,
+                                    log=lambda s: None, ran_on=cpu | {"capacity": 12}, finished_jobs=ant)
+    assert elsewhere.finished == {}
+
+
 def test_a_jobs_log_keeps_every_piece(tmp_path, monkeypatch):
     """A job run again (a cut run continued by --resume) appends to its log, under a dated line."""
     monkeypatch.setattr(scheduler, "command", lambda job, out, device: [sys.executable, "-c", "print('piece')"])
-    monkeypatch.setattr(scheduler, "collect", lambda job, out, wall_s: True)
+    monkeypatch.setattr(scheduler, "collect", lambda job, out, wall_s, ran_on=None: True)
     job = _fake_job("twice", 1)
     for _ in range(2):
         scheduler.Scheduler(tmp_path, [job], capacity=1, device=None, time_limit_s=None, log=lambda s: None).run(0.05)
@@ -356,15 +378,15 @@ def test_a_sensitivity_prior_is_used_only_if_fitted_on_the_demo_as_it_is(tmp_pat
 
 def test_crowded_groups_get_a_figure_per_system_target_or_setting():
     """16 transfer rows on one panel repeat colours: each target gets its four methods' figure."""
-    tasks = {"transfer": ["a1_flat_x2", "a1_flat_x2_style", "a1_flat_x2_latent", "a1_flat_x2_latent_style",
+    labels = {"transfer": ["a1_flat_x2", "a1_flat_x2_style", "a1_flat_x2_latent", "a1_flat_x2_latent_style",
                           "a1_anydir_latent"],
              "sensitivity": ["w=0", "w=0.3", "latent=1"],
              "gym": ["halfcheetah", "halfcheetah_latent_style", "ant_latent"],
              "main": ["a1_flat", "a1_flat_latent"]}
     sets = {group: {name: [r["task"] for r in runs]
                     for name, runs in summary._figure_sets(group, [{"task": t} for t in names]).items()}
-            for group, names in tasks.items()}
-    assert sets["transfer"] == {"a1_flat_x2": tasks["transfer"][:4], "a1_anydir": ["a1_anydir_latent"]}
+            for group, names in labels.items()}
+    assert sets["transfer"] == {"a1_flat_x2": labels["transfer"][:4], "a1_anydir": ["a1_anydir_latent"]}
     assert sets["sensitivity"] == {"w": ["w=0", "w=0.3"], "latent": ["latent=1"]}
     assert sets["gym"] == {"halfcheetah": ["halfcheetah", "halfcheetah_latent_style"], "ant": ["ant_latent"]}
     assert sets["main"] == {"": ["a1_flat", "a1_flat_latent"]}

@@ -176,12 +176,14 @@ def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under
     from lap_warp.reproduce import summary
     from lap_warp.reproduce.scheduler import Scheduler, result_path
 
+    ran_on = {"device": "cuda" if on_gpu else "cpu", "mps": under_mps, "capacity": capacity}
     scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True),
-                          under_mps=under_mps)
+                          under_mps=under_mps, ran_on=ran_on, finished_jobs=[j for j in jobs if j not in todo])
     expected = scheduler.expected_left_s()
     print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
           f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}: expected {expected / 60:.0f} min"
-          + (" (the table's rates are a GPU's; the progress lines follow the runs' own ETAs)" if not on_gpu else ""),
+          + (" (the table's rates are a GPU's; the progress lines follow the runs' own ETAs)"
+             if not on_gpu and not scheduler.finished else ""),
           flush=True)
     if on_gpu and capacity > 1 and not under_mps and args.mps == "auto" and not mps.available():
         print(f"[reproduce] {mps.CONTROL} not found: the jobs share the GPU by time slices, which is slower",

@@ -51,10 +51,15 @@ def weight(job: Job) -> int:
     return 1 if job.learner == "bc" else max(1, math.ceil(job.num_envs / 1024))
 
 
+def job_kind(job: Job) -> tuple:
+    """Jobs of one kind are expected to take as long as each other."""
+    return job.learner, job.task, job.num_envs, job.steps()
+
+
 def expected_s(job: Job, finished: dict[tuple, list[float]], under_mps: bool = False) -> float:
     """Wall time expected for ``job``: that of finished jobs like it; else the slowest rate of finished
     jobs of other tasks with as many worlds, per env step; else the table's (under MPS: its own)."""
-    kind = (job.learner, job.task, job.num_envs, job.steps())
+    kind = job_kind(job)
     if finished.get(kind):
         return sum(finished[kind]) / len(finished[kind])
     if job.learner == "bc":
@@ -126,9 +131,10 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
     return cmd
 
 
-def collect(job: Job, out: Path, wall_s: float) -> bool:
-    """Write the finished job's result: the sweep's run (or the cloned policy's evaluation), labelled.
-    Returns whether the run was made in one piece (``wall_s`` is then its whole wall time)."""
+def collect(job: Job, out: Path, wall_s: float, ran_on: dict | None = None) -> bool:
+    """Write the finished job's result: the sweep's run (or the cloned policy's evaluation), labelled,
+    with where it ran (``ran_on``: device kind, MPS, capacity). Returns whether the run was made in one
+    piece (``wall_s`` is then its whole wall time)."""
     if job.learner == "bc":
         run_dirs = sorted((out / "logs" / job.group / job.budget / f"{job.label}_s{job.seed}" / job.task).iterdir())
         run_dir = run_dirs[-1]
@@ -139,9 +145,24 @@ def collect(job: Job, out: Path, wall_s: float) -> bool:
         data = json.loads((out / "work" / f"{job.key}.json").read_text())
         run, meta = data["runs"][0], data["meta"]
     run = run | {"task_name": run["task"], "task": job.label, "wall_s": wall_s, "group": job.group,
-                 "budget": job.budget}
+                 "budget": job.budget} | ({"ran_on": ran_on} if ran_on else {})
     write_json(result_path(out, job), {"meta": meta, "runs": [run]}, indent=None)
     return "continued_at" not in run
+
+
+def earlier_walls(out: Path, jobs: list[Job], ran_on: dict) -> dict[tuple, list[float]]:
+    """The wall times of ``jobs`` that finished in earlier pieces, by kind: only runs made in one piece
+    where this grid runs now (same device kind, MPS and capacity); a GPU's times say nothing of a CPU's."""
+    walls: dict[tuple, list[float]] = {}
+    for job in jobs:
+        try:
+            run = json.loads(result_path(out, job).read_text())["runs"][0]
+        except (OSError, ValueError, KeyError, IndexError):
+            continue
+        if run.get("ran_on") == ran_on and "continued_at" not in run and "adopted_from" not in run \
+                and isinstance(run.get("wall_s"), (int, float)):
+            walls.setdefault(job_kind(job), []).append(float(run["wall_s"]))
+    return walls
 
 
 def _training_overrides(overrides) -> list[str]:
@@ -174,13 +195,15 @@ class Scheduler:
     """Side-by-side runs of the jobs on one device, up to ``capacity`` (in :func:`weight` units)."""
 
     def __init__(self, out: Path, jobs: list[Job], capacity: int, device: str | None, time_limit_s: float | None,
-                 log=print, under_mps: bool = False):
+                 log=print, under_mps: bool = False, ran_on: dict | None = None, finished_jobs: list[Job] = ()):
+        """``finished_jobs``: the grid's jobs finished in earlier pieces, whose wall times (where they ran
+        as this grid runs now: ``ran_on``) seed the estimates."""
         self.out, self.pending, self.capacity, self.device = out, list(jobs), capacity, device
-        self.under_mps = under_mps
+        self.under_mps, self.ran_on = under_mps, ran_on
         self.deadline = None if time_limit_s is None else time.monotonic() + time_limit_s - STOP_MARGIN_S
         self.log = log
         self.running: dict[Job, tuple[subprocess.Popen, float, object]] = {}
-        self.finished: dict[tuple, list[float]] = {}
+        self.finished = earlier_walls(out, list(finished_jobs), ran_on) if ran_on else {}
         self.done, self.failed, self.stopped = [], [], []
         self.started = time.monotonic()
         self.left_share = {job: 1.0 - done_share(job, out) for job in jobs}
@@ -199,7 +222,7 @@ class Scheduler:
                 continue
             self.eta_s[job] = eta
             whole = (now - t0 + eta) / max(self.left_share.get(job, 1.0), 1e-3)
-            self.projected.setdefault((job.learner, job.task, job.num_envs, job.steps()), []).append(whole)
+            self.projected.setdefault(job_kind(job), []).append(whole)
 
     def expected_job_s(self, job: Job) -> float:
         """The rest of ``job``'s expected wall time, from its start or from where its cut run stopped."""
@@ -236,8 +259,8 @@ class Scheduler:
             del self.running[job]
             wall = time.monotonic() - t0
             if proc.returncode == 0:
-                if collect(job, self.out, wall):  # a continued run's wall time is its last piece's: not a rate
-                    self.finished.setdefault((job.learner, job.task, job.num_envs, job.steps()), []).append(wall)
+                if collect(job, self.out, wall, self.ran_on):  # a continued run's wall time is its last piece's
+                    self.finished.setdefault(job_kind(job), []).append(wall)
                 self.done.append(job)
                 self.log(f"[reproduce] done {job.key} in {wall:.0f} s")
             elif job in self.stopped:
