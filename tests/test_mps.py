@@ -70,7 +70,7 @@ def test_jobs_started_under_the_daemon_inherit_its_pipe(monkeypatch, tmp_path):
     monkeypatch.setenv("PATH", f"{tmp_path / 'bin'}{os.pathsep}{os.environ['PATH']}")
     code = "import os; print('pipe', os.environ.get('CUDA_MPS_PIPE_DIRECTORY'))"
     monkeypatch.setattr(scheduler, "command", lambda job, out, device: [sys.executable, "-c", code])
-    monkeypatch.setattr(scheduler, "collect", lambda job, out, wall_s: True)
+    monkeypatch.setattr(scheduler, "collect", lambda job, out, wall_s, ran_on=None: True)
     job = groups.Job("main", "2M", "probe", "a1_flat", 0, 512, max_iterations=1)
     with mps.Daemon():
         pipe = os.environ["CUDA_MPS_PIPE_DIRECTORY"]
