@@ -229,5 +229,15 @@ def test_a_plots_axes_hold_negative_returns_and_the_expert_line():
     del styled["runs"][0]["curves"]["style_per_step"]
     report._panel(ax, styled, lambda r: report.curve(r, "style_per_step"), "style", (0, 1), True)
     assert [line.get_color() for line in ax.get_lines()] == ["C1"]  # the second task's colour, as elsewhere
+    ax.cla()
+    falls = [fake_run("a1", s, [0.2, 0.4]) for s in range(3)]
+    for r, share in zip(falls, (0.9, 0.0, 0.0)):  # 30 ± 42 %: the band would reach -12 %
+        r["evals"] = [{"iteration": 0, "env_steps": 256, "fall_share": share},
+                      {"iteration": 1, "env_steps": 512, "fall_share": share}]
+    report._panel(ax, {"meta": {}, "runs": falls}, lambda r: report.eval_curve(r, "fall_share", 100.0), "falls",
+                  (0, 100), False, bounds=(0, 100))
+    assert ax.get_ylim() == (0.0, 100.0)
+    band = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() == pytest.approx(0.0) and band.max() == pytest.approx(30.0 + np.std([90.0, 0.0, 0.0]))
     plt.close(fig)
     assert not report._has_curve(data, "style_per_step") and report._has_curve(data, "task_per_step")

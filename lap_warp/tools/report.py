@@ -188,9 +188,10 @@ def eval_curve(run: dict, key: str, scale: float = 1.0) -> tuple[np.ndarray, np.
     return np.array([e["env_steps"] for e in evals], dtype=float), np.array([scale * e[key] for e in evals])
 
 
-def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, references=()) -> None:
+def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, references=(), bounds=None) -> None:
     """One panel: per task, mean ± std over seeds; ``references`` are (label, value) lines. ``ylim``
-    is the least range shown: it widens to hold every value (a return can be negative)."""
+    is the least range shown: it widens to hold every value (a return can be negative). ``bounds``,
+    where the metric has them (a share), clip the std band: a fall share cannot go below 0 %."""
     lo, hi = np.inf, -np.inf
     for i, (task, runs) in enumerate(by_task(data).items()):  # a task keeps its colour on every panel
         color = f"C{i % 10}"
@@ -204,9 +205,10 @@ def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, reference
         mean, std = values.mean(0), values.std(0)
         ax.plot(steps / 1e6, mean, marker="" if smooth_it else "o", color=color,
                 label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
-        ax.fill_between(steps / 1e6, mean - std, mean + std, alpha=0.2, color=color)
+        band = (mean - std, mean + std) if bounds is None else np.clip((mean - std, mean + std), *bounds)
+        ax.fill_between(steps / 1e6, *band, alpha=0.2, color=color)
         if np.isfinite(mean).any():
-            lo, hi = min(lo, np.nanmin(mean - std)), max(hi, np.nanmax(mean + std))
+            lo, hi = min(lo, np.nanmin(band[0])), max(hi, np.nanmax(band[1]))
     for label, value in references:
         ax.axhline(value, color="k", linestyle="--", linewidth=1, label=label)
         lo, hi = min(lo, value), max(hi, value)
@@ -237,15 +239,16 @@ def plot(data: dict, path, title: str = "", references=()) -> None:
     if has_evals(data):
         for key, label, scale, _ in EVAL_METRICS:
             if any(e.get(key) is not None for r in data["runs"] for e in r.get("evals", [])):
+                share = (0, 100) if key == "fall_share" else None
                 panels.append((lambda r, k=key, s=scale: eval_curve(r, k, s), f"eval: {label}",
-                               (0, 100) if key == "fall_share" else (0, None), False))
-    panels += [(lambda r, m=metric: curve(r, m), f"training: {metric.replace('_', ' ')}", (0, 1), True)
+                               share or (0, None), False, share))
+    panels += [(lambda r, m=metric: curve(r, m), f"training: {metric.replace('_', ' ')}", (0, 1), True, None)
                for metric in METRICS if metric == METRICS[0] or _has_curve(data, metric)]
     cols = min(3, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4.0 * rows), squeeze=False)
-    for i, (ax, (series, label, ylim, smooth_it)) in enumerate(zip(axes.flat, panels)):
-        _panel(ax, data, series, label, ylim, smooth_it, references if i == 0 else ())
+    for i, (ax, (series, label, ylim, smooth_it, bounds)) in enumerate(zip(axes.flat, panels)):
+        _panel(ax, data, series, label, ylim, smooth_it, references if i == 0 else (), bounds)
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     axes[0][0].legend(fontsize=8)
