@@ -379,10 +379,10 @@ def test_a_sensitivity_prior_is_used_only_if_fitted_on_the_demo_as_it_is(tmp_pat
 def test_crowded_groups_get_a_figure_per_system_target_or_setting():
     """16 transfer rows on one panel repeat colours: each target gets its four methods' figure."""
     labels = {"transfer": ["a1_flat_x2", "a1_flat_x2_style", "a1_flat_x2_latent", "a1_flat_x2_latent_style",
-                          "a1_anydir_latent"],
-             "sensitivity": ["w=0", "w=0.3", "latent=1"],
-             "gym": ["halfcheetah", "halfcheetah_latent_style", "ant_latent"],
-             "main": ["a1_flat", "a1_flat_latent"]}
+                           "a1_anydir_latent"],
+              "sensitivity": ["w=0", "w=0.3", "latent=1"],
+              "gym": ["halfcheetah", "halfcheetah_latent_style", "ant_latent"],
+              "main": ["a1_flat", "a1_flat_latent"]}
     sets = {group: {name: [r["task"] for r in runs]
                     for name, runs in summary._figure_sets(group, [{"task": t} for t in names]).items()}
             for group, names in labels.items()}
