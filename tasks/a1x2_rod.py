@@ -60,6 +60,15 @@ class A1x2Rod(LeggedTask):
     def rod_view(self):
         return self.joined_root
 
+    def sample_start_states(self):
+        qpos, qvel, phase = super().sample_start_states()
+        # The robots hang from the rod's ends, so a rolled start lowers one of them by its end's drop,
+        # feet into the floor: lift the rod until its lower end is at the untilted height.
+        adr = self.rod_view.qpos_adr
+        w, x, y, z = qpos[:, adr + 3 : adr + 7].unbind(-1)
+        qpos[:, adr + 2] += rod.ROD_HALF_LENGTH * (2.0 * (y * z + w * x)).abs()  # |z| of the rotated (0, L, 0)
+        return qpos, qvel, phase
+
     def rod_to_target(self) -> torch.Tensor:
         """[N, 2] from the rod's centre to the target, world frame."""
         return self.target_xy - self.rod_view.pos_w[:, :2]

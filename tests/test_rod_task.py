@@ -148,3 +148,21 @@ def test_the_rollout_records_the_target_and_the_video_marks_it(task):
     cam_pos, cam_forward = data.cam_xpos[camera.fixedcamid], -data.cam_xmat[camera.fixedcamid].reshape(3, 3)[:, 2]
     to_target = np.append(record["target_xy"][0, 0], 0.0) - cam_pos
     assert to_target @ cam_forward / np.linalg.norm(to_target) > 0.7
+
+
+def test_a_tilted_start_keeps_the_lower_rod_end_at_its_height(task):
+    """Both robots hang from the rod's ends: the lower end starts where an untilted rod's ends are."""
+    from lap_warp.math_utils import quat_rotate
+    from robots.a1x2_rod import HINGE_ABOVE_TRUNK, ROD_HALF_LENGTH
+
+    torch.manual_seed(0)
+    adr = task.rod_view.qpos_adr
+    for _ in range(8):
+        qpos, _, _ = task.sample_start_states()
+        ends = [qpos[:, adr : adr + 3] + quat_rotate(qpos[:, adr + 3 : adr + 7],
+                                                      torch.tensor([[0.0, side * ROD_HALF_LENGTH, 0.0]]).expand(WORLDS, 3))
+                for side in (-1.0, 1.0)]
+        lower = torch.minimum(ends[0][:, 2], ends[1][:, 2])
+        nominal = a1.STANDING_HEIGHT + HINGE_ABOVE_TRUNK
+        noise = task.cfg.init_state.height_noise
+        assert (lower >= nominal - noise - 1e-5).all() and (lower <= nominal + noise + 1e-5).all()
