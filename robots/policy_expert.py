@@ -17,8 +17,10 @@ and normalised by the motor limits (torque / gear, in [-1, 1], as the torque
 tasks' actions). The expert's task return of that first 1000-step episode,
 over the worlds, is recorded with it, the falls' short episodes included.
 Nothing is written unless every check passes. An expert's falls rise and
-fall over its training, so ``--candidates K`` tries the run's newest K
-checkpoints in turn, newest first, and the first that passes makes the demo.
+fall over its training, so ``--candidates K`` tries K of the run's
+checkpoints in turn, and the first that passes makes the demo: those its
+training evaluated first, fewest falls (then highest task return) first,
+then the others, newest first (each evaluation has its checkpoint).
 """
 
 from __future__ import annotations
@@ -39,9 +41,9 @@ from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
 from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
-from lap_warp.learn.evaluation import record_falls
-from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner,
-                              run_checkpoints)
+from lap_warp.learn.evaluation import read_evals, record_falls
+from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, checkpoint_iteration, find_checkpoint,
+                              load_runner, run_checkpoints)
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.output.rollout import run_rollout, summarize
 from lap_warp.paths import resolve_path
@@ -69,8 +71,9 @@ def parse_args(argv, description: str, spec: ExpertSpec):
     parser.add_argument("--settle", type=int, default=500, help="control steps before the recorded cycle")
     parser.add_argument("--speed_tolerance", type=float, default=0.1, help="m/s around the target speed")
     parser.add_argument("--candidates", type=int, default=1, metavar="K",
-                        help="with a run folder or 'latest': try the run's newest K checkpoints, newest first, "
-                             "and keep the first that passes (an expert's falls rise and fall over training)")
+                        help="with a run folder or 'latest': try K of the run's checkpoints and keep the first "
+                             "that passes (an expert's falls rise and fall over training): the evaluated ones "
+                             "first, fewest falls first, then the others, newest first")
     parser.add_argument("--max_fall_share", type=float, default=0.0, metavar="F",
                         help="share of the worlds that may fall (default 0: none); the demo comes from one that "
                              "does not, and the expert's return counts the falls")
@@ -120,14 +123,23 @@ def cut_cycle(record: dict, world: int, start: int, cycle: int, phase_slice: sli
 
 
 def candidate_checkpoints(spec: str, log_root: Path, task_name: str, count: int) -> list[Path]:
-    """The checkpoint ``spec`` names and, with ``count`` > 1, the ``count - 1`` before it in its
-    run folder (newest first). A checkpoint file names one: it takes ``count`` 1."""
+    """The checkpoint ``spec`` names or, with ``count`` > 1, ``count`` of its run folder's, in the
+    order to try them: those with an evaluation in ``eval.jsonl`` by its fall share (then by its
+    task return, highest first), then the rest, newest first. A checkpoint file names one: it
+    takes ``count`` 1."""
     newest = find_checkpoint(spec, log_root, task_name)
     if count == 1:
         return [newest]
     if spec != "latest" and not Path(spec).is_dir():
         raise LapWarpError("--candidates above 1 needs --checkpoint to be a run folder or 'latest', not a file")
-    return run_checkpoints(newest.parent)[::-1][:count]
+    evals = {e["iteration"]: e for e in read_evals(newest.parent) if "fall_share" in e}
+
+    def order(path: Path) -> tuple:
+        it = checkpoint_iteration(path)
+        e = evals.get(it)
+        return (0, e["fall_share"], -(e.get("task_return") or 0.0), -it) if e else (1, 0.0, 0.0, -it)
+
+    return sorted(run_checkpoints(newest.parent), key=order)[:count]
 
 
 def main(argv, description: str, spec: ExpertSpec) -> None:
@@ -148,6 +160,9 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
     candidates = candidate_checkpoints(args.checkpoint, Path(args.log_root), spec.task, args.candidates)
     for checkpoint in candidates:
         check_checkpoint_task(checkpoint, spec.task)
+    if len(candidates) > 1:
+        print(f"[{spec.robot} expert] {len(candidates)} candidates, in this order: "
+              f"{', '.join(c.name for c in candidates)}", flush=True)
     apply_run_networks(cfg, candidates[0], [])
     cycle = cfg.env.phase_cycle
     if args.settle + cycle > args.steps:
@@ -170,7 +185,7 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
             if i + 1 == len(candidates):
                 if len(candidates) == 1:
                     raise
-                raise LapWarpError(f"none of the {len(candidates)} newest checkpoints passes; the last, "
+                raise LapWarpError(f"none of the {len(candidates)} candidate checkpoints passes; the last, "
                                    f"{checkpoint.name}: {refused}") from None
             print(f"[{spec.robot} expert] {checkpoint.name}: {refused}; trying the next", flush=True)
     world = int(np.nanargmin(np.abs(speed - target))) if target is not None else int(np.nanargmax(speed))

@@ -151,6 +151,9 @@ def humanoid_expert_cfg() -> TaskCfg:
     cfg.env.phase_cycle = HUMANOID_GAIT_CYCLE
     cfg.observations.policy["phase"] = ObsTermCfg("phase")
     cfg.rewards = {"task": 1.0, "gait_contact": 1.0}
+    # Its falls settle only late and not for good: a long run, evaluated often, so that the
+    # recorder can pick the checkpoints whose evaluations fell least (robots.policy_expert).
+    cfg.runner.max_iterations, cfg.eval.every = 3000, 100
     return cfg
 
 

@@ -164,12 +164,49 @@ def test_the_recorder_tries_the_newest_checkpoints_in_turn(tmp_path, capsys):
     with pytest.raises(LapWarpError, match="needs --checkpoint to be a run folder"):
         candidate_checkpoints(str(saved[1]), tmp_path, "h1_expert", 2)
     out = tmp_path / "demo.npz"
-    with pytest.raises(LapWarpError, match=f"none of the 2 newest checkpoints passes; the last, {saved[1].name}: "):
+    with pytest.raises(LapWarpError, match=f"none of the 2 candidate checkpoints passes; the last, {saved[1].name}: "):
         expert.main(["--checkpoint", str(run), "--candidates", "2", "--out", str(out), "--device", "cpu",
                      "--worlds", "2", "--steps", "120", "--settle", "20"])
     printed = capsys.readouterr().out
     assert f"{saved[0].name}: the expert" in printed and "trying the next" in printed  # the newest was tried first
     assert not out.exists()
+
+
+def test_the_recorder_tries_the_evaluated_checkpoints_with_fewest_falls_first(tmp_path):
+    import json
+
+    from lap_warp.learn import training
+    from robots.policy_expert import candidate_checkpoints
+
+    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "4",
+                         "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
+                         "runner.save_interval=1", "--log_root", str(tmp_path)])
+    by_it = {int(p.stem.split("_")[1]): p for p in run.glob("model_*.pt")}
+    assert set(by_it) >= {0, 1, 2, 3}
+    evals = [{"iteration": 1, "fall_share": 0.2, "task_return": 900.0},
+             {"iteration": 2, "fall_share": 0.0, "task_return": 500.0},
+             {"iteration": 0, "fall_share": 0.0, "task_return": 700.0}]
+    (run / "eval.jsonl").write_text("".join(json.dumps(e) + "\n" for e in evals))
+    newest = max(by_it)
+    others = sorted((it for it in by_it if it not in (0, 1, 2)), reverse=True)
+    expected = [by_it[0], by_it[2], by_it[1]] + [by_it[it] for it in others]  # no falls: higher return first
+    assert candidate_checkpoints(str(run), tmp_path, "h1_expert", 99) == expected
+    assert candidate_checkpoints(str(run), tmp_path, "h1_expert", 2) == expected[:2]
+    assert candidate_checkpoints(str(run), tmp_path, "h1_expert", 1) == [by_it[newest]]  # one: the newest
+
+
+def test_every_evaluation_has_the_checkpoint_it_evaluated(tmp_path):
+    from lap_warp.learn import training
+    from lap_warp.learn.evaluation import read_evals
+
+    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "5",
+                         "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=2",
+                         "env.episode_length=8", "runner.save_interval=1000", "--eval_every", "2",
+                         "--log_root", str(tmp_path)])
+    evaluated = {e["iteration"] for e in read_evals(run)}
+    saved = {int(p.stem.split("_")[1]) for p in run.glob("model_*.pt")}
+    assert {1, 3} <= evaluated  # every 2nd iteration, besides the fractions of the run
+    assert evaluated <= saved  # rsl-rl's own interval (1000) would have saved only 0 and the last
 
 
 @pytest.mark.parametrize("flags, message", [

@@ -209,7 +209,7 @@ class Runner(OnPolicyRunner):
     train_time_before_s = 0.0  # training time of the pieces before a resume (rsl-rl's clock starts at 0)
     commits_before: tuple = ()  # the code versions that trained the pieces before a resume
     guidance_state: dict = {}
-    _stop_saved_at = -1  # the iteration whose stop checkpoint is written
+    _saved_at = -1  # the iteration whose checkpoint _save_checkpoint_once wrote
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", verbose: bool = False):
         # Process-wide in torch: set from each run's config, so that one run's choice never leaks into the next.
@@ -241,10 +241,10 @@ class Runner(OnPolicyRunner):
             for key, value in self.guidance_state.items():
                 self.logger.writer.add_scalar(f"Train/{key}", value, it + 1)
         if self.evaluator is not None:
-            if self.stop is not None and self.stop.signum and self.evaluator.due(it):
-                # A stop is pending and an evaluation is due: the checkpoint first, so that a
-                # kill that follows the signal during the evaluation loses no training.
-                self._save_stop_checkpoint(it)
+            if self.evaluator.due(it):
+                # Every evaluation's weights get their checkpoint, before it: a kill during the
+                # evaluation loses no training, and a result names the weights that earned it.
+                self._save_checkpoint_once(it)
             self.evaluator(it, self)
         if self.stop is not None:
             signum = self.stop.agreed(self.is_distributed, self.device)
@@ -264,7 +264,7 @@ class Runner(OnPolicyRunner):
             it = self.current_learning_iteration
             if self.logger.writer is None:  # a rank that does not write
                 raise Interrupted(f"stopped after iteration {it}; rank 0 saves the checkpoint", stop.signum) from None
-            path = self._save_stop_checkpoint(it)
+            path = self._save_checkpoint_once(it)
             self.logger.writer.close()
             raise Interrupted(f"stopped after iteration {it}; checkpoint {path} "
                               f"(continue with --resume {os.path.dirname(path)})", stop.signum) from None
@@ -275,12 +275,12 @@ class Runner(OnPolicyRunner):
             last = f"the newest checkpoint is {saved[-1]}" if saved else "no checkpoint was saved"
             raise Interrupted(f"stopped at once, the iteration unsaved; {last}", signal.SIGINT) from None
 
-    def _save_stop_checkpoint(self, it: int) -> str:
-        """The checkpoint a stop leaves, written once per iteration (on the rank that logs)."""
+    def _save_checkpoint_once(self, it: int) -> str:
+        """model_<it>.pt, written once per iteration (on the rank that logs): an evaluation's, a stop's."""
         path = os.path.join(self.logger.log_dir, f"model_{it}.pt")
-        if self.logger.writer is not None and self._stop_saved_at != it:
+        if self.logger.writer is not None and self._saved_at != it:
             self.save(path)
-            self._stop_saved_at = it
+            self._saved_at = it
         return path
 
     def save(self, path: str, infos: dict | None = None) -> None:
