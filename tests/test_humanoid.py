@@ -154,34 +154,29 @@ def test_the_recorder_refuses_an_expert_that_falls(tmp_path):
     assert not out.exists()
 
 
-def test_the_latent_and_style_variants_run_on_a_demo_of_the_robots_shape(tmp_path):
-    """The humanoid's own demo and prior need its GPU-trained expert; one of the same
-    shape (22 steps of the robot under small random commands) shows the variants work."""
-    from lap_warp.learn.demos import Demonstration, save_demo
-    from lap_warp.learn.prior import fit_prior, save_prior
-    from lap_warp.math_utils import quat_to_rpy
+def test_the_committed_demo_is_one_cycle_of_a_running_expert_that_fits_the_robot():
+    from lap_warp.learn.demos import load_demo, model_checksum
+    from tasks.gym import HUMANOID_GAIT_CYCLE
 
-    source = make_task("humanoid", num_envs=1)
-    source.reset_all()
-    generator = torch.Generator().manual_seed(0)
-    qpos, qvel, actions = [], [], []
-    for _ in range(22):
-        qpos.append(source.sim.qpos[0].clone())
-        qvel.append(source.sim.qvel[0].clone())
-        actions.append(torch.rand(17, generator=generator) * 0.6 - 0.3)
-        source.step(actions[-1][None])
-    qpos, qvel, actions = (torch.stack(x).numpy().astype(np.float64) for x in (qpos, qvel, actions))
-    robot = source.robot
-    q_ids, d_ids = robot.joint_qpos_ids.numpy(), robot.joint_dof_ids.numpy()
-    save_demo(tmp_path / "demo.npz", Demonstration(
-        rate_hz=1.0 / source.control_dt, joint_names=humanoid.JOINT_NAMES, qpos=qpos, qvel=qvel,
-        joint_pos=qpos[:, q_ids], joint_vel=qvel[:, d_ids], trunk_height=qpos[:, 2],
-        trunk_rpy=quat_to_rpy(torch.as_tensor(qpos[:, 3:7])).numpy(), base_lin_vel=qvel[:, :3], actions=actions))
-    model, _ = fit_prior(actions, latent_dim=8, epochs=5, seed=0)
-    save_prior(tmp_path / "prior.pt", model, {"joint_names": list(humanoid.JOINT_NAMES)})
+    demo = load_demo(resolve_path("robots/humanoid/run_demo.npz"), joint_names=humanoid.JOINT_NAMES, nq=24, nv=23)
+    assert demo.num_steps == HUMANOID_GAIT_CYCLE  # one whole cycle of the expert's clock, the paper's 22
+    assert demo.rate_hz == pytest.approx(1.0 / (humanoid.TIMESTEP * humanoid.FRAME_SKIP))
+    meta = demo.metadata
+    assert meta["model_sha256"] == model_checksum(resolve_path(humanoid.MODEL_XML))
+    rollout = meta["rollout"]  # the recorder's check: 64 worlds, 1000 steps, none diverged or fell, 1 m/s or more
+    assert rollout["worlds"] >= 64 and rollout["diverged"] == rollout["capacity_resets"] == rollout["fell_worlds"] == 0
+    assert rollout["speed_mean_mps"] >= 1.0 and meta["expert_return"] == pytest.approx(rollout["task_return"])
+    assert np.abs(demo.actions).max() <= 1.0
 
-    task = make_task("humanoid_latent_style", num_envs=22, style={"demo": str(tmp_path / "demo.npz")},
-                     actions={"prior": str(tmp_path / "prior.pt")})
+
+def test_the_committed_prior_is_fitted_on_the_demo_and_the_style_reward_is_one_on_it():
+    from lap_warp.learn.demos import file_checksum
+    from lap_warp.learn.prior import load_decoder
+
+    _, meta = load_decoder(resolve_path("robots/humanoid/prior_decoder.pt"), action_dim=17, joint_names=humanoid.JOINT_NAMES)
+    assert meta["latent_dim"] == 8 and meta["final_mse"] < 1e-4
+    assert meta["demo_sha256"] == file_checksum(resolve_path("robots/humanoid/run_demo.npz"))
+    task = make_task("humanoid_latent_style", num_envs=22)
     assert task.num_actions == 8 + 17 and task.cycle_length == 22  # latent size 8 and the full-space residual
     phase = torch.arange(22)
     start_qpos, start_qvel = task.demo.start_states(phase, task.sim.qpos[:, :2].clone())

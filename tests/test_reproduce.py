@@ -33,7 +33,7 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     assert count["style"] == 2 * 3 * 3  # ws = 0.33 is main's
     assert count["position"] == 2 * 3
     assert count["h1"] == count["rod"] == 4 * 3 * 2
-    assert count["gym"] == 2 * 3 * 3 * 2  # the half-cheetah's and the ant's three methods, 3 seeds, two budgets
+    assert count["gym"] == 3 * 3 * 3 * 2  # the three systems' three methods, 3 seeds, two budgets
     sizes = {j.latent_dim for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim}
     assert sizes == {1, 2, 4, 8, 12}
     assert all(str(tmp_path) in o for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim
