@@ -44,6 +44,12 @@ def test_table_is_mean_and_std_over_seeds_in_the_window():
     single = report.table({"meta": {"num_envs": 8}, "runs": [fake_run("t", 0, a)]}, "task_per_step")
     cells = [c.strip() for c in single.splitlines()[2].split("|")[1:-1]]
     assert cells[1] == "1" and cells[4] == f"{a[inside].mean():.3f}" and "±" not in single.splitlines()[2]
+    # A metric a task never logged (PPO's style reward) is "-", not a nan.
+    plain = [fake_run("t", s, a) for s in range(2)]
+    for r in plain:
+        del r["curves"]["style_per_step"]
+    row = report.table({"meta": {"num_envs": 8}, "runs": plain}, "style_per_step").splitlines()[2]
+    assert [c.strip() for c in row.split("|")[1:-1]][2:] == ["-"] * len(report.POINTS)
 
 
 def test_merge_joins_parts_and_rejects_mismatches():
@@ -241,3 +247,31 @@ def test_a_plots_axes_hold_negative_returns_and_the_expert_line():
     assert band.min() == pytest.approx(0.0) and band.max() == pytest.approx(30.0 + np.std([90.0, 0.0, 0.0]))
     plt.close(fig)
     assert not report._has_curve(data, "style_per_step") and report._has_curve(data, "task_per_step")
+
+
+def test_report_draws_a_reference_line_and_refuses_a_bad_one_before_writing(tmp_path, capsys, monkeypatch):
+    from lap_warp.cli_args import run_main
+
+    run = with_evals(fake_run("humanoid", 0, [0.1] * 20))
+    path = tmp_path / "sweep.json"
+    path.write_text(json.dumps({"meta": {"num_envs": 8}, "runs": [run]}))
+    for bad, message in (("expert", "expected LABEL=VALUE"), ("expert=fast", "expected LABEL=VALUE"),
+                         ("=8996", "expected LABEL=VALUE")):
+        with pytest.raises(SystemExit) as e:
+            run_main(lambda: report.main([str(path), "--plot", str(tmp_path / "bad.png"), "--reference", bad]))
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and message in err and err.count("\n") == 1
+    with pytest.raises(SystemExit):
+        run_main(lambda: report.main([str(path), "--reference", "expert=8996"]))
+    assert "give --plot too" in capsys.readouterr().err
+    assert not (tmp_path / "bad.png").exists()
+
+    drawn = []
+    original = report._panel
+    def spy(ax, data, series, ylabel, ylim, smooth_it, references=(), bounds=None):
+        drawn.append(list(references))
+        original(ax, data, series, ylabel, ylim, smooth_it, references, bounds)
+    monkeypatch.setattr(report, "_panel", spy)
+    report.main([str(path), "--plot", str(tmp_path / "good.png"), "--reference", "expert (8996)=8996.0"])
+    assert (tmp_path / "good.png").stat().st_size > 0
+    assert drawn[0] == [("expert (8996)", 8996.0)] and all(r == [] for r in drawn[1:])

@@ -102,9 +102,7 @@ def table(data: dict, metric: str) -> str:
     for task, runs in groups.items():
         cells = []
         for p in POINTS:
-            v = np.array([value_at(r, metric, p) for r in runs])
-            # One seed has no spread to show: a "± 0.000" would read as a measured one.
-            cells.append(f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if len(v) > 1 else f"{v[0]:.3f}")
+            cells.append(format_cell([value_at(r, metric, p) for r in runs], ".3f"))
         rows.append(f"| {task} | {len(runs)} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
@@ -116,6 +114,8 @@ def eval_at(run: dict, fraction: float) -> dict | None:
 
 
 def format_cell(values: list, spec: str) -> str:
+    """Mean ± std over seeds; one seed has no spread to show (a "± 0.0" would read as a measured
+    one), and a metric no run has is "-"."""
     v = np.array([np.nan if x is None else x for x in values], dtype=float)
     if not len(v) or np.isnan(v).all():
         return "-"
@@ -259,12 +259,30 @@ def plot(data: dict, path, title: str = "", references=()) -> None:
     plt.close(fig)
 
 
+def parse_reference(text: str) -> tuple[str, float]:
+    """``LABEL=VALUE`` of ``--reference``, or a one-line error."""
+    label, sep, value = text.rpartition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not sep or not label or not np.isfinite(number):
+        raise LapWarpError(f"--reference {text!r}: expected LABEL=VALUE with a finite number, e.g. expert=8996.0")
+    return label, number
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sweeps", nargs="+", help="JSON files written by lap_warp.tools.sweep")
     parser.add_argument("--plot", help="PNG of the curves (one file per sweep: _<i> added if several)")
     parser.add_argument("--merge", action="store_true", help="report the files as one grid (same budget)")
+    parser.add_argument("--reference", action="append", default=[], metavar="LABEL=VALUE",
+                        help="a return drawn as a line on the plot's first panel, e.g. an expert's "
+                             "(may be given more than once)")
     args = parser.parse_args(argv)
+    references = [parse_reference(text) for text in args.reference]
+    if references and not args.plot:
+        raise LapWarpError("--reference draws on the plot: give --plot too")
     if args.plot:
         check_output_file(args.plot, "--plot")
     loaded = [load(path) for path in args.sweeps]
@@ -286,7 +304,7 @@ def main(argv=None) -> None:
             target = Path(args.plot)
             if len(args.sweeps) > 1:
                 target = target.with_name(f"{target.stem}_{i}{target.suffix}")
-            plot(data, target)
+            plot(data, target, references=references)
             print(f"plot: {target}\n")
 
 
