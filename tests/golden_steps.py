@@ -1,7 +1,7 @@
-"""The golden steps: what the A1 tasks do, recorded before a refactor and
+"""The golden steps: what the tasks do, recorded before a refactor and
 reproduced after it bit for bit (tests/test_golden.py).
 
-40 control steps of each task, 8 worlds on the CPU, the task's seed, and
+40 control steps of one task per task class, 8 worlds on the CPU, the task's seed, and
 fixed random actions in [-1, 1] (strong enough that worlds fall and reset
 inside the 40 steps, so the resets and their random draws are covered).
 Recorded per step: the policy and critic observations, each reward term, the
@@ -30,7 +30,13 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-TASKS = ("a1_flat", "a1_flat_latent_style")
+# One task per task class (and per action type of the A1's): every class's step is covered.
+TASKS = (
+    "a1_flat", "a1_flat_latent_style", "a1_flat_position_latent", "a1_flat_resrl_style", "a1_anydir",
+    "h1_walk_latent_style", "h1_expert", "a1x2_rod_latent_style", "humanoid_latent_style", "halfcheetah_latent",
+)
+# Tasks whose worlds neither fall nor time out in 40 steps end their episodes sooner, so their resets are covered.
+SHORT_EPISODES = {"a1_flat_position_latent": 25, "halfcheetah_latent": 25}
 NUM_ENVS, STEPS, ACTION_SEED = 8, 40, 1234
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden_steps.npz"
 
@@ -38,7 +44,8 @@ GOLDEN = Path(__file__).resolve().parent / "data" / "golden_steps.npz"
 def record(name: str) -> dict[str, np.ndarray]:
     from tests.conftest import make_task
 
-    task = make_task(name, num_envs=NUM_ENVS)
+    overrides = {"env": {"episode_length": SHORT_EPISODES[name]}} if name in SHORT_EPISODES else {}
+    task = make_task(name, num_envs=NUM_ENVS, **overrides)
     actions = torch.rand((STEPS, NUM_ENVS, task.num_actions), generator=torch.Generator().manual_seed(ACTION_SEED))
     actions = actions * 2.0 - 1.0
     obs = task.get_observations()

@@ -1,4 +1,4 @@
-"""The A1 tasks step exactly as they did when tests/data/golden_steps.npz was
+"""The tasks (one per task class) step exactly as they did when tests/data/golden_steps.npz was
 recorded: observations, reward terms, dones and ctrl, bit for bit on the CPU
 (recorded and reproduced in processes of their own: tests/golden_steps.py)."""
 
