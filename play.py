@@ -58,11 +58,15 @@ def main(argv=None) -> None:
     args = parse_args(argv)  # --help and a malformed argument answer before the slow imports
     from lap_warp.output.render import choose_gl_backend
 
-    gl = choose_gl_backend()  # before anything imports mujoco
-    import tasks  # noqa: F401  (registers the built-in tasks)
-    from lap_warp.output.playback import play
+    gl = choose_gl_backend()  # before anything imports mujoco (a module of --import may)
+    from lap_warp.cli import resolve_task_cfg, select_task
 
-    play(args, gl)
+    select_task(args)  # --list and a bad task name answer before the slow imports
+    from lap_warp.output.playback import check_arguments, play
+
+    solver = check_arguments(args)
+    notices = []  # printed once the output folder and the checkpoint pass too
+    play(args, gl, solver, *resolve_task_cfg(args, notify=notices.append), notices)
 
 
 if __name__ == "__main__":

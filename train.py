@@ -22,10 +22,9 @@ from lap_warp.learn.train_args import parse_args
 def main(argv=None) -> Path:
     """Train as ``train.py argv`` does; returns the run folder."""
     args = parse_args(argv, description=__doc__)  # --help and a malformed argument answer before the slow imports
-    import tasks  # noqa: F401  (registers the built-in tasks)
-    from lap_warp.learn.training import main as train
+    from lap_warp.cli import run_training  # a bad task name or --list too: the registry imports no task until built
 
-    return train(args=args)
+    return run_training(args=args)
 
 
 if __name__ == "__main__":

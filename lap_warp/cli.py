@@ -1,15 +1,22 @@
-"""What the command-line front ends (train.py, play.py, bench) share once their
-arguments are parsed: the task, its config with every override, the device."""
+"""What the command-line front ends (train.py, play.py, the tools) share once
+their arguments are parsed: the task, its config with every override, the
+device; and a training run from train.py's arguments.
+
+Importing it loads neither torch nor Warp: the task's name is checked, and
+``--list`` answered, before either is (``select_task``).
+"""
 
 from __future__ import annotations
 
-import torch
-import warp as wp
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lap_warp.config import load_yaml, merge, parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.registry import get_task, import_user_module, task_names
-from lap_warp.task_cfg import TaskCfg
+
+if TYPE_CHECKING:
+    from lap_warp.task_cfg import TaskCfg
 
 CPU_DEFAULT_ENVS = 16  # a CPU run is a smoke run: few worlds
 CPU_DEFAULT_EVAL_ENVS = 32  # and so are its evaluations
@@ -17,6 +24,9 @@ CPU_DEFAULT_EVAL_ENVS = 32  # and so are its evaluations
 
 def default_device() -> str:
     """The first GPU that both torch and Warp can use, else the CPU."""
+    import torch
+    import warp as wp
+
     if torch.cuda.is_available():
         try:
             if wp.get_cuda_device_count() > 0:
@@ -30,6 +40,9 @@ def check_device(device: str) -> None:
     """A device both torch and Warp can use, or a one-line error that says why not."""
     if device == "cpu":
         return
+    import torch
+    import warp as wp
+
     if device != "cuda" and not (device.startswith("cuda:") and device[5:].isdigit()):
         raise LapWarpError(f"--device must be 'cpu' or 'cuda:K', got '{device}'")
     if not torch.cuda.is_available():
@@ -48,13 +61,9 @@ def check_device(device: str) -> None:
         raise LapWarpError(f"--device {device}: Warp sees {warp_count} CUDA device(s) (driver or CUDA too old?)")
 
 
-
-def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, type, TaskCfg, str]:
-    """(task name, task class, config with every override applied, device).
-
-    ``notify`` takes the notices (such as the CPU's smaller world count), so that a
-    caller with more inputs to check can hold them back until those pass. ``evaluates``: the
-    caller evaluates the policy, and the CPU caps the evaluation worlds as it caps the training's."""
+def select_task(args) -> str:
+    """The task the arguments name, with the user's modules imported (``--import``);
+    ``--list`` prints the registered tasks and exits. Nothing heavy is imported."""
     for spec in args.imports:
         import_user_module(spec)
     if args.list:
@@ -63,7 +72,17 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
         raise SystemExit(0)
     if not args.task:
         raise LapWarpError(f"--task is required; registered tasks: {', '.join(task_names())}")
-    entry = get_task(args.task)
+    get_task(args.task)  # an unknown name is refused here
+    return args.task
+
+
+def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, type, TaskCfg, str]:
+    """(task name, task class, config with every override applied, device).
+
+    ``notify`` takes the notices (such as the CPU's smaller world count), so that a
+    caller with more inputs to check can hold them back until those pass. ``evaluates``: the
+    caller evaluates the policy, and the CPU caps the evaluation worlds as it caps the training's."""
+    entry = get_task(select_task(args))
     cfg = entry.make_cfg()
     updates = [load_yaml(path) for path in args.config] + [parse_overrides(args.set)]
     for update in updates:
@@ -89,3 +108,18 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
     if cfg.env.num_envs < 1:
         raise LapWarpError(f"env.num_envs must be >= 1, got {cfg.env.num_envs}")
     return args.task, entry.task_class, cfg, device
+
+
+def run_training(argv=None, args=None) -> Path:
+    """Train as ``train.py argv`` does (or with its arguments ``args`` parsed already);
+    returns the run folder."""
+    from lap_warp.learn.train_args import check_counts, parse_args
+
+    args = args if args is not None else parse_args(argv)
+    check_counts(args)  # before the task's set-up prints anything
+    select_task(args)  # before the slow imports
+    from lap_warp.learn.training import train
+
+    notices = []  # printed once the checkpoint and the log folder pass too
+    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append, evaluates=True)
+    return train(args, task_name, task_class, cfg, device, notices)

@@ -1,9 +1,12 @@
-"""Task registry: a name -> (task class, config factory).
+"""Task registry: a name -> (task class, config factory), loaded lazily.
 
-The registry knows no task of its own: the built-in ones register when the
-``tasks`` package is imported, which every entry point does (train.py,
-play.py, bench, sweep). A user's own task is one subclass and one call in
-their own module::
+A task registers by name with its class and its config: objects, or
+``"module:attr"`` references that are imported only when the task is built.
+The built-in tasks register by reference (``tasks/__init__.py``), through the
+``lap_warp.tasks`` entry point of the installed package, which this module
+reads the first time it is asked for a task; so listing the tasks, or
+refusing an unknown one, imports neither torch nor Warp. A user's own task
+is one subclass and one call in their own module::
 
     # my_tasks.py
     from lap_warp.registry import register_task
@@ -20,35 +23,93 @@ from __future__ import annotations
 
 import copy
 import importlib
+import importlib.metadata
 import importlib.util
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from lap_warp.errors import LapWarpError
-from lap_warp.task_cfg import TaskCfg
+
+if TYPE_CHECKING:
+    from lap_warp.task_cfg import TaskCfg
+
+ENTRY_POINT_GROUP = "lap_warp.tasks"
+
+
+def _resolve(ref: str) -> Any:
+    module, _, attr = ref.partition(":")
+    obj = importlib.import_module(module)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _ref_name(obj) -> str:
+    """What an object or a reference names, for comparing two registrations of one task."""
+    if isinstance(obj, str):
+        return obj
+    return f"{getattr(obj, '__module__', '?')}:{getattr(obj, '__qualname__', repr(obj))}"
 
 
 @dataclass(frozen=True)
 class TaskEntry:
     name: str
-    task_class: type
-    make_cfg: Callable[[], TaskCfg]
+    task_ref: str | type
+    cfg_ref: str | Callable[..., TaskCfg] | TaskCfg
     description: str
+    cfg_kwargs: dict = field(default_factory=dict)
+
+    @property
+    def task_class(self) -> type:
+        """The task's class (imported now if registered by reference)."""
+        return _resolve(self.task_ref) if isinstance(self.task_ref, str) else self.task_ref
+
+    def make_cfg(self) -> TaskCfg:
+        """A new config of the task's defaults."""
+        cfg = _resolve(self.cfg_ref) if isinstance(self.cfg_ref, str) else self.cfg_ref
+        if callable(cfg):
+            return cfg(**self.cfg_kwargs)
+        return copy.deepcopy(cfg)  # a config instance: copied on every use
+
+    def same_as(self, other: TaskEntry) -> bool:
+        return ((_ref_name(self.task_ref), _ref_name(self.cfg_ref), self.cfg_kwargs)
+                == (_ref_name(other.task_ref), _ref_name(other.cfg_ref), other.cfg_kwargs))
 
 
 _TASKS: dict[str, TaskEntry] = {}
+_builtins_loaded = False
 
 
-def register_task(name: str, task_class: type, cfg: TaskCfg | Callable[[], TaskCfg], description: str = "") -> None:
-    """Register ``task_class`` under ``name`` with its default config (an
-    instance, copied on every use, or a function that builds one)."""
-    if name in _TASKS and _TASKS[name].task_class is not task_class:
-        raise LapWarpError(f"task '{name}' is already registered with {_TASKS[name].task_class.__name__}")
-    make = cfg if callable(cfg) else (lambda c=cfg: copy.deepcopy(c))
-    doc = description or (task_class.__doc__ or "").strip().splitlines()[0] if (description or task_class.__doc__) else ""
-    _TASKS[name] = TaskEntry(name, task_class, make, doc)
+def register_task(name: str, task_class: type | str, cfg, description: str = "",
+                  cfg_kwargs: dict | None = None) -> None:
+    """Register ``task_class`` under ``name`` with its default config: an
+    instance (copied on every use), a function that builds one (called with
+    ``cfg_kwargs``), or a ``"module:attr"`` reference to either; the class
+    may be a reference too. A task registered by reference must say what it
+    is in ``description`` (its class is not imported to read its docstring)."""
+    if not description and not isinstance(task_class, str):
+        description = ((task_class.__doc__ or "").strip().splitlines() or [""])[0]
+    if not description and isinstance(task_class, str):
+        raise LapWarpError(f"task '{name}' is registered by reference: give it a description")
+    entry = TaskEntry(name, task_class, cfg, description, dict(cfg_kwargs or {}))
+    if name in _TASKS:
+        if not _TASKS[name].same_as(entry):
+            raise LapWarpError(f"task '{name}' is already registered with {_ref_name(_TASKS[name].task_ref)}")
+        return  # the same task again (a module imported twice): the first registration stands
+    _TASKS[name] = entry
+
+
+def load_builtin_tasks() -> None:
+    """Register the tasks of every installed package's ``lap_warp.tasks``
+    entry point (lap-warp's own: the ``tasks`` package), once."""
+    global _builtins_loaded
+    if _builtins_loaded:
+        return
+    _builtins_loaded = True
+    for point in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        point.load()
 
 
 def import_user_module(spec: str) -> None:
@@ -80,10 +141,15 @@ def import_user_module(spec: str) -> None:
 
 
 def get_task(name: str) -> TaskEntry:
+    load_builtin_tasks()
     if name not in _TASKS:
+        if not _TASKS:
+            raise LapWarpError(f"unknown task '{name}': no task is registered (the built-in tasks register through "
+                               "the installed package's entry point: pip install -e .)")
         raise LapWarpError(f"unknown task '{name}'; registered tasks: {', '.join(sorted(_TASKS))}")
     return _TASKS[name]
 
 
 def task_names() -> list[str]:
+    load_builtin_tasks()
     return sorted(_TASKS)

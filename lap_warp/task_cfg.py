@@ -13,6 +13,7 @@ from typing import Any
 
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.sim import SimCfg
+from lap_warp.sim.robot import RobotCfg
 
 
 @dataclass
@@ -24,22 +25,6 @@ class EnvCfg:
     # Control steps of one gait cycle where no demonstration sets the phase (an expert's
     # own clock); a style demo's length overrides it. 0: no phase.
     phase_cycle: int = 0
-
-
-@dataclass
-class RobotCfg:
-    """Which model and which of its parts the task uses (names, not indices,
-    without the prefix a scene gives them)."""
-
-    name: str = "robot"  # the task's key for it (task.robots[name])
-    model: str = ""  # MJCF path, relative to the project root or absolute
-    joint_names: tuple[str, ...] = ()  # actuated joints, in actuator order
-    trunk_body: str = "trunk"
-    foot_touch_sensors: tuple[str, ...] = ()
-    foot_geoms: tuple[str, ...] = ()  # the geoms whose friction is randomised
-    standing_joint_pos: tuple[float, ...] = ()
-    standing_height: float = 0.0  # m, of the base when standing (set by the robot's config)
-    spawn_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where a scene of several robots puts this one
 
 
 @dataclass

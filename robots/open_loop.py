@@ -21,7 +21,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from lap_warp.learn.demos import Demonstration, model_checksum
+from lap_warp.prior.demos import Demonstration, model_checksum
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.paths import resolve_path
 
@@ -146,7 +146,7 @@ def expert_main(argv, description: str, bench, module: str, default_params, epis
     from dataclasses import asdict
 
     from lap_warp.errors import LapWarpError
-    from lap_warp.learn.demos import save_demo
+    from lap_warp.prior.demos import save_demo
 
     parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="demo .npz to write")

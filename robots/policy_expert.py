@@ -36,11 +36,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
-from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
+from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.learn.evaluation import read_evals, record_falls
 from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, checkpoint_iteration, find_checkpoint,
                               load_runner, run_checkpoints)

@@ -5,7 +5,7 @@ episodes of 1000 control steps, falls end an episode. Every variant records
 the style reward (how close the gait is to the expert's) whether it is
 rewarded or not, so that all methods can be compared on it.
 
-Variants are configurations of the one task class:
+Variants are configurations of the one task class (registered in ``tasks/__init__.py``):
   a1_flat[_style|_latent|_latent_style]        0.23 m/s straight ahead
   a1_flat_reftorque_style                      the refTorques baseline: the standing hold's torques as a bias
   a1_flat_position[_latent]                    position control: joint targets through the expert's PD gains
@@ -19,13 +19,12 @@ from __future__ import annotations
 import torch
 
 import robots.a1 as a1
-from lap_warp.registry import register_task
 from lap_warp.mdp import rewards
 from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task_cfg import (
-    CommandsCfg, ObservationsCfg, ObsTermCfg, RobotCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
+    CommandsCfg, ObservationsCfg, ObsTermCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
 )
 
 
@@ -38,17 +37,7 @@ class A1Flat(LeggedTask):
         return rewards.planar_velocity_tracking(self, self.robot, sharpness=5.0)
 
 
-def a1_robot_cfg() -> RobotCfg:
-    return RobotCfg(
-        name="a1",
-        model="robots/a1/a1.xml",
-        joint_names=a1.JOINT_NAMES,
-        trunk_body=a1.TRUNK_BODY,
-        foot_touch_sensors=tuple(f"{leg}_touch" for leg in a1.LEGS),
-        foot_geoms=a1.FOOT_GEOMS,
-        standing_joint_pos=a1.STANDING_JOINT_POS,
-        standing_height=a1.STANDING_HEIGHT,
-    )
+a1_robot_cfg = a1.robot_cfg  # the name tasks and tests of several A1s know it by
 
 
 BASE_SPEED = 0.23  # m/s, the expert's speed
@@ -91,7 +80,7 @@ def a1_flat_cfg(
     else:
         actions = ActionsCfg()
     return TaskCfg(
-        robot=a1_robot_cfg(),
+        robot=a1.robot_cfg(),
         commands=CommandsCfg(speed=speed, any_direction=any_direction),
         actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
@@ -102,36 +91,4 @@ def a1_flat_cfg(
             "base_low": TermCfg("base_below", params={"min_height": a1.MIN_TRUNK_HEIGHT}),
             "base_tilted": TermCfg("base_tilted", params={"max_roll": a1.MAX_ROLL, "max_pitch": a1.MAX_PITCH}),
         },
-    )
-
-
-def _register(name: str, description: str, **kwargs) -> None:
-    register_task(name, A1Flat, lambda: a1_flat_cfg(**kwargs), description)
-
-
-_register("a1_flat", "A1 at 0.23 m/s, torque control (PPO)")
-_register("a1_flat_style", "A1 at 0.23 m/s, torque control, style reward", style=True)
-_register("a1_flat_position", "A1 at 0.23 m/s, joint targets through PD (baseline)", position=True)
-_register("a1_flat_position_latent", "A1 at 0.23 m/s, joint targets through a joint-position prior (baseline)",
-          position=True, latent=True)
-_register("a1_flat_resrl_style", "A1 at 0.23 m/s, torque + PD guidance toward the demo decaying over half "
-          "the budget, style reward (baseline)", style=True, residual_pd=True)
-_register("a1_flat_reftorque_style", "A1 at 0.23 m/s, torque biased by the standing hold's, style reward (baseline)",
-          style=True, reference_torques=True)
-for _suffix, _w, _what in (("_latent", 0.1, "latent prior"), ("_latent_style", 0.1, "latent prior + style reward")):
-    _register(f"a1_flat{_suffix}", f"A1 at 0.23 m/s, {_what}", latent=True, style="style" in _suffix, full_action_weight=_w)
-# Transfer tasks: the prior and demo of the 0.23 m/s trot, other targets; w as in the paper.
-for _name, _kwargs, _w in (
-    ("a1_flat_x2", dict(speed=2 * BASE_SPEED), 0.1),
-    ("a1_flat_x3", dict(speed=3 * BASE_SPEED), 0.3),
-    ("a1_flat_x4", dict(speed=4 * BASE_SPEED), 0.5),
-    ("a1_anydir", dict(any_direction=True), 0.2),
-):
-    _what = f"{_kwargs['speed']:.2f} m/s" if "speed" in _kwargs else "0.23 m/s in any direction"
-    _register(_name, f"A1 at {_what}, torque control (PPO)", **_kwargs)
-    _register(f"{_name}_style", f"A1 at {_what}, torque control, style reward", style=True, **_kwargs)
-    _register(f"{_name}_latent", f"A1 at {_what}, latent prior", latent=True, full_action_weight=_w, **_kwargs)
-    _register(
-        f"{_name}_latent_style", f"A1 at {_what}, latent prior + style reward",
-        latent=True, style=True, full_action_weight=_w, **_kwargs,
     )

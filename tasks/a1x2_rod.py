@@ -30,10 +30,9 @@ from lap_warp.math_utils import quat_rotate_inverse, quat_to_rpy
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.mdp.observations import OBSERVATIONS
 from lap_warp.mdp.reward_manager import reward_term
-from lap_warp.registry import register_task
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import ObservationsCfg, ObsTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg
-from tasks.a1_flat import DEMO, PRIOR, STYLE_WEIGHT, TASK_WEIGHT, a1_robot_cfg
+from tasks.a1_flat import DEMO, PRIOR, STYLE_WEIGHT, TASK_WEIGHT
 
 TARGET_DISTANCE = 1.0  # m from the rod's start
 TARGET_ANGLE = math.pi / 4  # +- rad from the robots' heading
@@ -137,7 +136,7 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
                                             params={"other": "b", "max_difference": MAX_HEIGHT_DIFFERENCE})
     actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=FULL_ACTION_WEIGHT) if latent else ActionsCfg()
     return TaskCfg(
-        robots={name: dataclasses.replace(a1_robot_cfg(), name=name) for name in rod.ROBOTS},
+        robots={name: dataclasses.replace(a1.robot_cfg(), name=name) for name in rod.ROBOTS},
         actions=actions,
         observations=ObservationsCfg(
             policy=policy,
@@ -148,10 +147,3 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         terminations=terminations,
         runner=RunnerCfg(hidden_dims=(362, 362)),
     )
-
-
-register_task("a1x2_rod", A1x2Rod, lambda: rod_cfg(), "two A1s carrying a rod to a target, torque control (PPO)")
-register_task("a1x2_rod_style", A1x2Rod, lambda: rod_cfg(style=True), "two A1s and a rod, style reward")
-register_task("a1x2_rod_latent", A1x2Rod, lambda: rod_cfg(latent=True), "two A1s and a rod, latent prior per robot")
-register_task("a1x2_rod_latent_style", A1x2Rod, lambda: rod_cfg(latent=True, style=True),
-              "two A1s and a rod, latent prior + style reward")

@@ -27,10 +27,9 @@ import torch
 
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.reward_manager import reward_term
-from lap_warp.registry import register_task
 from lap_warp.sim import SimCfg
 from lap_warp.task import LeggedTask
-from lap_warp.task_cfg import (ActionsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RobotCfg, RunnerCfg,
+from lap_warp.task_cfg import (ActionsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RunnerCfg,
                                StyleCfg, TaskCfg, TermCfg)
 from robots import ant as ant_
 from robots import halfcheetah as hc
@@ -117,9 +116,13 @@ class HumanoidExpert(Humanoid):
         return mdp_rewards.gait_contact(self, self.robot, HUMANOID_STANCE_SHARE, (0.0, 0.5), CONTACT_FORCE)
 
 
-def gym_cfg(bench, latent: bool = False, style: bool = False) -> TaskCfg:
-    """A Gymnasium system's task; ``latent`` acts through its prior, ``style`` adds the imitation reward."""
-    system = bench.MODEL_XML.split("/")[1]
+SYSTEMS = {"halfcheetah": hc, "ant": ant_, "humanoid": humanoid_}  # each system's constants (``robots.<system>``)
+
+
+def gym_cfg(system: str, latent: bool = False, style: bool = False) -> TaskCfg:
+    """A Gymnasium system's task (``SYSTEMS``); ``latent`` acts through its prior, ``style``
+    adds the imitation reward."""
+    bench = SYSTEMS[system]
     noise = bench.RESET_NOISE
     free = bench.HEALTHY_Z is not None  # the ant: a free base, the planar position is x, y
     terminations = {"unhealthy": TermCfg("base_height_outside", params={"low": bench.HEALTHY_Z[0],
@@ -127,10 +130,7 @@ def gym_cfg(bench, latent: bool = False, style: bool = False) -> TaskCfg:
     return TaskCfg(
         env=EnvCfg(episode_length=bench.EPISODE_LENGTH),
         sim=SimCfg(timestep=bench.TIMESTEP, decimation=bench.FRAME_SKIP, cone="pyramidal"),
-        robot=RobotCfg(name=system, model=bench.MODEL_XML, joint_names=bench.JOINT_NAMES, trunk_body=bench.TRUNK_BODY,
-                       foot_touch_sensors=bench.FOOT_TOUCH_SENSORS, foot_geoms=bench.FOOT_GEOMS,
-                       standing_joint_pos=bench.STANDING_JOINT_POS,
-                       standing_height=getattr(bench, "STANDING_HEIGHT", 0.0)),
+        robot=bench.robot_cfg(),
         init_state=InitStateCfg(joint_pos_noise=noise, joint_vel_noise=noise, height_noise=noise, rpy_noise=noise,
                                 yaw_range=noise if free else 0.0, lin_vel_noise=noise, ang_vel_noise=noise),
         actions=ActionsCfg(type="latent", prior=f"robots/{system}/prior_decoder.pt",
@@ -147,7 +147,7 @@ def gym_cfg(bench, latent: bool = False, style: bool = False) -> TaskCfg:
 
 def humanoid_expert_cfg() -> TaskCfg:
     """The humanoid task with the phase observation and the contact schedule's reward."""
-    cfg = gym_cfg(humanoid_)
+    cfg = gym_cfg("humanoid")
     cfg.env.phase_cycle = HUMANOID_GAIT_CYCLE
     cfg.observations.policy["phase"] = ObsTermCfg("phase")
     cfg.rewards = {"task": 1.0, "gait_contact": 1.0}
@@ -155,14 +155,3 @@ def humanoid_expert_cfg() -> TaskCfg:
     # recorder can pick the checkpoints whose evaluations fell least (robots.policy_expert).
     cfg.runner.max_iterations, cfg.eval.every = 3000, 100
     return cfg
-
-
-_SYSTEMS = (("halfcheetah", HalfCheetah, hc, "Gymnasium HalfCheetah"), ("ant", Ant, ant_, "Gymnasium Ant"),
-            ("humanoid", Humanoid, humanoid_, "Gymnasium Humanoid"))
-for _name, _class, _bench, _title in _SYSTEMS:
-    register_task(_name, _class, lambda b=_bench: gym_cfg(b), f"{_title}, torque control (PPO)")
-    register_task(f"{_name}_latent", _class, lambda b=_bench: gym_cfg(b, latent=True), f"{_title}, latent prior")
-    register_task(f"{_name}_latent_style", _class, lambda b=_bench: gym_cfg(b, latent=True, style=True),
-                  f"{_title}, latent prior + style reward")
-register_task("humanoid_expert", HumanoidExpert, humanoid_expert_cfg,
-              "Gymnasium Humanoid expert: benchmark reward + a 22-step two-foot contact schedule")

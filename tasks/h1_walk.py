@@ -2,7 +2,8 @@
 torque control, arms held, at 100 Hz; and the expert that makes its demo.
 
 Task reward ``exp(-(v_x - 1.25)^2)``, 1000-step episodes, the paper's fall
-limits (``robots.h1``). Variants are configurations of the one task class:
+limits (``robots.h1``). Variants are configurations of the one task class
+(registered in ``tasks/__init__.py``):
   h1_walk[_style|_latent|_latent_style]   torque control, network 512 x 512
   h1_expert                               joint targets through the PD term at the
                                           physics rate, gait rewards on a clock of its
@@ -22,10 +23,9 @@ from lap_warp.math_utils import quat_to_rpy
 from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.mdp.reward_manager import reward_term
-from lap_warp.registry import register_task
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    CommandsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RobotCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg,
+    CommandsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg,
     legged_policy_terms,
 )
 
@@ -133,19 +133,6 @@ class H1Expert(H1Walk):
         return (self.raw_action - self.last_raw_action).square().sum(-1)
 
 
-def h1_robot_cfg() -> RobotCfg:
-    return RobotCfg(
-        name="h1",
-        model="robots/h1/h1.xml",
-        joint_names=h1.JOINT_NAMES,
-        trunk_body=h1.TRUNK_BODY,
-        foot_touch_sensors=h1.FOOT_TOUCH_SENSORS,
-        foot_geoms=h1.FOOT_GEOMS,
-        standing_joint_pos=h1.STANDING_JOINT_POS,
-        standing_height=h1.STANDING_HEIGHT,
-    )
-
-
 def h1_terminations() -> dict[str, TermCfg]:
     low, high = (h1.STANDING_HEIGHT + d for d in h1.HEIGHT_BAND)
     rad = math.radians
@@ -168,7 +155,7 @@ def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
     adds the imitation reward (scale 0.5) and the phase observation."""
     actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=FULL_ACTION_WEIGHT) if latent else ActionsCfg()
     return TaskCfg(
-        robot=h1_robot_cfg(),
+        robot=h1.robot_cfg(),
         init_state=h1_init_state(),
         commands=CommandsCfg(speed=h1.TARGET_SPEED),
         actions=actions,
@@ -186,7 +173,7 @@ def h1_expert_cfg() -> TaskCfg:
     at every physics sub-step; the gait on a clock of ``GAIT_CYCLE`` steps."""
     return TaskCfg(
         env=EnvCfg(phase_cycle=GAIT_CYCLE),
-        robot=h1_robot_cfg(),
+        robot=h1.robot_cfg(),
         init_state=h1_init_state(),
         commands=CommandsCfg(speed=h1.TARGET_SPEED),
         actions=ActionsCfg(type="position", kp=h1.WALK_KP, kd=h1.WALK_KD, position_scale=0.5),
@@ -199,11 +186,3 @@ def h1_expert_cfg() -> TaskCfg:
         # humanoid falls within a few steps and the first rollouts teach nothing.
         runner=RunnerCfg(hidden_dims=(512, 256, 128), init_std=0.4),
     )
-
-
-register_task("h1_walk", H1Walk, lambda: h1_walk_cfg(), "H1 at 1.25 m/s, torque control (PPO)")
-register_task("h1_walk_style", H1Walk, lambda: h1_walk_cfg(style=True), "H1 at 1.25 m/s, torque control, style reward")
-register_task("h1_walk_latent", H1Walk, lambda: h1_walk_cfg(latent=True), "H1 at 1.25 m/s, latent prior")
-register_task("h1_walk_latent_style", H1Walk, lambda: h1_walk_cfg(latent=True, style=True),
-              "H1 at 1.25 m/s, latent prior + style reward")
-register_task("h1_expert", H1Expert, h1_expert_cfg, "H1 walking expert: joint targets through PD, gait rewards")

@@ -6,7 +6,6 @@ from __future__ import annotations
 import pytest
 import torch
 
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.registry import get_task
 
 NUM_ENVS = 4

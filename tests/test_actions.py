@@ -12,7 +12,7 @@ from tensordict import TensorDict
 
 from lap_warp.mdp.actions import ActionGroup, LatentPriorAction, TorqueAction
 from lap_warp.errors import LapWarpError
-from lap_warp.learn.prior import ActionAutoencoder
+from lap_warp.prior.autoencoder import ActionAutoencoder
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -157,9 +157,9 @@ def test_the_resrl_term_adds_a_decaying_pd_pull_toward_the_demo(tmp_path):
 def test_training_decays_the_guidance_and_evaluates_with_it(tmp_path):
     import json
 
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
 
-    run = training.main(["--task", "a1_flat_resrl_style", "--device", "cpu", "--num_envs", "4",
+    run = run_training(["--task", "a1_flat_resrl_style", "--device", "cpu", "--num_envs", "4",
                          "--max_iterations", "4", "--eval_every", "1", "--log_root", str(tmp_path),
                          "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=2",
                          "env.episode_length=8"])

@@ -66,7 +66,7 @@ def test_the_reward_is_the_benchmarks(task):
 def test_the_committed_demo_is_the_experts_and_reproduces():
     import numpy as np
 
-    from lap_warp.learn.demos import load_demo, model_checksum
+    from lap_warp.prior.demos import load_demo, model_checksum
     from robots import open_loop
     from robots.ant import expert
 

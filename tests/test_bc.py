@@ -6,11 +6,11 @@ import json
 import pytest
 import torch
 
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.errors import LapWarpError
 from lap_warp.learn import bc
 from lap_warp.learn.rl import find_checkpoint, load_runner
 from lap_warp.registry import get_task
+from lap_warp.tools import bc as bc_command
 
 
 def test_pairs_are_the_demos_states_as_the_task_observes_them():
@@ -33,7 +33,7 @@ def test_pairs_are_the_demos_states_as_the_task_observes_them():
 
 
 def test_a_cloned_policy_is_a_run_that_plays_and_is_evaluated(tmp_path):
-    run = bc.main(["--task", "a1_flat_style", "--device", "cpu", "--epochs", "300", "--log_root", str(tmp_path),
+    run = bc_command.main(["--task", "a1_flat_style", "--device", "cpu", "--epochs", "300", "--log_root", str(tmp_path),
                    "--set", "eval.num_envs=3", "env.episode_length=30", "runner.hidden_dims=[64, 64]"])
     assert (run / "config.yaml").is_file() and (run / "model_300.pt").is_file()
     (result,) = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
@@ -51,5 +51,5 @@ def test_a_cloned_policy_is_a_run_that_plays_and_is_evaluated(tmp_path):
 
 def test_it_refuses_tasks_that_do_not_act_in_torques(tmp_path):
     with pytest.raises(LapWarpError, match="regresses torque commands"):
-        bc.main(["--task", "a1_flat_latent", "--device", "cpu", "--log_root", str(tmp_path)])
+        bc_command.main(["--task", "a1_flat_latent", "--device", "cpu", "--log_root", str(tmp_path)])
     assert not any(tmp_path.iterdir())

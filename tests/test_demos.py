@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.learn.demos import Demonstration, load_demo, model_checksum, save_demo
+from lap_warp.prior.demos import Demonstration, load_demo, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
 from robots.a1.expert import TrotController, TrotParams
 from robots import a1

@@ -7,7 +7,6 @@ import json
 import pytest
 import torch
 
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.errors import LapWarpError
 from lap_warp.learn.evaluation import (ENDED_CHECK_EVERY, EVAL_FILE, EpisodeScores, Evaluator, eval_iterations,
                                       eval_line, evaluate, read_evals)
@@ -182,13 +181,13 @@ def test_training_with_evaluations_learns_as_without(tmp_path):
     training: the checkpoints of a run with them equal those of one without."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
 
     base = ["--task", "a1_flat", "--device", "cpu", "--num_envs", "4", "--max_iterations", "3",
             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "env.episode_length=12",
             "eval.num_envs=3", "eval.at=[0.5, 1.0]"]
-    with_eval = training.main([*base, "--eval_every", "1", "--log_root", str(tmp_path / "a")])
-    without = training.main([*base, "eval.num_envs=0", "--log_root", str(tmp_path / "b")])
+    with_eval = run_training([*base, "--eval_every", "1", "--log_root", str(tmp_path / "a")])
+    without = run_training([*base, "eval.num_envs=0", "--log_root", str(tmp_path / "b")])
     evals = read_evals(with_eval)
     assert [e["iteration"] for e in evals] == [0, 1, 2]
     assert evals[-1]["env_steps"] == 3 * 4 * 4 and evals[0]["num_envs"] == 3

@@ -11,7 +11,6 @@ import pytest
 import torch
 
 import robots.h1 as h1
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.math_utils import rpy_to_quat
 from lap_warp.registry import get_task
 from lap_warp.paths import resolve_path
@@ -134,10 +133,10 @@ def test_the_demo_cycle_starts_at_phase_zero_after_settling():
 
 
 def test_the_recorder_refuses_an_expert_that_does_not_walk(tmp_path):
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
     from robots.h1 import expert
 
-    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
+    run = run_training(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
                          "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
                          "--log_root", str(tmp_path)])
     out = tmp_path / "demo.npz"
@@ -149,11 +148,11 @@ def test_the_recorder_refuses_an_expert_that_does_not_walk(tmp_path):
 
 def test_the_recorder_tries_the_newest_checkpoints_in_turn(tmp_path, capsys):
     from lap_warp.errors import LapWarpError
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
     from robots.h1 import expert
     from robots.policy_expert import candidate_checkpoints
 
-    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "3",
+    run = run_training(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "3",
                          "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
                          "runner.save_interval=1", "--log_root", str(tmp_path)])
     saved = sorted(run.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]), reverse=True)
@@ -175,10 +174,10 @@ def test_the_recorder_tries_the_newest_checkpoints_in_turn(tmp_path, capsys):
 def test_the_recorder_tries_the_evaluated_checkpoints_with_fewest_falls_first(tmp_path):
     import json
 
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
     from robots.policy_expert import candidate_checkpoints
 
-    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "4",
+    run = run_training(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "4",
                          "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
                          "runner.save_interval=1", "--log_root", str(tmp_path)])
     by_it = {int(p.stem.split("_")[1]): p for p in run.glob("model_*.pt")}
@@ -196,10 +195,10 @@ def test_the_recorder_tries_the_evaluated_checkpoints_with_fewest_falls_first(tm
 
 
 def test_every_evaluation_has_the_checkpoint_it_evaluated(tmp_path):
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
     from lap_warp.learn.evaluation import read_evals
 
-    run = training.main(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "5",
+    run = run_training(["--task", "h1_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "5",
                          "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=2",
                          "env.episode_length=8", "runner.save_interval=1000", "--eval_every", "2",
                          "--log_root", str(tmp_path)])
@@ -229,7 +228,7 @@ def test_the_recorder_refuses_bad_arguments_before_any_rollout(tmp_path, flags, 
 
 
 def test_the_committed_demo_is_a_stable_walk_of_the_expert_that_fits_the_robot():
-    from lap_warp.learn.demos import load_demo, model_checksum
+    from lap_warp.prior.demos import load_demo, model_checksum
 
     demo = load_demo(DEMO, joint_names=h1.JOINT_NAMES, nq=18, nv=17)
     assert demo.rate_hz == 100.0 and demo.num_steps == GAIT_CYCLE  # one whole cycle of the expert's clock
@@ -246,8 +245,8 @@ def test_the_committed_demo_is_a_stable_walk_of_the_expert_that_fits_the_robot()
 
 
 def test_the_committed_prior_fits_the_demo_and_its_pca_report_holds():
-    from lap_warp.learn.demos import load_demo
-    from lap_warp.learn.prior import load_decoder, pca_report
+    from lap_warp.prior.demos import load_demo
+    from lap_warp.prior.autoencoder import load_decoder, pca_report
 
     demo = load_demo(DEMO, joint_names=h1.JOINT_NAMES)
     decoder, meta = load_decoder(PRIOR, action_dim=11, joint_names=h1.JOINT_NAMES)

@@ -64,7 +64,7 @@ def test_episodes_end_only_at_the_time_out(task):
 
 
 def test_the_committed_demo_is_one_cycle_of_the_expert_and_fits_the_robot():
-    from lap_warp.learn.demos import load_demo, model_checksum
+    from lap_warp.prior.demos import load_demo, model_checksum
 
     demo = load_demo(resolve_path("robots/halfcheetah/run_demo.npz"), joint_names=hc.JOINT_NAMES, nq=9, nv=9)
     assert demo.num_steps == 5 and demo.rate_hz == 20.0  # the paper's 5 transitions
@@ -75,7 +75,7 @@ def test_the_committed_demo_is_one_cycle_of_the_expert_and_fits_the_robot():
 
 def test_the_expert_reproduces_its_demo_and_return():
     """The recorder is deterministic: the committed demo's gait gives the same cycle and return."""
-    from lap_warp.learn.demos import load_demo
+    from lap_warp.prior.demos import load_demo
     from robots.halfcheetah import expert
 
     demo = load_demo(resolve_path("robots/halfcheetah/run_demo.npz"))

@@ -141,10 +141,10 @@ def test_the_recorder_may_allow_a_share_of_falls_and_cuts_from_a_world_that_stan
 
 
 def test_the_recorder_refuses_an_expert_that_falls(tmp_path):
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
     from robots.humanoid import expert
 
-    run = training.main(["--task", "humanoid_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
+    run = run_training(["--task", "humanoid_expert", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
                          "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]", "eval.num_envs=0",
                          "--log_root", str(tmp_path)])
     out = tmp_path / "demo.npz"
@@ -155,7 +155,7 @@ def test_the_recorder_refuses_an_expert_that_falls(tmp_path):
 
 
 def test_the_committed_demo_is_one_cycle_of_a_running_expert_that_fits_the_robot():
-    from lap_warp.learn.demos import load_demo, model_checksum
+    from lap_warp.prior.demos import load_demo, model_checksum
     from tasks.gym import HUMANOID_GAIT_CYCLE
 
     demo = load_demo(resolve_path("robots/humanoid/run_demo.npz"), joint_names=humanoid.JOINT_NAMES, nq=24, nv=23)
@@ -170,8 +170,8 @@ def test_the_committed_demo_is_one_cycle_of_a_running_expert_that_fits_the_robot
 
 
 def test_the_committed_prior_is_fitted_on_the_demo_and_the_style_reward_is_one_on_it():
-    from lap_warp.learn.demos import file_checksum
-    from lap_warp.learn.prior import load_decoder
+    from lap_warp.prior.demos import file_checksum
+    from lap_warp.prior.autoencoder import load_decoder
 
     _, meta = load_decoder(resolve_path("robots/humanoid/prior_decoder.pt"), action_dim=17, joint_names=humanoid.JOINT_NAMES)
     assert meta["latent_dim"] == 8 and meta["final_mse"] < 1e-4

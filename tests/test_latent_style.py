@@ -10,7 +10,7 @@ import torch
 from conftest import make_task
 from lap_warp.mdp.actions import LatentPriorAction
 from lap_warp.errors import LapWarpError
-from lap_warp.learn.prior import ActionAutoencoder, save_prior
+from lap_warp.prior.autoencoder import ActionAutoencoder, save_prior
 from lap_warp.registry import get_task, task_names
 
 

@@ -14,7 +14,7 @@ import torch
 
 from conftest import actor_network
 
-from lap_warp.learn.demos import model_checksum
+from lap_warp.prior.demos import model_checksum
 from lap_warp.errors import LapWarpError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -343,7 +343,7 @@ def test_export_folds_normaliser_actor_and_action_term(action, tmp_path):
 
     from lap_warp.mdp.actions import LatentPriorAction, PositionAction, TorqueAction
     from lap_warp.output.export import export_policy, load_onnx, load_torchscript
-    from lap_warp.learn.prior import ActionAutoencoder
+    from lap_warp.prior.autoencoder import ActionAutoencoder
 
     torch.manual_seed(0)
     mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))

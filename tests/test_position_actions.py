@@ -97,7 +97,7 @@ def test_the_position_baseline_with_a_joint_position_prior(tmp_path):
     fitted on the demo's positions normalised with the task's own pose and scale;
     the export matches the pipeline; a torque prior or another scale is refused."""
     from lap_warp.errors import LapWarpError
-    from lap_warp.learn.prior import load_decoder
+    from lap_warp.prior.autoencoder import load_decoder
     from lap_warp.output.export import export_policy
     from robots import a1
 
@@ -126,7 +126,7 @@ def test_the_position_baseline_with_a_joint_position_prior(tmp_path):
 
 
 def test_the_prior_tool_checks_the_position_normalisation(tmp_path, capsys):
-    from lap_warp.learn import prior
+    from lap_warp.prior import fit as prior
 
     demo, out = "robots/a1/trot_demo.npz", str(tmp_path / "p.pt")
     assert prior.main(["--demo", demo, "--field", "joint_pos", "--out", out]) == 2

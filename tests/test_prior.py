@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.learn.demos import load_demo
+from lap_warp.prior.demos import load_demo
 from lap_warp.errors import LapWarpError
-from lap_warp.learn.prior import (
+from lap_warp.prior.autoencoder import (
     ActionAutoencoder,
     fit_prior,
     latent_norm_penalty,
@@ -120,7 +120,7 @@ def test_committed_prior_fits_committed_demo(actions):
     assert meta["final_mse"] < 1e-4
     # The file was fitted before the prior moved under lap_warp/learn/: its command names the old module.
     assert meta["command"].split()[:3] in (["python", "-m", "lap_warp.prior"], ["python", "-m", "lap_warp.learn.prior"])
-    from lap_warp.learn.demos import file_checksum
+    from lap_warp.prior.demos import file_checksum
 
     assert meta["demo_sha256"] == file_checksum(DEMO)
     # Decoded latents in [-1, 1] stay torque commands of sensible size.
@@ -135,7 +135,7 @@ def test_committed_prior_fits_committed_demo(actions):
     (["--out", "{tmp}/folder.pt"], "a folder, not a file"),
 ])
 def test_the_fit_refuses_bad_arguments_before_it_starts(tmp_path, capsys, flags, message):
-    from lap_warp.learn.prior import main
+    from lap_warp.prior.fit import main
 
     (tmp_path / "folder.pt").mkdir()
     flags = [f.format(tmp=tmp_path) for f in flags]

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 
-import tasks  # noqa: F401
 from lap_warp.errors import LapWarpError
 from lap_warp.paths import resolve_path
 from lap_warp.registry import task_names

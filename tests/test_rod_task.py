@@ -6,7 +6,6 @@ import math
 import pytest
 import torch
 
-import tasks  # noqa: F401  (registers the built-in tasks)
 from lap_warp.math_utils import rpy_to_quat
 from lap_warp.registry import get_task
 from robots import a1

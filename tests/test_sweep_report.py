@@ -118,9 +118,9 @@ def test_sweep_writes_curves_of_real_runs_and_report_plots_them(tmp_path, capsys
 def test_a_cut_run_is_continued_from_its_checkpoint_with_the_budgets_evaluations(tmp_path):
     """A sweep run stopped after 2 of its 4 iterations (its folder holds model_1.pt) is
     continued by --resume in the same folder, and evaluated where an uncut run is."""
-    from lap_warp.learn import training
+    from lap_warp.cli import run_training
 
-    training.main(["--task", "a1_flat", "--seed", "0", "--num_envs", "4", "--device", "cpu", "--max_iterations", "2",
+    run_training(["--task", "a1_flat", "--seed", "0", "--num_envs", "4", "--device", "cpu", "--max_iterations", "2",
                    "--run_name", "sweep_s0_n4", "--log_root", str(tmp_path / "logs"),
                    "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=2",
                    "env.episode_length=10"])

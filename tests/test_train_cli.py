@@ -223,13 +223,13 @@ def test_an_unwritable_log_root_is_refused_before_set_up(tmp_path, capsys):
 
 
 def test_a_gpu_that_is_not_there_is_one_line(monkeypatch, capsys, tmp_path):
-    import lap_warp.cli as cli
+    import torch
 
-    monkeypatch.setattr(cli.torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     err = _one_line_error(["--task", "a1_flat", "--device", "cuda:0", "--log_root", str(tmp_path)], capsys)
     assert "--device cuda:0: torch sees no CUDA GPU" in err and "--device cpu" in err
-    monkeypatch.setattr(cli.torch.cuda, "is_available", lambda: True)
-    monkeypatch.setattr(cli.torch.cuda, "device_count", lambda: 2)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
     err = _one_line_error(["--task", "a1_flat", "--device", "cuda:2", "--log_root", str(tmp_path)], capsys)
     assert "2 CUDA GPU(s), cuda:0 to cuda:1" in err
     assert "must be 'cpu' or 'cuda:K'" in _one_line_error(["--task", "a1_flat", "--device", "gpu0"], capsys)

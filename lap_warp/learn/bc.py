@@ -1,6 +1,5 @@
-"""Behavioural cloning: the policy network regressed on the demonstration.
-
-    python -m lap_warp.learn.bc --task a1_flat_style --epochs 2000
+"""Behavioural cloning: the policy network regressed on the demonstration
+(the command: ``python -m lap_warp.tools.bc``).
 
 Each demonstration step becomes one world of the task, set to the demo's
 state with the demo's phase, so the observation is the one the task itself
@@ -15,23 +14,20 @@ at the end (``eval.num_envs`` worlds). Only torque-action tasks: the demo's acti
 
 from __future__ import annotations
 
-import argparse
 import time
 from datetime import datetime
 from pathlib import Path
 
 import torch
 
-from lap_warp.cli import resolve_task_cfg
-from lap_warp.cli_args import add_task_args, check_at_least, run_main
 from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_writable
-from lap_warp.learn.demos import load_demo
 from lap_warp.learn.evaluation import Evaluator
 from lap_warp.learn.rl import Runner, RslRlVecEnv, new_run_dir, runner_dict
 from lap_warp.learn.training import write_config
 from lap_warp.paths import resolve_path
+from lap_warp.prior.demos import load_demo
 
 
 def demo_pairs(task) -> tuple[torch.Tensor, torch.Tensor]:
@@ -51,57 +47,43 @@ def demo_pairs(task) -> tuple[torch.Tensor, torch.Tensor]:
     return task.compute_observations(), demo.actions.clone()
 
 
-def main(argv=None) -> Path:
-    import tasks  # noqa: F401  (an entry point: registers the built-in tasks)
-
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_task_args(parser)
-    parser.add_argument("--epochs", type=int, default=2000, help="full-batch Adam steps")
-    parser.add_argument("--lr", type=float, default=1e-3)
-    parser.add_argument("--log_root", default="logs")
-    parser.add_argument("--run_name", default="bc")
-    args = parser.parse_args(argv)
-    check_at_least(epochs=(args.epochs, 1))
-    task_name, task_class, cfg, device = resolve_task_cfg(args, evaluates=True)
+def clone(task_name: str, task_class: type, cfg, device: str, epochs: int, lr: float, log_root: Path,
+          run_name: str) -> Path:
+    """Clone the demonstration of the resolved task into a new run under ``log_root``; returns its folder."""
     if cfg.actions.type != "torque":
         raise LapWarpError(f"task {task_name} acts through '{cfg.actions.type}' actions; behavioural cloning "
                            "regresses torque commands: choose a torque task (a1_flat, a1_flat_style)")
-    log_root = Path(args.log_root)
     check_writable(log_root / task_name, "--log_root")
     cfg.env.num_envs = load_demo(resolve_path(cfg.style.demo)).num_steps if cfg.style.demo else 1
     torch.manual_seed(cfg.env.seed)
     task = task_class(cfg, device)
     obs, target = demo_pairs(task)
-    runner = Runner(RslRlVecEnv(task, to_dict(cfg)), runner_dict(cfg.runner, args.run_name), device=device)
+    runner = Runner(RslRlVecEnv(task, to_dict(cfg)), runner_dict(cfg.runner, run_name), device=device)
     runner.task_name = task_name
     actor = runner.alg.get_policy()
     actor.train()
     actor.update_normalization(obs)  # the normaliser fitted on the demo's observations
-    optimiser = torch.optim.Adam([p for p in actor.parameters() if p.requires_grad], lr=args.lr)
+    optimiser = torch.optim.Adam([p for p in actor.parameters() if p.requires_grad], lr=lr)
     started = time.time()
-    for epoch in range(args.epochs):
+    for epoch in range(epochs):
         loss = torch.nn.functional.mse_loss(actor(obs), target)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
-        if (epoch + 1) % max(1, args.epochs // 10) == 0:
-            print(f"[bc] epoch {epoch + 1}/{args.epochs}: mse {loss.item():.3e}", flush=True)
+        if (epoch + 1) % max(1, epochs // 10) == 0:
+            print(f"[bc] epoch {epoch + 1}/{epochs}: mse {loss.item():.3e}", flush=True)
     actor.eval()
     stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-    run_dir = new_run_dir(log_root / task_name, f"{stamp}_{args.run_name}")
+    run_dir = new_run_dir(log_root / task_name, f"{stamp}_{run_name}")
     write_config(run_dir / "config.yaml", task_name, device, cfg)
-    runner.current_learning_iteration = args.epochs
-    runner.save(str(run_dir / f"model_{args.epochs}.pt"), infos={"behavioural_cloning": {
-        "epochs": args.epochs, "lr": args.lr, "final_mse": loss.item(), "pairs": int(target.shape[0])}})
+    runner.current_learning_iteration = epochs
+    runner.save(str(run_dir / f"model_{epochs}.pt"), infos={"behavioural_cloning": {
+        "epochs": epochs, "lr": lr, "final_mse": loss.item(), "pairs": int(target.shape[0])}})
     print(f"[bc] {target.shape[0]} pairs, final mse {loss.item():.3e} in {time.time() - started:.1f} s: {run_dir}")
 
     # Judged like every other policy: whole episodes of its mean action on worlds of their own.
     if cfg.eval.num_envs > 0:
         evaluator = Evaluator(task_class, cfg, device)
         evaluator.log_dir = run_dir
-        evaluator.run(actor, args.epochs, env_steps=0, train_time_s=time.time() - started)
+        evaluator.run(actor, epochs, env_steps=0, train_time_s=time.time() - started)
     return run_dir
-
-
-if __name__ == "__main__":
-    run_main(main)

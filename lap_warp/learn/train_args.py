@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from lap_warp.cli_args import add_task_args
+from lap_warp.cli_args import add_task_args, check_at_least
+from lap_warp.errors import LapWarpError
 
 
 def parse_args(argv=None, description: str = __doc__):
@@ -25,3 +26,10 @@ def parse_args(argv=None, description: str = __doc__):
                         help="also evaluate whole episodes after every K-th iteration (eval.every); "
                              "they run at 10, 25, 50 and 100 %% of the iterations anyway (eval.at)")
     return parser.parse_args(argv)
+
+
+def check_counts(args) -> None:
+    """The iteration counts given on the command line are whole and positive."""
+    check_at_least(max_iterations=(args.max_iterations, 1), eval_every=(args.eval_every, 1))
+    if args.until is not None and (args.until < 1 or not args.resume):
+        raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")

@@ -5,10 +5,9 @@ Every input is checked before anything is written (task, overrides, device,
 the checkpoint's task and network shapes, the log folder); the run folder
 and its config.yaml are made only then. Ctrl-C or SIGTERM stops the run
 after its iteration with a checkpoint; a new run that fails before its
-first checkpoint removes its folder. The built-in tasks are registered by
-the caller (``import tasks``), as train.py does.
+first checkpoint removes its folder. The task and its config come resolved
+from the command line (``lap_warp.cli.run_training``).
 """
-
 
 from __future__ import annotations
 
@@ -20,8 +19,6 @@ from pathlib import Path
 import torch
 import yaml
 
-from lap_warp.cli import resolve_task_cfg
-from lap_warp.cli_args import check_at_least
 from lap_warp.config import to_dict
 from lap_warp.learn.distributed import rank_setup, single_process
 from lap_warp.learn.evaluation import Evaluator
@@ -29,8 +26,6 @@ from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
 from lap_warp.learn.stopping import GracefulStop
-from lap_warp.learn.train_args import parse_args
-
 
 
 def write_config(path: Path, task_name: str, device: str, cfg) -> None:
@@ -44,21 +39,11 @@ def remove_run_dir(runner, log_dir: Path) -> None:
     shutil.rmtree(log_dir, ignore_errors=True)
 
 
-def check_counts(args) -> None:
-    """The iteration counts given on the command line are whole and positive."""
-    check_at_least(max_iterations=(args.max_iterations, 1), eval_every=(args.eval_every, 1))
-    if args.until is not None and (args.until < 1 or not args.resume):
-        raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")
-
-
-def main(argv=None, description: str = __doc__, args=None) -> Path:
-    """Train as ``train.py argv`` does (or with ``args`` parsed already); returns the run folder."""
-    args = args if args is not None else parse_args(argv, description)
-    check_counts(args)  # before the task's set-up prints anything
-    ranks = rank_setup(args.device) if args.distributed else None  # without torchrun: fail before any work
-    notices = []  # printed once the checkpoint and the log folder pass too
-    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append, evaluates=True)
-    ranks = ranks or single_process(device)
+def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) -> Path:
+    """Train the resolved task as train.py's arguments ``args`` say (budget, resume,
+    run name, log root); ``notices`` are printed once every input has passed.
+    Returns the run folder."""
+    ranks = rank_setup(args.device) if args.distributed else single_process(device)  # without torchrun: fails here
     device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
     if args.max_iterations is not None:
         cfg.runner.max_iterations = args.max_iterations

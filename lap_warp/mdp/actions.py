@@ -333,7 +333,7 @@ def make_action_term(cfg: ActionsCfg, action_dim: int, joint_names, device, reso
             raise LapWarpError("actions.type=reference_torque needs style.demo (the demonstration's torques)")
         return ReferenceTorqueAction(reference.actions).to(device)
     if not cfg.prior:
-        raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.learn.prior)")
+        raise LapWarpError("actions.type=latent needs actions.prior (a decoder file fitted with lap_warp.prior)")
     return _latent_term(cfg, action_dim, joint_names, device, resolve_path, "actions")
 
 
@@ -342,14 +342,14 @@ def _latent_term(cfg: ActionsCfg, action_dim: int, joint_names, device, resolve_
     """The latent prior of ``cfg.prior``, which must have been fitted on the demo's
     ``field`` ("actions": torques; "joint_pos": joint positions, normalised as
     ``normalisation`` = (offset, scale) says: the task's standing pose and position scale)."""
-    from lap_warp.learn.prior import load_decoder
+    from lap_warp.prior.autoencoder import load_decoder
 
     path = resolve_path(cfg.prior)
     decoder, meta = load_decoder(path, action_dim=action_dim, joint_names=joint_names, device=device)
     fitted_on = meta.get("field", "actions")
     if fitted_on != field:
         raise LapWarpError(f"prior {path} was fitted on the demo's {fitted_on}; actions.type={cfg.type} needs one "
-                           f"fitted on its {field} (python -m lap_warp.learn.prior --field {field})")
+                           f"fitted on its {field} (python -m lap_warp.prior --field {field})")
     if normalisation is not None:
         offset, scale = (torch.as_tensor(v, dtype=torch.float64).cpu().expand(action_dim) for v in normalisation)
         saved = meta["normalisation"]

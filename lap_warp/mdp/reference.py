@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lap_warp.learn.demos import load_demo
+from lap_warp.prior.demos import load_demo
 from lap_warp.errors import LapWarpError
 
 # Relative slack on the demo rate against the control rate (float round-off).

@@ -8,7 +8,6 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-from lap_warp.cli import resolve_task_cfg
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, write_json
@@ -66,12 +65,10 @@ def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, 
     return summarize(record) | {"solver": solver_settings(physics.models[0]), "mujoco_warnings": physics.warnings()}
 
 
-def play(args, gl: GlChoice) -> None:
-    """Everything play.py does once its arguments are parsed; ``gl`` is the OpenGL
-    provider chosen before mujoco was imported."""
-    solver = check_arguments(args)
-    notices = []  # printed once the output folder and the checkpoint pass too
-    task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append)
+def play(args, gl: GlChoice, solver: dict, task_name: str, task_class: type, cfg, device: str, notices=()) -> None:
+    """Everything play.py does once its arguments are parsed and its task resolved;
+    ``gl`` is the OpenGL provider chosen before mujoco was imported, ``solver``
+    the classic engine's (``check_arguments``), ``notices`` printed once every input passed."""
     out = check_out_dir(args.out or Path("exports") / task_name, args.overwrite)
     checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name)
     check_checkpoint_task(checkpoint, task_name)

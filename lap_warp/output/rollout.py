@@ -37,7 +37,7 @@ import mujoco
 import numpy as np
 import torch
 
-from lap_warp.learn.demos import model_checksum
+from lap_warp.prior.demos import model_checksum
 from lap_warp.learn.evaluation import record_falls, scores_of_record
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable

@@ -72,9 +72,8 @@ def main(argv=None) -> Path:
                         help="take the finished runs of earlier sweeps as the results of the jobs they ran "
                              "(same task, seed, worlds, iterations and training overrides)")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
-    import tasks  # noqa: F401  (registers the built-in tasks)
     from lap_warp.files import check_writable
-    from lap_warp.learn import prior
+    from lap_warp.prior import fit as prior
     from lap_warp.paths import resolve_path, source_commit
     from lap_warp.reproduce import summary
     from lap_warp.reproduce.scheduler import adopt, result_path
@@ -155,7 +154,7 @@ def _stale_prior(path: Path, latent_dim: int) -> str:
     a prior made elsewhere (or before the demo was re-recorded) is used only if it was fitted on this demo."""
     import torch
 
-    from lap_warp.learn.demos import file_checksum
+    from lap_warp.prior.demos import file_checksum
     from lap_warp.paths import resolve_path
     from lap_warp.reproduce import groups
 

@@ -36,10 +36,10 @@ GYM_SYSTEMS = ("halfcheetah", "ant", "humanoid")  # at 4096 x 300 and a tenth of
 # What a group needs that a command makes; a group whose files are missing is skipped with this advice.
 NEEDS = {
     "h1": (("robots/h1/walk_demo.npz", "robots/h1/prior_decoder.pt"),
-           "the H1 expert's demo and prior (README: python -m robots.h1.expert, then lap_warp.learn.prior)"),
+           "the H1 expert's demo and prior (README: python -m robots.h1.expert, then lap_warp.prior)"),
     "rod": (("robots/a1/trot_demo.npz", "robots/a1/prior_decoder.pt"), "the A1 demo and prior"),
     "gym": (("robots/halfcheetah/run_demo.npz", "robots/halfcheetah/prior_decoder.pt"),
-            "the half-cheetah's open-loop demo and prior (python -m robots.halfcheetah.expert, lap_warp.learn.prior)"),
+            "the half-cheetah's open-loop demo and prior (python -m robots.halfcheetah.expert, lap_warp.prior)"),
 }
 
 

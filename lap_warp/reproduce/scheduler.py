@@ -114,7 +114,7 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
     """The job's process: an ordinary sweep of one run, or behavioural cloning."""
     logs = out / "logs" / job.group / job.budget
     if job.learner == "bc":
-        cmd = [sys.executable, "-m", "lap_warp.learn.bc", "--task", job.task, "--seed", str(job.seed),
+        cmd = [sys.executable, "-m", "lap_warp.tools.bc", "--task", job.task, "--seed", str(job.seed),
                "--log_root", str(logs / f"{job.label}_s{job.seed}"), "--run_name", "bc"]
         if job.max_iterations:
             cmd += ["--epochs", str(job.max_iterations)]

@@ -2,4 +2,11 @@
 and bodies in them (``robot``), scenes built from several robot models
 (``scene``), and the stream torch and Warp share (``streams``)."""
 
-from lap_warp.sim.core import Sim, SimCfg, WarpPhysics, contact_bound  # noqa: F401
+import warp as wp
+
+# Kernel compilation is reported once by the front ends, not per module.
+wp.config.quiet = True
+if hasattr(wp, "LOG_WARNING"):
+    wp.config.log_level = wp.LOG_WARNING
+
+from lap_warp.sim.core import Sim, SimCfg, WarpPhysics, contact_bound  # noqa: F401,E402

@@ -20,15 +20,32 @@ A body's pose and velocity depend on how it is joined to the world:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import torch
 
 from lap_warp.errors import LapWarpError
 from lap_warp.sim.core import motor_torque_limits
 from lap_warp.math_utils import quat_mul, quat_rotate, quat_rotate_inverse, rpy_to_quat
-from lap_warp.task_cfg import RobotCfg
 
 _FREE, _SLIDE, _HINGE = mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
+
+
+@dataclass
+class RobotCfg:
+    """Which model and which of its parts the task uses (names, not indices,
+    without the prefix a scene gives them)."""
+
+    name: str = "robot"  # the task's key for it (task.robots[name])
+    model: str = ""  # MJCF path, relative to the project root or absolute
+    joint_names: tuple[str, ...] = ()  # actuated joints, in actuator order
+    trunk_body: str = "trunk"
+    foot_touch_sensors: tuple[str, ...] = ()
+    foot_geoms: tuple[str, ...] = ()  # the geoms whose friction is randomised
+    standing_joint_pos: tuple[float, ...] = ()
+    standing_height: float = 0.0  # m, of the base when standing (set by the robot's config)
+    spawn_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where a scene of several robots puts this one
 
 
 class BodyView:

@@ -103,7 +103,6 @@ def main(argv=None) -> None:
     # After parsing, so that --help and a malformed argument answer at once.
     import torch
 
-    import tasks  # noqa: F401  (registers the built-in tasks)
     from lap_warp.cli import resolve_task_cfg
     from lap_warp.tools.throughput import bench_size
 

@@ -29,7 +29,6 @@ def measure(task_name: str, kp: float, kd: float, seconds: float, device: str = 
     # Imported here, so that --help and a malformed argument answer at once.
     import torch
 
-    import tasks  # noqa: F401  (registers the built-in tasks)
     from lap_warp.registry import get_task
     from lap_warp.sim.core import motor_torque_limits
 

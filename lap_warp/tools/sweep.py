@@ -116,8 +116,7 @@ def main(argv=None) -> None:
     for flag, values in (("--tasks", args.tasks), ("--seeds", args.seeds)):
         if len(set(values)) < len(values):  # the second of a pair would be a second run of one (task, seed)
             raise LapWarpError(f"{flag} names {sorted({v for v in values if values.count(v) > 1})} more than once")
-    import tasks  # noqa: F401  (registers the built-in tasks)
-    from lap_warp.learn import training  # every run of the grid is an ordinary training run, as train.py's
+    from lap_warp.cli import run_training  # every run of the grid is an ordinary training run, as train.py's
     from lap_warp.learn.evaluation import read_evals
     from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
     from lap_warp.registry import get_task
@@ -159,7 +158,7 @@ def main(argv=None) -> None:
             started = time.time()
             continued_at = checkpoint_iteration(latest_checkpoint(cut)) + 1 if cut is not None else None
             finished = continued_at is not None and continued_at >= iterations
-            run_dir = cut if finished else training.main(train_args)  # finished: only its collection was lost
+            run_dir = cut if finished else run_training(train_args)  # finished: only its collection was lost
             run = {"task": name, "seed": seed, "num_envs": args.num_envs, "iterations": iterations,
                    "steps_per_iteration": steps_per_iteration, "wall_s": time.time() - started,
                    "commit": commit if continued_at is None else " + ".join(trained_by(Path(run_dir))),

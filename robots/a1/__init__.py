@@ -1,4 +1,5 @@
-"""Unitree A1 (torque control): every figure the tasks need, in one place."""
+"""Unitree A1 (torque control): every figure the tasks need, in one place, and its ``RobotCfg``."""
+from lap_warp.sim.robot import RobotCfg
 from robots import ROBOTS_DIR
 
 MODEL_XML = ROBOTS_DIR / "a1" / "a1.xml"
@@ -7,6 +8,7 @@ LEGS = ("FR", "FL", "RR", "RL")
 # Actuator order of the model: per leg abduction (hip), hip (thigh), knee (calf).
 JOINT_NAMES = tuple(f"{leg}_{part}_joint" for leg in LEGS for part in ("hip", "thigh", "calf"))
 FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEGS)
+FOOT_TOUCH_SENSORS = tuple(f"{leg}_touch" for leg in LEGS)
 TRUNK_BODY = "trunk"
 
 MOTOR_GEAR = 34.0  # Nm per unit of ctrl; ctrl is in [-1, 1]
@@ -25,3 +27,10 @@ EXPERT_KD = 1.5  # N m s / rad
 # Joint-target range of the position-control baseline around the standing pose (rad per unit of
 # action): the expert's amplitudes, thigh 0.25 and calf 0.2; hip 0.1 (the trot sways it up to 0.093).
 POSITION_SCALE = (0.1, 0.25, 0.2) * 4
+
+
+def robot_cfg() -> RobotCfg:
+    """The A1 as a task's robot."""
+    return RobotCfg(name="a1", model="robots/a1/a1.xml", joint_names=JOINT_NAMES, trunk_body=TRUNK_BODY,
+                    foot_touch_sensors=FOOT_TOUCH_SENSORS, foot_geoms=FOOT_GEOMS,
+                    standing_joint_pos=STANDING_JOINT_POS, standing_height=STANDING_HEIGHT)

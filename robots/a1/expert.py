@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from lap_warp.learn.demos import Demonstration, model_checksum, save_demo
+from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.sim import Sim, SimCfg

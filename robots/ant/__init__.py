@@ -8,6 +8,8 @@ an episode that ends when the torso leaves 0.2 to 1.0 m, and the start state
 the model's pose plus noise of 0.1 on every coordinate and velocity.
 """
 
+from lap_warp.sim.robot import RobotCfg
+
 MODEL_XML = "robots/ant/ant.xml"
 JOINT_NAMES = ("hip_4", "ankle_4", "hip_1", "ankle_1", "hip_2", "ankle_2", "hip_3", "ankle_3")
 TRUNK_BODY = "torso"
@@ -22,3 +24,10 @@ HEALTHY_REWARD, HEALTHY_Z = 1.0, (0.2, 1.0)
 RESET_NOISE = 0.1
 FULL_ACTION_WEIGHT = 0.1  # the paper's w
 HIDDEN_DIMS = (64, 64)  # the paper's policy
+
+
+def robot_cfg() -> RobotCfg:
+    """The benchmark's ant as a task's robot."""
+    return RobotCfg(name="ant", model=MODEL_XML, joint_names=JOINT_NAMES, trunk_body=TRUNK_BODY,
+                    foot_touch_sensors=FOOT_TOUCH_SENSORS, foot_geoms=FOOT_GEOMS,
+                    standing_joint_pos=STANDING_JOINT_POS, standing_height=STANDING_HEIGHT)

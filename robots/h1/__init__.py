@@ -1,4 +1,6 @@
-"""Unitree H1 humanoid (torque control, arms held): every figure the tasks need, in one place."""
+"""Unitree H1 humanoid (torque control, arms held): every figure the tasks need, in one place,
+and its ``RobotCfg``."""
+from lap_warp.sim.robot import RobotCfg
 from robots import ROBOTS_DIR
 
 MODEL_XML = ROBOTS_DIR / "h1" / "h1.xml"
@@ -35,3 +37,10 @@ ROLL_RANGE_DEG = (-15.0, 22.0)
 MAX_YAW_DEG = 22.0
 
 TARGET_SPEED = 1.25  # m/s forward
+
+
+def robot_cfg() -> RobotCfg:
+    """The H1 as a task's robot."""
+    return RobotCfg(name="h1", model="robots/h1/h1.xml", joint_names=JOINT_NAMES, trunk_body=TRUNK_BODY,
+                    foot_touch_sensors=FOOT_TOUCH_SENSORS, foot_geoms=FOOT_GEOMS,
+                    standing_joint_pos=STANDING_JOINT_POS, standing_height=STANDING_HEIGHT)

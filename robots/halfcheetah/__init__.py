@@ -7,6 +7,8 @@ start state the model's pose plus uniform noise of 0.1 on every coordinate
 and noise of 0.1 on every velocity.
 """
 
+from lap_warp.sim.robot import RobotCfg
+
 MODEL_XML = "robots/halfcheetah/halfcheetah.xml"
 JOINT_NAMES = ("bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot")
 TRUNK_BODY = "torso"
@@ -20,3 +22,10 @@ RESET_NOISE = 0.1
 HEALTHY_REWARD, HEALTHY_Z = 0.0, None  # the cheetah has neither: it cannot fall
 FULL_ACTION_WEIGHT = 0.1  # the paper's w
 HIDDEN_DIMS = (64, 64)  # the paper's policy
+
+
+def robot_cfg() -> RobotCfg:
+    """The benchmark's halfcheetah as a task's robot."""
+    return RobotCfg(name="halfcheetah", model=MODEL_XML, joint_names=JOINT_NAMES, trunk_body=TRUNK_BODY,
+                    foot_touch_sensors=FOOT_TOUCH_SENSORS, foot_geoms=FOOT_GEOMS,
+                    standing_joint_pos=STANDING_JOINT_POS, standing_height=0.0)

@@ -10,6 +10,8 @@ The benchmark's ctrl is in [-0.4, 0.4]; here the motors take [-1, 1] with the
 gears scaled by 0.4, so its control cost weight becomes 0.1 * 0.4^2.
 """
 
+from lap_warp.sim.robot import RobotCfg
+
 MODEL_XML = "robots/humanoid/humanoid.xml"
 JOINT_NAMES = ("abdomen_y", "abdomen_z", "abdomen_x", "right_hip_x", "right_hip_z", "right_hip_y", "right_knee",
                "left_hip_x", "left_hip_z", "left_hip_y", "left_knee", "right_shoulder1", "right_shoulder2",
@@ -27,3 +29,10 @@ HEALTHY_REWARD, HEALTHY_Z = 5.0, (1.0, 2.0)
 RESET_NOISE = 0.01
 FULL_ACTION_WEIGHT = 0.5  # the paper's w
 HIDDEN_DIMS = (512, 512)  # the paper's policy
+
+
+def robot_cfg() -> RobotCfg:
+    """The benchmark's humanoid as a task's robot."""
+    return RobotCfg(name="humanoid", model=MODEL_XML, joint_names=JOINT_NAMES, trunk_body=TRUNK_BODY,
+                    foot_touch_sensors=FOOT_TOUCH_SENSORS, foot_geoms=FOOT_GEOMS,
+                    standing_joint_pos=STANDING_JOINT_POS, standing_height=STANDING_HEIGHT)

@@ -1,0 +1,5 @@
+import sys
+
+from lap_warp.prior.fit import main
+
+sys.exit(main())
