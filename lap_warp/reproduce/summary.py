@@ -3,16 +3,25 @@
 Every figure is read from the runs' whole-episode evaluations (the paper's
 metric: task return of 1000-step episodes of the mean action, fall share);
 a row's final figure is each run's last evaluation, mean ± std over seeds.
+
+A grid's compact summary (``OUT/summary.json``: per run its group, budget,
+task, seed, sizes, card, commit, date and evaluations, no training curves)
+is enough to write the report and its figures again:
+
+    python -m lap_warp.reproduce.summary compact OUT --card "NVIDIA H100 80GB HBM3" --out summary.json
+    python -m lap_warp.reproduce.summary report docs/results/paper_grid.json --out docs/results
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import tarfile
 from pathlib import Path
 
 import numpy as np
 
+from lap_warp.errors import LapWarpError
 from lap_warp.paths import resolve_path
 from lap_warp.reproduce import groups as g
 from lap_warp.tools import report
@@ -208,25 +217,28 @@ def _figure_sets(group: str, runs: list[dict]) -> dict[str, list[dict]]:
     return sets
 
 
-def _plots(out: Path, group: str, budget: str, trained: dict) -> list[str]:
-    """The group's figures (``_figure_sets``); a Gymnasium system's has its expert's return drawn in."""
+def _plots(out: Path | None, group: str, budget: str, trained: dict, dpi: int = 110) -> list[str]:
+    """The group's figures (``_figure_sets``), drawn into ``out/img`` unless ``out`` is None; a Gymnasium
+    system's has its expert's return drawn in."""
     lines = []
     for name, runs in _figure_sets(group, trained["runs"]).items():
         expert = expert_return(name) if group == "gym" else None
-        image = out / "img" / (f"{group}_{budget}_{name}.png" if name else f"{group}_{budget}.png")
-        report.plot({"meta": trained["meta"], "runs": runs}, image,
-                    title=f"{name or group}, {budget}: mean ± std over seeds",
-                    references=[] if expert is None else [(f"expert ({expert:.0f})", expert)])
-        lines.append(f"![{name or group} {budget}](img/{image.name})\n")
+        image = f"{group}_{budget}_{name}.png" if name else f"{group}_{budget}.png"
+        if out is not None:
+            report.plot({"meta": trained["meta"], "runs": runs}, out / "img" / image,
+                        title=f"{name or group}, {budget}: mean ± std over seeds",
+                        references=[] if expert is None else [(f"expert ({expert:.0f})", expert)], dpi=dpi)
+        lines.append(f"![{name or group} {budget}](img/{image})\n")
     return lines
 
 
-def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) -> Path:
-    """``out/report.md`` with every table and plot of what has run, the list of what has not,
-    the claims table; and ``out/bundle.tar.gz`` holding them with every result file."""
-    tables = load_results(out, jobs)
-    done = {(r["group"], r["budget"], r["task"], r["seed"]) for t in tables.values() for r in t["runs"]}
+def render(tables: dict, header: str, out: Path | None, dpi: int = 110) -> list[str]:
+    """The report's lines: the overview, each group's tables and figures, the claims table. The figures
+    are drawn into ``out/img`` (``out`` None: only referenced)."""
     lines = [f"# Reproduction of the paper's results\n\n{header}\n"]
+    lines.append(f"## Overview\n\nTask return per episode, final evaluation (mean ± std over seeds):\n\n"
+                 f"{overview(tables)}\n\nFall share of those episodes (%):\n\n"
+                 f"{overview(tables, 'fall_share', 100.0)}\n")
     for (group, budget), data in sorted(tables.items(), key=lambda kv: (g.GROUPS.index(kv[0][0]), kv[0][1])):
         # "Walks" (95 % of episodes reach the time-out) is the legged tasks' criterion; a Gymnasium
         # system is measured by its return, and the half-cheetah has no fall to end an episode.
@@ -241,8 +253,18 @@ def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) ->
             lines.append(f"Task return at points of the budget:\n\n{report.eval_table(trained, 'task_return')}\n")
             if legged:
                 lines.append(f"Walking:\n\n{report.walk_table(trained)}\n")
-            lines += _plots(out, group, budget, trained)
+            lines += _plots(out, group, budget, trained, dpi)
     lines.append(f"## Claims\n\n{claims(tables)}\n")
+    return lines
+
+
+def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) -> Path:
+    """``out/report.md`` with every table and plot of what has run, the list of what has not,
+    the claims table; ``out/summary.json``, the compact record of the finished runs; and
+    ``out/bundle.tar.gz`` holding them with every result file."""
+    tables = load_results(out, jobs)
+    done = {(r["group"], r["budget"], r["task"], r["seed"]) for t in tables.values() for r in t["runs"]}
+    lines = render(tables, header, out)
     left = [j for j in jobs if (j.group, j.budget, j.label, j.seed) not in done]
     lines.append(f"## Not run yet\n\n{len(left)} of {len(jobs)} jobs left" + (":" if left else "."))
     lines += [f"- {j.key}" for j in left[:200]] + ([f"- ... and {len(left) - 200} more"] if len(left) > 200 else [])
@@ -250,8 +272,139 @@ def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) ->
     path = out / "report.md"
     out.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
+    (out / "summary.json").write_text(dumps(compact(out, jobs)))
     with tarfile.open(out / "bundle.tar.gz", "w:gz") as tar:
-        for item in [path, *sorted((out / "img").glob("*.png")), out / "runs"]:
+        for item in [path, out / "summary.json", *sorted((out / "img").glob("*.png")), out / "runs"]:
             if item.exists():
                 tar.add(item, arcname=str(item.relative_to(out)))
     return path
+
+
+# The overview's rows: (robot, group, budget, the rows of PPO, PPO + style, latent, latent + style; None
+# where the group has no such method).
+OVERVIEW_METHODS = ("PPO", "PPO + style", "latent", "latent + style")
+OVERVIEW = (
+    [("A1", "main", b, tuple("a1_flat" + s for s in g.METHOD_SUFFIXES)) for b in ("2M", "4096x300")]
+    + [(f"A1, {name}", "transfer", "2M", tuple(base + s for s in g.METHOD_SUFFIXES))
+       for base, name in zip(g.TRANSFER, ("2 x speed", "3 x speed", "4 x speed", "any direction"))]
+    + [("A1, joint targets", "position", "2M", ("a1_flat_position", None, "a1_flat_position_latent", None))]
+    + [("H1", "h1", b, tuple("h1_walk" + s for s in g.METHOD_SUFFIXES)) for b in ("5M", "4096x300")]
+    + [("rod", "rod", b, tuple("a1x2_rod" + s for s in g.METHOD_SUFFIXES)) for b in ("3M", "4096x300")]
+    + [(system, "gym", b, (system, None, system + "_latent", system + "_latent_style"))
+       for system in g.GYM_SYSTEMS for b in ("4096x30", "4096x300", "4096x1000")])
+
+
+def overview(tables: dict, key: str = "task_return", scale: float = 1.0, spec: str = ".1f") -> str:
+    """Markdown: per robot and budget, each method's final figure (mean ± std over seeds); a method with
+    fewer seeds than its row's others says how many. Rows that have not run are left out."""
+    rows = ["| robot | budget | seeds | " + " | ".join(OVERVIEW_METHODS) + " |",
+            "|---|---|---:|" + "---:|" * len(OVERVIEW_METHODS)]
+    for robot, group, budget, labels in OVERVIEW:
+        runs: dict[str, list[dict]] = {}
+        for r in tables.get((group, budget), {"runs": []})["runs"]:
+            runs.setdefault(r["task"], []).append(r)
+        chosen = [runs.get(label, []) if label else None for label in labels]
+        seeds = max((len(c) for c in chosen if c), default=0)
+        if not seeds:
+            continue
+        cells = []
+        for c in chosen:
+            cell = "–" if c is None else report.format_cell(list(row_values(c, key, scale)), spec)
+            cells.append(cell + (f" ({len(c)} seed{'s' if len(c) > 1 else ''})" if c and len(c) < seeds else ""))
+        rows.append(f"| {robot} | {budget} | {seeds} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+# A run's compact record: what the report reads, without the training curves.
+RUN_KEYS = ("group", "budget", "task", "seed", "num_envs", "iterations", "steps_per_iteration", "card", "commit",
+            "date")
+EVAL_KEYS = ("iteration", "env_steps", "train_time_s", "episodes", "task_return", "task_return_std", "style_return",
+             "fall_share", "time_out_share", "diverged_share", "episode_length", "task_per_step", "style_per_step",
+             "walks", "success_share", "reached_share", "fall_causes")
+
+
+def _rounded(x):
+    """Floats to 7 significant digits: the record stays small, and a table's one decimal is unchanged."""
+    if isinstance(x, float):
+        return float(f"{x:.7g}")
+    if isinstance(x, dict):
+        return {k: _rounded(v) for k, v in x.items()}
+    return x
+
+
+def compact_run(run: dict, meta: dict, card: str | None = None) -> dict:
+    """One run of a grid's (or a sweep's) result file as its compact record; ``card`` is used where the
+    run does not record its own."""
+    record = {k: run.get(k) for k in RUN_KEYS} | {"card": run.get("card") or card or "not recorded",
+                                                    "date": run.get("date") or meta.get("date")}
+    record["evals"] = [{k: _rounded(e.get(k)) for k in EVAL_KEYS if k in e}
+                       for e in sorted(run.get("evals") or [], key=lambda e: e["iteration"])]
+    return record
+
+
+def compact(out: Path, jobs: list[g.Job] = (), card: str | None = None) -> dict:
+    """The finished runs under ``out/runs`` as one compact summary, in the grid's order."""
+    runs = [compact_run(r, data["meta"], card) for data in load_results(out, jobs).values() for r in data["runs"]]
+    return {"what": "lap_warp.reproduce grid summary: per run its final and earlier whole-episode evaluations",
+            "runs": runs}
+
+
+def dumps(summary: dict) -> str:
+    """One run a line: small, and a change to one run is one line of a diff."""
+    body = ",\n".join(json.dumps(r, separators=(",", ":")) for r in summary["runs"])
+    head = json.dumps({k: v for k, v in summary.items() if k != "runs"})[:-1]
+    return f'{head}, "runs": [\n{body}\n]}}\n'
+
+
+def load_summaries(paths) -> dict[tuple[str, str], dict]:
+    """Compact summaries as ``load_results`` gives the runs: by (group, budget), in the files' order."""
+    tables: dict[tuple[str, str], dict] = {}
+    for path in paths:
+        try:
+            data = json.loads(Path(path).read_text())
+            runs = data["runs"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise LapWarpError(f"{path}: not a grid summary ({e})") from None
+        for run in runs:
+            table = tables.setdefault((run["group"], run["budget"]), {"meta": {"num_envs": run["num_envs"]},
+                                                                      "runs": []})
+            table["runs"].append(run)
+    return tables
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m lap_warp.reproduce.summary", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("compact", help="a grid folder's finished runs as one compact summary")
+    c.add_argument("grid", help="the folder given to python -m lap_warp.reproduce --out")
+    c.add_argument("--card", help="the card of the runs that do not record one")
+    c.add_argument("--out", required=True, help="the summary's JSON file")
+    r = sub.add_parser("report", help="report.md and its figures from summaries")
+    r.add_argument("summaries", nargs="+")
+    r.add_argument("--out", required=True, help="folder of report.md and img/")
+    r.add_argument("--no_figures", action="store_true", help="the tables only")
+    r.add_argument("--dpi", type=int, default=70, help="the figures' resolution (70: small files for the docs)")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    if args.command == "compact":
+        grid = Path(args.grid)
+        if not (grid / "runs").is_dir():
+            raise LapWarpError(f"{grid}: no runs/ folder (not a grid's --out)")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(dumps(compact(grid, card=args.card)))
+        print(f"summary: {out}")
+        return
+    tables = load_summaries(args.summaries)
+    count = sum(len(t["runs"]) for t in tables.values())
+    header = (f"Written from {', '.join(Path(p).name for p in args.summaries)} ({count} runs) by "
+              "`python -m lap_warp.reproduce.summary report`; each run's card, commit and date are in the summary.")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.md").write_text("\n".join(render(tables, header, None if args.no_figures else out, args.dpi)) + "\n")
+    print(f"report: {out / 'report.md'}")
+
+
+if __name__ == "__main__":
+    from lap_warp.cli_args import run_main
+
+    run_main(main)

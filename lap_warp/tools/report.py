@@ -66,7 +66,7 @@ def merge(datasets: list[dict], names: list[str]) -> dict:
 
 def curve(run: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
     """(env steps, value) of one run's metric; empty if never logged."""
-    data = np.asarray(run["curves"].get(key, []), dtype=float).reshape(-1, 2)
+    data = np.asarray(run.get("curves", {}).get(key, []), dtype=float).reshape(-1, 2)  # a summary has none
     return (data[:, 0] + 1) * run["steps_per_iteration"], data[:, 1]
 
 
@@ -226,7 +226,7 @@ def _has_curve(data: dict, metric: str) -> bool:
     return any(np.isfinite(curve(r, metric)[1]).any() for r in data["runs"])
 
 
-def plot(data: dict, path, title: str = "", references=()) -> None:
+def plot(data: dict, path, title: str = "", references=(), dpi: int = 110) -> None:
     """The evaluations' returns and fall share (where the runs have them), then the per-step curves
     that the runs logged; ``references``, (label, value) pairs such as an expert's return, are drawn
     as lines on the first panel."""
@@ -242,8 +242,10 @@ def plot(data: dict, path, title: str = "", references=()) -> None:
                 share = (0, 100) if key == "fall_share" else None
                 panels.append((lambda r, k=key, s=scale: eval_curve(r, k, s), f"eval: {label}",
                                share or (0, None), False, share))
+    # The training curves where the runs logged them (a grid's compact summary has none): the first
+    # panel stays even when empty, so a sweep without evaluations still makes a figure.
     panels += [(lambda r, m=metric: curve(r, m), f"training: {metric.replace('_', ' ')}", (0, 1), True, None)
-               for metric in METRICS if metric == METRICS[0] or _has_curve(data, metric)]
+               for metric in METRICS if _has_curve(data, metric) or (metric == METRICS[0] and not panels)]
     cols = min(3, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4.0 * rows), squeeze=False)
@@ -255,7 +257,7 @@ def plot(data: dict, path, title: str = "", references=()) -> None:
     fig.suptitle(title or f"{data['meta']['num_envs']} envs, mean ± std over seeds")
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 
