@@ -238,7 +238,8 @@ def render(tables: dict, header: str, out: Path | None, dpi: int = 110) -> list[
     lines = [f"# Reproduction of the paper's results\n\n{header}\n"]
     lines.append(f"## Overview\n\nTask return per episode, final evaluation (mean ± std over seeds):\n\n"
                  f"{overview(tables)}\n\nFall share of those episodes (%):\n\n"
-                 f"{overview(tables, 'fall_share', 100.0)}\n")
+                 f"{overview(tables, 'fall_share', 100.0)}\n\nThe rod's success share (%: the episode ends at its "
+                 f"time-out with the rod within 0.1 m of the target):\n\n{overview(tables, *ROD_SUCCESS)}\n")
     for (group, budget), data in sorted(tables.items(), key=lambda kv: (g.GROUPS.index(kv[0][0]), kv[0][1])):
         # "Walks" (95 % of episodes reach the time-out) is the legged tasks' criterion; a Gymnasium
         # system is measured by its return, and the half-cheetah has no fall to end an episode.
@@ -294,12 +295,15 @@ OVERVIEW = (
        for system in g.GYM_SYSTEMS for b in ("4096x30", "4096x300", "4096x1000")])
 
 
-def overview(tables: dict, key: str = "task_return", scale: float = 1.0, spec: str = ".1f") -> str:
+ROD_SUCCESS = ("success_share", 100.0, ".1f", [row for row in OVERVIEW if row[1] == "rod"])
+
+
+def overview(tables: dict, key: str = "task_return", scale: float = 1.0, spec: str = ".1f", rows_of=OVERVIEW) -> str:
     """Markdown: per robot and budget, each method's final figure (mean ± std over seeds); a method with
     fewer seeds than its row's others says how many. Rows that have not run are left out."""
     rows = ["| robot | budget | seeds | " + " | ".join(OVERVIEW_METHODS) + " |",
             "|---|---|---:|" + "---:|" * len(OVERVIEW_METHODS)]
-    for robot, group, budget, labels in OVERVIEW:
+    for robot, group, budget, labels in rows_of:
         runs: dict[str, list[dict]] = {}
         for r in tables.get((group, budget), {"runs": []})["runs"]:
             runs.setdefault(r["task"], []).append(r)
