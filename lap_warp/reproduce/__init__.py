@@ -26,6 +26,7 @@ the jobs run under a private CUDA MPS daemon where the driver has one
 (``--mps``; ``lap_warp.reproduce.mps``), so that their kernels overlap. At the
 end, and after every piece, OUT/report.md holds the tables, plots (OUT/img)
 and the claims table of whatever has finished, and what is left;
+OUT/summary.json is the grid's compact record (``lap_warp.reproduce.summary``);
 OUT/bundle.tar.gz carries them and the results.
 """
 

@@ -1,6 +1,6 @@
 """Tables and plots of a sweep (``lap_warp.tools.sweep``'s JSON).
 
-    python -m lap_warp.tools.report results/sweep_2m.json --plot docs/img/sweep_2m.png
+    python -m lap_warp.tools.report results/sweep_2m.json --plot sweep_2m.png
 
 First, the paper's metric: per task, the mean and standard deviation over
 seeds of the task and style returns of whole evaluation episodes and their
