@@ -30,3 +30,4 @@ nav:
   - Benchmarks: benchmarks.md
   - Results: results.md
   - The grid's full report: results/report.md
+  - Changelog: changelog.md

@@ -71,6 +71,9 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value
+        scalar = getattr(tp, "scalar_field", None)  # a config that a bare value stands for (a reward's weight)
+        if scalar is not None and not isinstance(value, (dict, list, tuple)):
+            return merge(tp(), {scalar: value}, path)
         if not isinstance(value, dict):
             raise LapWarpError(f"{path}: expected a mapping of {_describe(tp)} fields, got {value!r}")
         return merge(tp(), value, path)
@@ -113,12 +116,30 @@ def merge(cfg: Any, updates: dict, path: str = "") -> Any:
         if dataclasses.is_dataclass(current) and isinstance(value, dict):
             setattr(cfg, key, merge(current, value, where))
         elif isinstance(current, dict) and isinstance(value, dict):
-            merged = dict(current)
-            merged.update(_coerce(value, tp, where))
-            setattr(cfg, key, merged)
+            setattr(cfg, key, _merge_entries(current, value, tp, where))
         else:
             setattr(cfg, key, _coerce(value, tp, where))
     return cfg
+
+
+def _merge_entries(current: dict, updates: dict, tp: Any, path: str) -> dict:
+    """A dict field with ``updates``: new keys are added; an entry that is a config is
+    updated field by field (a mapping) or through its ``scalar_field`` (a bare value)."""
+    merged = dict(current)
+    _, value_type = typing.get_args(tp) or (Any, Any)
+    for key, value in updates.items():
+        where = f"{path}.{key}"
+        entry = merged.get(key)
+        if value is None and dataclasses.is_dataclass(value_type):  # null removes an entry (a reward term)
+            merged.pop(key, None)
+        elif dataclasses.is_dataclass(entry) and isinstance(value, dict):
+            merged[key] = merge(entry, value, where)
+        elif dataclasses.is_dataclass(entry) and getattr(entry, "scalar_field", None) and \
+                not isinstance(value, (list, tuple)):
+            merged[key] = merge(entry, {entry.scalar_field: value}, where)
+        else:
+            merged[key] = _coerce(value, value_type, where)
+    return merged
 
 
 def parse_overrides(items: list[str]) -> dict:

@@ -23,10 +23,9 @@ from tensordict import TensorDict
 
 from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms, progress_terms
 from lap_warp.errors import LapWarpError
-from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.paths import resolve_path
-from lap_warp.mdp.reward_manager import RewardManager, reward_term
+from lap_warp.mdp.reward_manager import RewardManager
 from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height, sample_root_start
 from lap_warp.sim import Sim
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
@@ -198,6 +197,7 @@ class LeggedTask:
     def step(self, raw_action: torch.Tensor):
         """Advance every world by one control step; returns (obs, reward, done, extras)."""
         self.raw_action = raw_action
+        self.rewards.before_step()  # the terms that read the state the step starts from
         for term in self._phase_terms:
             term.phase = self.phase  # the phase of the state acted on
         for term, robot in self._joint_terms:
@@ -215,7 +215,8 @@ class LeggedTask:
         self.capacity_overflow = self.sim.world_overflow()
         invalid = self.nonfinite | self.capacity_overflow
         self.terminated = self.check_terminations() | invalid
-        self.time_out = (self.episode_length_buf >= self.max_episode_length) & ~self.terminated
+        self.time_out = ((self.episode_length_buf >= self.max_episode_length) | self.terminations.time_out) \
+            & ~self.terminated
         reward = self.rewards.compute(valid=~invalid)
         done = self.terminated | self.time_out
         self._record_episodes(done)
@@ -237,6 +238,12 @@ class LeggedTask:
             states["guidance"] = term.guidance
         return states
 
+    def use_body_kinematics(self) -> None:
+        """Keep the body kinematics (``sim.xpos_w``, ``sim.subtree_com``) current after every
+        step and reset, for terms that read them (a centre of mass's velocity)."""
+        self._needs_refresh = True
+        self.sim.refresh_bodies()
+
     def _refresh_bodies(self) -> None:
         """Hinged bases read body kinematics, which a physics step or a reset leaves behind."""
         if self._needs_refresh:
@@ -245,16 +252,6 @@ class LeggedTask:
     def check_terminations(self) -> torch.Tensor:
         """Falls: any of the config's termination terms (``cfg.terminations``)."""
         return self.terminations.compute()
-
-    @reward_term
-    def style(self) -> torch.Tensor:
-        """DeepMimic-style pose imitation of the demonstration (``lap_warp.mdp.rewards.style``);
-        with several robots, the mean over them."""
-        if len(self.robots) == 1:
-            return mdp_rewards.style(self, self.robot, scale=self.cfg.style.scale)
-        # Each robot against the demonstration, with the task's one phase: their mean.
-        return torch.stack([mdp_rewards.style(self, r, scale=self.cfg.style.scale)
-                            for r in self.robots.values()]).mean(0)
 
     # ---------------------------------------------------------- observations
     def compute_observations(self) -> TensorDict:

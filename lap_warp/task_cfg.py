@@ -9,7 +9,7 @@ is made.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.sim import SimCfg
@@ -88,19 +88,38 @@ class ObservationsCfg:
 
 @dataclass
 class TermCfg:
-    """A termination term: a function of ``lap_warp.mdp.terminations`` by name."""
+    """A termination term: a function of ``lap_warp.mdp.terminations`` by name, or ``module:attr``."""
 
     func: str = ""
     robot: str = ""
     params: dict[str, Any] = field(default_factory=dict)
+    time_out: bool = False  # true: the episode ends as a time-out (bootstrapped), not as a fall
+
+
+@dataclass
+class RewardTermCfg:
+    """A reward term: ``weight * func(task, robot, **params)``, per control step.
+
+    ``func`` is a function (or class) of ``lap_warp.mdp.rewards`` by name, or
+    ``module:attr``; "" names the term by its key (a task's ``@reward_term``
+    method, or the function of that name). ``robot`` "" is a one-robot task's
+    robot, or the mean over the robots of a task of several. A task method of
+    the key's name replaces the function (the start-up table says so)."""
+
+    # A bare number where a term is expected is its weight (``--set rewards.task=0.8``).
+    scalar_field: ClassVar[str] = "weight"
+
+    func: str = ""
+    weight: float = 1.0
+    params: dict[str, Any] = field(default_factory=dict)
+    robot: str = ""
 
 
 @dataclass
 class StyleCfg:
     """DeepMimic-style pose imitation of a demonstration's gait cycle."""
 
-    demo: str | None = None  # demonstration file; also drives the phase variable
-    scale: float = 1.0  # r_style = exp(-scale * || q - q_ref[phase] ||)
+    demo: str | None = None  # demonstration file; also drives the phase variable (the reward term: "style")
 
 
 @dataclass
@@ -171,8 +190,8 @@ class TaskCfg:
     commands: CommandsCfg = field(default_factory=CommandsCfg)
     actions: ActionsCfg = field(default_factory=ActionsCfg)
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
-    rewards: dict[str, float] = field(default_factory=dict)  # term name -> weight per step
-    monitor: tuple[str, ...] = ()  # terms evaluated and logged for every episode, rewarded or not
+    rewards: dict[str, RewardTermCfg] = field(default_factory=dict)  # term name -> term (a bare number: its weight)
+    monitor: tuple[str, ...] = ()  # reward terms evaluated and logged for every episode, their weight 0 or not
     terminations: dict[str, TermCfg] = field(default_factory=dict)  # falls: any term true ends the episode
     style: StyleCfg = field(default_factory=StyleCfg)
     randomization: RandomizationCfg = field(default_factory=RandomizationCfg)

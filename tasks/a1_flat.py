@@ -1,6 +1,6 @@
 """The paper's A1 task in direct torque control at 100 Hz, and its variants.
 
-Task reward ``exp(-5 * || v_xy - v_des ||)`` with ``v_des = (0.23, 0)`` m/s,
+Task reward ``exp(-5 * || v_xy - v_des ||)`` (``planar_velocity_tracking``) with ``v_des = (0.23, 0)`` m/s,
 episodes of 1000 control steps, falls end an episode. Every variant records
 the style reward (how close the gait is to the expert's) whether it is
 rewarded or not, so that all methods can be compared on it.
@@ -16,25 +16,16 @@ Variants are configurations of the one task class (registered in ``tasks/__init_
 
 from __future__ import annotations
 
-import torch
-
 import robots.a1 as a1
-from lap_warp.mdp import rewards
-from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task_cfg import (
-    CommandsCfg, ObservationsCfg, ObsTermCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
+    CommandsCfg, ObservationsCfg, ObsTermCfg, RewardTermCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
 )
 
 
 class A1Flat(LeggedTask):
-    """Unitree A1 walking at a commanded planar velocity on flat ground."""
-
-    @reward_term
-    def task(self) -> torch.Tensor:
-        """Tracking of the desired planar velocity: exp(-5 * || v_xy - v_des ||)."""
-        return rewards.planar_velocity_tracking(self, self.robot, sharpness=5.0)
+    """Unitree A1 walking at a commanded planar velocity on flat ground (its MDP: ``a1_flat_cfg``)."""
 
 
 a1_robot_cfg = a1.robot_cfg  # the name tasks and tests of several A1s know it by
@@ -84,9 +75,12 @@ def a1_flat_cfg(
         commands=CommandsCfg(speed=speed, any_direction=any_direction),
         actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
-        rewards={"task": TASK_WEIGHT, "style": STYLE_WEIGHT} if style else {"task": 1.0},
+        rewards={
+            "task": RewardTermCfg("planar_velocity_tracking", TASK_WEIGHT if style else 1.0, {"sharpness": 5.0}),
+            "style": RewardTermCfg("style", STYLE_WEIGHT if style else 0.0, {"scale": 1.0}),
+        },
         monitor=("style",),
-        style=StyleCfg(demo=DEMO, scale=1.0),
+        style=StyleCfg(demo=DEMO),
         terminations={
             "base_low": TermCfg("base_below", params={"min_height": a1.MIN_TRUNK_HEIGHT}),
             "base_tilted": TermCfg("base_tilted", params={"max_roll": a1.MAX_ROLL, "max_pitch": a1.MAX_PITCH}),

@@ -31,7 +31,7 @@ from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.mdp.observations import OBSERVATIONS
 from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
-from lap_warp.task_cfg import ObservationsCfg, ObsTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg
+from lap_warp.task_cfg import ObservationsCfg, ObsTermCfg, RewardTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg
 from tasks.a1_flat import DEMO, PRIOR, STYLE_WEIGHT, TASK_WEIGHT
 
 TARGET_DISTANCE = 1.0  # m from the rod's start
@@ -141,9 +141,10 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         observations=ObservationsCfg(
             policy=policy,
             privileged={f"{n}_feet": ObsTermCfg("foot_contact_forces", robot=n) for n in rod.ROBOTS}),
-        rewards={"task": TASK_WEIGHT, "style": STYLE_WEIGHT} if style else {"task": 1.0},
+        rewards={"task": RewardTermCfg(weight=TASK_WEIGHT if style else 1.0),  # A1x2Rod.task
+                 "style": RewardTermCfg("style", STYLE_WEIGHT if style else 0.0, {"scale": 1.0})},
         monitor=("style",),
-        style=StyleCfg(demo=DEMO, scale=1.0),
+        style=StyleCfg(demo=DEMO),
         terminations=terminations,
         runner=RunnerCfg(hidden_dims=(362, 362)),
     )

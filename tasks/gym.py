@@ -23,14 +23,10 @@ and prior under robots/<system>/ (README). Networks as in the paper's table:
 
 from __future__ import annotations
 
-import torch
-
-from lap_warp.mdp import rewards as mdp_rewards
-from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.sim import SimCfg
 from lap_warp.task import LeggedTask
-from lap_warp.task_cfg import (ActionsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RunnerCfg,
-                               StyleCfg, TaskCfg, TermCfg)
+from lap_warp.task_cfg import (ActionsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RewardTermCfg,
+                               RunnerCfg, StyleCfg, TaskCfg, TermCfg)
 from robots import ant as ant_
 from robots import halfcheetah as hc
 from robots import humanoid as humanoid_
@@ -44,79 +40,23 @@ CONTACT_FORCE = 0.05
 
 class GymLocomotion(LeggedTask):
     """A Gymnasium system running forward as fast as it can, on the benchmark's reward
-    (its constants: ``bench``, the system's module under ``robots``)."""
-
-    bench = None
-    com_velocity = False  # the benchmark's velocity: the torso's, or the centre of mass's
-
-    def __init__(self, cfg: TaskCfg, device: str = "cpu"):
-        super().__init__(cfg, device)
-        if self.com_velocity:
-            # The centre of mass is read from body kinematics: refreshed after every step and reset.
-            self._needs_refresh = True
-            self.sim.refresh_bodies()
-        self._x_before = self.forward_position().clone()  # set again before every step
-
-    def step(self, raw_action: torch.Tensor):
-        self._x_before = self.forward_position().clone()
-        return super().step(raw_action)
-
-    def forward_position(self) -> torch.Tensor:
-        """[N] x of the torso, or of the whole body's centre of mass."""
-        if self.com_velocity:
-            return self.sim.subtree_com[:, self.robot.base.body_id, 0]
-        return self.robot.base.pos_w[:, 0]
-
-    @reward_term
-    def forward_velocity(self) -> torch.Tensor:
-        """The forward displacement over the step, per second (m/s)."""
-        return (self.forward_position() - self._x_before) / self.control_dt
-
-    @reward_term
-    def ctrl_cost(self) -> torch.Tensor:
-        """Sum of the squared motor commands (each in [-1, 1])."""
-        return self.applied_action.clamp(-1.0, 1.0).square().sum(-1)
-
-    @reward_term
-    def healthy(self) -> torch.Tensor:
-        """1 while the torso is in the benchmark's height range (every state where it has none)."""
-        if self.bench.HEALTHY_Z is None:
-            return torch.ones(self.num_envs, device=self.device)
-        z = self.robot.base.pos_w[:, 2]
-        return ((z >= self.bench.HEALTHY_Z[0]) & (z <= self.bench.HEALTHY_Z[1])).float()
-
-    @reward_term
-    def task(self) -> torch.Tensor:
-        """The benchmark's reward: forward velocity + healthy reward - ctrl cost weight * sum(action^2)."""
-        b = self.bench
-        return (b.FORWARD_REWARD_WEIGHT * self.forward_velocity() + b.HEALTHY_REWARD * self.healthy()
-                - b.CTRL_COST_WEIGHT * self.ctrl_cost())
+    (``gym_cfg``: the reward term ``gym_benchmark`` with the system's constants)."""
 
 
-class HalfCheetah(GymLocomotion):
-    bench = hc
-
-
-class Ant(GymLocomotion):
-    bench = ant_
-
-
-class Humanoid(GymLocomotion):
-    bench = humanoid_
-    com_velocity = True
-
-
-class HumanoidExpert(Humanoid):
-    """The humanoid's expert: the benchmark's reward plus a two-foot contact schedule
-    on a clock of its own, so that one gait cycle can be cut from its rollouts."""
-
-    @reward_term
-    def gait_contact(self) -> torch.Tensor:
-        """Share of the feet (left, right) whose contact is the schedule's (1: both)."""
-        return mdp_rewards.gait_contact(self, self.robot, HUMANOID_STANCE_SHARE, (0.0, 0.5), CONTACT_FORCE)
+# The classes the tasks are registered with: one task class, the systems differ in config alone.
+HalfCheetah = Ant = Humanoid = HumanoidExpert = GymLocomotion
 
 
 SYSTEMS = {"halfcheetah": hc, "ant": ant_, "humanoid": humanoid_}  # each system's constants (``robots.<system>``)
+
+
+def benchmark_reward(system: str, weight: float) -> RewardTermCfg:
+    """The benchmark's own reward with the system's constants (``lap_warp.mdp.rewards.gym_benchmark``);
+    the humanoid's velocity is its centre of mass's."""
+    b = SYSTEMS[system]
+    return RewardTermCfg("gym_benchmark", weight, {
+        "forward_weight": b.FORWARD_REWARD_WEIGHT, "healthy_reward": b.HEALTHY_REWARD,
+        "ctrl_cost_weight": b.CTRL_COST_WEIGHT, "healthy_z": b.HEALTHY_Z, "com": system == "humanoid"})
 
 
 def gym_cfg(system: str, latent: bool = False, style: bool = False) -> TaskCfg:
@@ -138,8 +78,9 @@ def gym_cfg(system: str, latent: bool = False, style: bool = False) -> TaskCfg:
         observations=ObservationsCfg(policy={
             "coordinates": ObsTermCfg("coordinates", params={"skip": 2 if free else 1}),
             "dof_vel": ObsTermCfg("dof_vel", params={"model_order": True})} | ({"phase": ObsTermCfg("phase")} if style else {})),
-        rewards={"task": 0.67, "style": 0.33} if style else {"task": 1.0},
-        style=StyleCfg(demo=f"robots/{system}/run_demo.npz" if style else None, scale=1.0),
+        rewards={"task": benchmark_reward(system, 0.67 if style else 1.0)}
+        | ({"style": RewardTermCfg("style", 0.33, {"scale": 1.0})} if style else {}),
+        style=StyleCfg(demo=f"robots/{system}/run_demo.npz" if style else None),
         terminations=terminations,
         runner=RunnerCfg(hidden_dims=bench.HIDDEN_DIMS),
     )
@@ -150,7 +91,9 @@ def humanoid_expert_cfg() -> TaskCfg:
     cfg = gym_cfg("humanoid")
     cfg.env.phase_cycle = HUMANOID_GAIT_CYCLE
     cfg.observations.policy["phase"] = ObsTermCfg("phase")
-    cfg.rewards = {"task": 1.0, "gait_contact": 1.0}
+    cfg.rewards = {"task": benchmark_reward("humanoid", 1.0),
+                   "gait_contact": RewardTermCfg("gait_contact_schedule", 1.0, {
+                       "stance_share": HUMANOID_STANCE_SHARE, "offsets": (0.0, 0.5), "force_share": CONTACT_FORCE})}
     # Its falls settle only late and not for good: a long run, evaluated often, so that the
     # recorder can pick the checkpoints whose evaluations fell least (robots.policy_expert).
     cfg.runner.max_iterations, cfg.eval.every = 3000, 100

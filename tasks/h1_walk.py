@@ -16,16 +16,11 @@ from __future__ import annotations
 
 import math
 
-import torch
-
 import robots.h1 as h1
-from lap_warp.math_utils import quat_to_rpy
-from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.mdp.actions import ActionsCfg
-from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    CommandsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg,
+    CommandsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RewardTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg,
     legged_policy_terms,
 )
 
@@ -45,92 +40,12 @@ CONTACT_FORCE = 0.05  # a foot touches where it bears more than this share of th
 
 
 class H1Walk(LeggedTask):
-    """Unitree H1 walking forward at the commanded speed."""
-
-    @reward_term
-    def task(self) -> torch.Tensor:
-        """exp(-(v_x - v_des)^2), v_x the pelvis velocity along the commanded direction."""
-        return torch.exp(-(self.forward_speed() - self.cfg.commands.speed).square())
-
-    def forward_speed(self) -> torch.Tensor:
-        heading = torch.stack((torch.cos(self.command_dir), torch.sin(self.command_dir)), -1)
-        return (self.robot.base.lin_vel_w[:, :2] * heading).sum(-1)
+    """Unitree H1 walking forward at the commanded speed (its MDP: ``h1_walk_cfg``)."""
 
 
 class H1Expert(H1Walk):
     """The walking expert: joint targets, rewards for a periodic two-foot gait,
-    forward speed, an upright level pelvis and smooth actions."""
-
-    def __init__(self, cfg: TaskCfg, device: str = "cpu"):
-        super().__init__(cfg, device)
-        mjm = self.sim.mjm
-        self.ankle_body_ids = torch.tensor([int(mjm.geom_bodyid[g]) for g in self.robot.foot_geom_ids],
-                                           device=self.device)
-        names = self.robot.cfg.joint_names
-        self.hip_yaw_roll = torch.tensor([names.index(f"{s}_{j}") for s in h1.SIDES for j in ("hip_yaw", "hip_roll")],
-                                         device=self.device)
-        self.last_raw_action = torch.zeros(self.num_envs, self.num_actions, device=self.device)
-
-    def step(self, raw_action: torch.Tensor):
-        out = super().step(raw_action)
-        # Cloned: the runner may write its next action into the same buffer.
-        self.last_raw_action = self.raw_action.clone()
-        return out
-
-    def _reset(self, mask: torch.Tensor, keep_place: bool = True) -> None:
-        super()._reset(mask, keep_place)
-        self.raw_action = self.raw_action.masked_fill(mask[:, None], 0.0)  # a new episode has no last action
-
-    # ------------------------------------------------------------- the gait
-    def stance_expected(self) -> torch.Tensor:
-        """[N, 2] whether each foot (left, right) should be on the ground now."""
-        return mdp_rewards.stance_schedule(self, STANCE_SHARE, (0.0, 0.5))
-
-    def foot_contact(self) -> torch.Tensor:
-        return mdp_rewards.foot_contact(self.robot, CONTACT_FORCE)
-
-    def sole_height(self) -> torch.Tensor:
-        return self.sim.xpos_w[:, self.ankle_body_ids, 2] - SOLE_BELOW_ANKLE
-
-    @reward_term
-    def gait_contact(self) -> torch.Tensor:
-        """Share of the feet whose contact is the schedule's (1: both)."""
-        return mdp_rewards.gait_contact(self, self.robot, STANCE_SHARE, (0.0, 0.5), CONTACT_FORCE)
-
-    @reward_term
-    def swing_height(self) -> torch.Tensor:
-        """Squared miss of the swinging soles' height target (m^2; a negative weight)."""
-        swing = ~self.stance_expected()
-        return (swing * (self.sole_height() - SWING_HEIGHT).square()).sum(-1)
-
-    @reward_term
-    def upright(self) -> torch.Tensor:
-        """exp(-10 (roll^2 + pitch^2)) of the pelvis: 1 when level."""
-        rpy = quat_to_rpy(self.robot.base.quat_w)
-        return torch.exp(-10.0 * rpy[:, :2].square().sum(-1))
-
-    @reward_term
-    def lateral_motion(self) -> torch.Tensor:
-        """Sideways speed squared plus yaw rate squared (a negative weight)."""
-        side = torch.stack((-torch.sin(self.command_dir), torch.cos(self.command_dir)), -1)
-        lateral = (self.robot.base.lin_vel_w[:, :2] * side).sum(-1)
-        return lateral.square() + self.robot.base.ang_vel_b[:, 2].square()
-
-    @reward_term
-    def pelvis_height(self) -> torch.Tensor:
-        """Squared distance of the pelvis from its walking height (a negative weight)."""
-        return (self.robot.base.pos_w[:, 2] - (self.robot.cfg.standing_height - 0.04)).square()
-
-    @reward_term
-    def hip_yaw_roll_l2(self) -> torch.Tensor:
-        """Hip yaw and roll away from straight (a negative weight): legs kept in their plane."""
-        return (self.robot.joint_pos[:, self.hip_yaw_roll] - self.robot.standing_joint_pos[self.hip_yaw_roll]
-                ).square().sum(-1)
-
-    @reward_term
-    def action_rate(self) -> torch.Tensor:
-        """Squared change of the raw action since the last step (a negative weight)."""
-        return (self.raw_action - self.last_raw_action).square().sum(-1)
+    forward speed, an upright level pelvis and smooth actions (``h1_expert_cfg``)."""
 
 
 def h1_terminations() -> dict[str, TermCfg]:
@@ -160,12 +75,35 @@ def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         commands=CommandsCfg(speed=h1.TARGET_SPEED),
         actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
-        rewards={"task": TASK_WEIGHT, "style": STYLE_WEIGHT} if style else {"task": 1.0},
+        rewards={
+            "task": RewardTermCfg("forward_speed_tracking", TASK_WEIGHT if style else 1.0, {"sharpness": 1.0}),
+            "style": RewardTermCfg("style", STYLE_WEIGHT if style else 0.0, {"scale": STYLE_SCALE}),
+        },
         monitor=("style",),
-        style=StyleCfg(demo=DEMO, scale=STYLE_SCALE),
+        style=StyleCfg(demo=DEMO),
         terminations=h1_terminations(),
         runner=RunnerCfg(hidden_dims=(512, 512)),
     )
+
+
+def h1_expert_rewards() -> dict[str, RewardTermCfg]:
+    """The expert's gait: forward speed, a two-foot contact schedule on its clock with the
+    swinging sole lifted, a level pelvis at its walking height, legs in their plane, smooth actions."""
+    schedule = {"stance_share": STANCE_SHARE, "offsets": (0.0, 0.5)}  # the right foot half a cycle after the left
+    hips = tuple(f"{side}_{j}" for side in h1.SIDES for j in ("hip_yaw", "hip_roll"))
+    return {
+        "task": RewardTermCfg("forward_speed_tracking", 1.0, {"sharpness": 1.0}),
+        "alive": RewardTermCfg("alive", 0.3),
+        "gait_contact": RewardTermCfg("gait_contact_schedule", 0.4, schedule | {"force_share": CONTACT_FORCE}),
+        "swing_height": RewardTermCfg("swing_height_l2", -20.0, schedule | {"height": SWING_HEIGHT,
+                                                                           "sole_below_body": SOLE_BELOW_ANKLE}),
+        "upright": RewardTermCfg("base_level_exp", 0.3, {"sharpness": 10.0}),
+        "lateral_motion": RewardTermCfg("lateral_motion_l2", -0.5),
+        "pelvis_height": RewardTermCfg("base_height_l2", -10.0, {"target": h1.STANDING_HEIGHT - 0.04}),
+        "hip_yaw_roll_l2": RewardTermCfg("joint_deviation_l2", -1.0, {"joints": hips}),
+        "action_rate": RewardTermCfg("action_rate_l2", -0.01),
+        "joint_vel_l2": RewardTermCfg("joint_vel_l2", -1e-3),
+    }
 
 
 def h1_expert_cfg() -> TaskCfg:
@@ -178,9 +116,7 @@ def h1_expert_cfg() -> TaskCfg:
         commands=CommandsCfg(speed=h1.TARGET_SPEED),
         actions=ActionsCfg(type="position", kp=h1.WALK_KP, kd=h1.WALK_KD, position_scale=0.5),
         observations=ObservationsCfg(policy=legged_policy_terms() | {"phase": ObsTermCfg("phase")}),
-        rewards={"task": 1.0, "alive": 0.3, "gait_contact": 0.4, "swing_height": -20.0, "upright": 0.3,
-                 "lateral_motion": -0.5, "pelvis_height": -10.0, "hip_yaw_roll_l2": -1.0, "action_rate": -0.01,
-                 "joint_vel_l2": -1e-3},
+        rewards=h1_expert_rewards(),
         terminations=h1_terminations(),
         # Exploration of 0.2 rad about the pose at the start: with the full 0.5 rad a
         # humanoid falls within a few steps and the first rollouts teach nothing.

@@ -8,6 +8,7 @@ import torch
 
 from conftest import make_task
 from lap_warp.math_utils import rpy_to_quat
+from lap_warp.mdp.rewards import healthy
 from lap_warp.paths import resolve_path
 from robots import ant
 
@@ -47,7 +48,7 @@ def test_healthy_termination_fires_outside_the_benchmarks_height_range(task):
     task.reset_all()
     put_torso(task, [0.19, 0.5, 0.99, 1.05])  # the heights after the step are close to these
     task.sim.forward()
-    assert task.healthy().tolist() == [0.0, 1.0, 1.0, 0.0]
+    assert healthy(task, task.robot, ant.HEALTHY_Z).tolist() == [0.0, 1.0, 1.0, 0.0]
     assert task.check_terminations().tolist() == [True, False, False, True]
 
 
@@ -88,4 +89,4 @@ def test_the_latent_task_and_the_style_reward_on_the_demo():
     qpos, qvel = task.demo.start_states(phase, task.sim.qpos[:, :2].clone())
     task.sim.reset(torch.ones(11, dtype=torch.bool), qpos, qvel)
     task.phase = phase
-    torch.testing.assert_close(task.style(), torch.ones(11), atol=1e-4, rtol=0)
+    torch.testing.assert_close(task.rewards.terms["style"](), torch.ones(11), atol=1e-4, rtol=0)

@@ -11,7 +11,8 @@ def cfg():
 
 def test_overrides_parse_and_apply():
     c = merge(cfg(), parse_overrides(["rewards.task=0.5", "env.num_envs=64", "sim.cone=pyramidal", "runner.hidden_dims=[64, 64]"]))
-    assert c.rewards["task"] == 0.5 and c.env.num_envs == 64 and c.sim.cone == "pyramidal"
+    assert c.rewards["task"].weight == 0.5 and c.rewards["task"].params == {"sharpness": 5.0}  # a bare number: the weight
+    assert c.env.num_envs == 64 and c.sim.cone == "pyramidal"
     assert c.runner.hidden_dims == (64, 64)
 
 
@@ -53,5 +54,5 @@ def test_bad_yaml_is_one_line_that_says_where(tmp_path):
 
 def test_factory_returns_fresh_configs():
     a = cfg()
-    a.rewards["task"] = 9.0
-    assert cfg().rewards["task"] == 1.0
+    a.rewards["task"].weight = 9.0
+    assert cfg().rewards["task"].weight == 1.0

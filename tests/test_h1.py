@@ -12,9 +12,10 @@ import torch
 
 import robots.h1 as h1
 from lap_warp.math_utils import rpy_to_quat
+from lap_warp.mdp import rewards as mdp_rewards
 from lap_warp.registry import get_task
 from lap_warp.paths import resolve_path
-from tasks.h1_walk import DEMO as DEMO_PATH, GAIT_CYCLE, PRIOR as PRIOR_PATH, STANCE_SHARE
+from tasks.h1_walk import CONTACT_FORCE, DEMO as DEMO_PATH, GAIT_CYCLE, PRIOR as PRIOR_PATH, STANCE_SHARE
 
 DEMO, PRIOR = resolve_path(DEMO_PATH), resolve_path(PRIOR_PATH)
 
@@ -54,7 +55,7 @@ def test_a_pd_hold_keeps_it_standing_for_a_second():
     z = task.robot.base.pos_w[:, 2]
     assert ((z - h1.STANDING_HEIGHT).abs() < 0.02).all()
     assert (task.robot.base.quat_w[:, 0] > math.cos(0.05 / 2)).all()  # tilted less than 0.05 rad
-    assert task.foot_contact().all()
+    assert mdp_rewards.foot_contact(task.robot, CONTACT_FORCE).all()
 
 
 @pytest.mark.parametrize("name", ["h1_walk", "h1_walk_style", "h1_walk_latent", "h1_walk_latent_style", "h1_expert"])
@@ -108,7 +109,7 @@ def test_the_experts_gait_clock():
     schedule = []
     for p in range(GAIT_CYCLE):
         task.phase = torch.full((3,), p)
-        schedule.append(task.stance_expected()[0].tolist())
+        schedule.append(mdp_rewards.stance_schedule(task, STANCE_SHARE, (0.0, 0.5))[0].tolist())
     schedule = np.array(schedule)
     assert schedule.mean(0) == pytest.approx([STANCE_SHARE, STANCE_SHARE], abs=1 / GAIT_CYCLE)
     np.testing.assert_array_equal(np.roll(schedule[:, 0], GAIT_CYCLE // 2), schedule[:, 1])  # half a cycle apart
@@ -266,6 +267,6 @@ def test_the_style_reward_is_one_on_the_demos_states_at_their_phase():
     qpos, qvel = demo.start_states(phase, task.base_pos_w[:, :2].clone())
     task.sim.reset(torch.ones(3, dtype=torch.bool), qpos, qvel)
     task.phase = phase
-    torch.testing.assert_close(task.style(), torch.ones(3), atol=1e-4, rtol=0)
+    torch.testing.assert_close(task.rewards.terms["style"](), torch.ones(3), atol=1e-4, rtol=0)
     task.phase = (phase + GAIT_CYCLE // 2) % GAIT_CYCLE  # half a cycle off: the other leg leads
-    assert (task.style() < 0.9).all()
+    assert (task.rewards.terms["style"]() < 0.9).all()

@@ -92,5 +92,5 @@ def test_the_style_reward_is_one_on_the_demos_states():
     phase = torch.arange(5)
     task.sim.reset(torch.ones(5, dtype=torch.bool), demo.qpos[phase], demo.qvel[phase])
     task.phase = phase
-    torch.testing.assert_close(task.style(), torch.ones(5), atol=1e-4, rtol=0)
+    torch.testing.assert_close(task.rewards.terms["style"](), torch.ones(5), atol=1e-4, rtol=0)
     assert task.num_actions == 3 + 6  # latent size 3 (half the action size) and the residual

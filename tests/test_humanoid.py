@@ -10,6 +10,7 @@ import torch
 
 from conftest import make_task
 from lap_warp.math_utils import rpy_to_quat
+from lap_warp.mdp.rewards import healthy
 from lap_warp.paths import resolve_path
 from robots import humanoid
 
@@ -48,7 +49,7 @@ def test_healthy_termination_fires_outside_the_benchmarks_height_range(task):
     task.sim.qpos.copy_(q)
     task.sim.qvel.zero_()
     task.sim.forward()
-    assert task.healthy().tolist() == [0.0, 1.0, 1.0, 0.0]
+    assert healthy(task, task.robot, humanoid.HEALTHY_Z).tolist() == [0.0, 1.0, 1.0, 0.0]
     assert task.check_terminations().tolist() == [True, False, False, True]
 
 
@@ -82,7 +83,7 @@ def test_the_reward_is_the_benchmarks_with_the_centre_of_mass_velocity(task):
     # The benchmark's 0.1 * sum(ctrl^2) with its ctrl = 0.4 x ours.
     expected = 1.25 * forward + 5.0 * healthy - 0.1 * (0.4 * action.clamp(-1, 1)).square().sum(-1)
     torch.testing.assert_close(task.rewards.last_values["task"], expected, atol=2e-4, rtol=1e-4)
-    torch.testing.assert_close(task.forward_velocity(), forward, atol=2e-4, rtol=1e-4)
+    torch.testing.assert_close(task.rewards.objects["task"].velocity, forward, atol=2e-4, rtol=1e-4)
 
 
 def test_the_latent_variants_take_the_papers_settings():
@@ -102,7 +103,7 @@ def test_the_experts_contact_schedule(monkeypatch):
     weight = task.robot.weight
     forces = torch.tensor([[weight, 0.0], [weight, weight], [0.0, 0.01 * weight]])
     monkeypatch.setattr(type(task.robot), "foot_forces", property(lambda robot: forces))
-    assert task.gait_contact().tolist() == [1.0, 0.5, 0.5]  # the last: too light a touch to count
+    assert task.rewards.terms["gait_contact"]().tolist() == [1.0, 0.5, 0.5]  # the last: too light a touch to count
 
 
 def test_the_recorder_checks_the_experts_speed(monkeypatch):
@@ -183,6 +184,6 @@ def test_the_committed_prior_is_fitted_on_the_demo_and_the_style_reward_is_one_o
     task.sim.reset(torch.ones(22, dtype=torch.bool), start_qpos, start_qvel)
     task.sim.refresh_bodies()
     task.phase = phase
-    torch.testing.assert_close(task.style(), torch.ones(22), atol=1e-4, rtol=0)
+    torch.testing.assert_close(task.rewards.terms["style"](), torch.ones(22), atol=1e-4, rtol=0)
     _, reward, _, _ = task.step(torch.zeros(22, task.num_actions))
     assert torch.isfinite(reward).all()

@@ -88,14 +88,14 @@ def test_style_is_one_on_the_reference_and_falls_with_distance(latent_style_task
     task = latent_style_task
     phase = torch.arange(task.num_envs) * 7 % task.cycle_length
     put_on_demo(task, phase)
-    torch.testing.assert_close(task.style(), torch.ones(task.num_envs), atol=1e-4, rtol=0)
+    torch.testing.assert_close(task.rewards.terms["style"](), torch.ones(task.num_envs), atol=1e-4, rtol=0)
 
-    previous = task.style()
+    previous = task.rewards.terms["style"]()
     for offset in (0.05, 0.2, 0.5):
         qpos, qvel = task.demo.start_states(phase, task.base_pos_w[:, :2].clone())
         qpos[:, task.robot.joint_qpos_ids[0]] += offset
         task.sim.reset(torch.ones(task.num_envs, dtype=torch.bool), qpos, qvel)
-        value = task.style()
+        value = task.rewards.terms["style"]()
         torch.testing.assert_close(value, torch.full_like(value, math.exp(-offset)), atol=1e-4, rtol=0)
         assert (value < previous).all()
         previous = value
@@ -105,9 +105,9 @@ def test_style_compares_with_the_phase_it_is_at(latent_style_task):
     task = latent_style_task
     phase = torch.zeros(task.num_envs, dtype=torch.long)
     put_on_demo(task, phase)
-    on_phase = task.style()
+    on_phase = task.rewards.terms["style"]()
     task.phase = phase + task.cycle_length // 2  # the same pose, the wrong half of the cycle
-    assert (task.style() < on_phase - 0.1).all()
+    assert (task.rewards.terms["style"]() < on_phase - 0.1).all()
 
 
 def test_style_yaw_is_wrapped(latent_style_task):
@@ -115,9 +115,9 @@ def test_style_yaw_is_wrapped(latent_style_task):
     task = latent_style_task
     phase = torch.zeros(task.num_envs, dtype=torch.long)
     put_on_demo(task, phase)
-    on_ref = task.style()
+    on_ref = task.rewards.terms["style"]()
     task.command_dir = torch.full((task.num_envs,), 2 * math.pi)
-    torch.testing.assert_close(task.style(), on_ref, atol=1e-4, rtol=0)
+    torch.testing.assert_close(task.rewards.terms["style"](), on_ref, atol=1e-4, rtol=0)
     task.command_dir = torch.zeros(task.num_envs)
 
 
@@ -166,24 +166,29 @@ def test_demo_rate_must_match_control_rate():
 
 
 # --------------------------------------------------------------- the variants
+def weights(cfg) -> dict[str, float]:
+    return {name: term.weight for name, term in cfg.rewards.items()}
+
+
 def test_variants_are_registered_with_the_papers_settings():
     names = set(task_names())
     for base in ("a1_flat", "a1_flat_x2", "a1_flat_x3", "a1_flat_x4", "a1_anydir"):
         assert {base, f"{base}_style", f"{base}_latent", f"{base}_latent_style"} <= names
         style = get_task(f"{base}_style").make_cfg()
-        assert style.actions.type == "torque" and style.rewards == {"task": 0.67, "style": 0.33}
+        assert style.actions.type == "torque" and weights(style) == {"task": 0.67, "style": 0.33}
         assert "phase" in style.observations.policy
         assert style.commands == get_task(base).make_cfg().commands
     expected_w = {"a1_flat": 0.1, "a1_flat_x2": 0.1, "a1_flat_x3": 0.3, "a1_flat_x4": 0.5, "a1_anydir": 0.2}
     for base, w in expected_w.items():
         cfg = get_task(f"{base}_latent_style").make_cfg()
         assert cfg.actions.type == "latent" and cfg.actions.full_action_weight == w
-        assert cfg.rewards == {"task": 0.67, "style": 0.33} and "phase" in cfg.observations.policy
+        assert weights(cfg) == {"task": 0.67, "style": 0.33} and "phase" in cfg.observations.policy
+        assert cfg.rewards["task"].params == {"sharpness": 5.0} and cfg.rewards["style"].params == {"scale": 1.0}
     speeds = {"a1_flat": 0.23, "a1_flat_x2": 0.46, "a1_flat_x3": 0.69, "a1_flat_x4": 0.92}
     for base, speed in speeds.items():
         assert get_task(f"{base}_latent").make_cfg().commands.speed == pytest.approx(speed)
     plain = get_task("a1_flat").make_cfg()
-    assert plain.actions.type == "torque" and plain.rewards == {"task": 1.0} and "style" in plain.monitor
+    assert plain.actions.type == "torque" and weights(plain) == {"task": 1.0, "style": 0.0} and "style" in plain.monitor
     assert get_task("a1_anydir").make_cfg().commands.any_direction
 
 

@@ -5,6 +5,8 @@ import torch
 
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.reward_manager import RewardManager, available_terms, reward_term
+from lap_warp.registry import get_task
+from lap_warp.task_cfg import RewardTermCfg
 from tasks.a1_flat import A1Flat
 
 
@@ -34,7 +36,8 @@ def test_critic_foot_forces_start_each_episode_at_zero(fresh_a1, zero_action):
 
 def test_reward_weights_applied_and_zero_terms_skipped(fresh_a1, zero_action):
     task = fresh_a1
-    manager = RewardManager(task, {"task": 0.5, "alive": 0.0, "torque_l2": -2.0})
+    tracking = RewardTermCfg("planar_velocity_tracking", 0.5, {"sharpness": 5.0})
+    manager = RewardManager(task, {"task": tracking, "alive": 0.0, "torque_l2": -2.0})
     assert set(manager.weights) == {"task", "torque_l2"}  # zero weight: not evaluated
     task.step(zero_action + 0.3)
     valid = torch.ones(task.num_envs, dtype=torch.bool)
@@ -42,15 +45,19 @@ def test_reward_weights_applied_and_zero_terms_skipped(fresh_a1, zero_action):
     from lap_warp.mdp import rewards
 
     # "torque_l2" is a generic term, evaluated on the task's robot: sum of the squared commands.
-    expected = 0.5 * task.task() - 2.0 * rewards.torque_l2(task, task.robot)
+    expected = 0.5 * rewards.planar_velocity_tracking(task, task.robot, 5.0) - 2.0 * rewards.torque_l2(task, task.robot)
     torch.testing.assert_close(rewards.torque_l2(task, task.robot), task.applied_action.square().sum(-1))
     torch.testing.assert_close(total, expected)
     assert "alive" not in manager.terms
 
 
 def test_unknown_reward_term_rejected(fresh_a1):
-    with pytest.raises(LapWarpError, match=r"unknown reward term.*'speed'.*available.*task"):
+    with pytest.raises(LapWarpError, match=r"unknown reward term.*'speed'.*available.*planar_velocity_tracking"):
         RewardManager(fresh_a1, {"speed": 1.0})
+    with pytest.raises(LapWarpError, match=r"rewards.task: bad parameters \{'sharp': 5.0\}.*planar_velocity_tracking"):
+        RewardManager(fresh_a1, {"task": RewardTermCfg("planar_velocity_tracking", 1.0, {"sharp": 5.0})})
+    with pytest.raises(LapWarpError, match=r"rewards.lazy: bad parameters.*planar_velocity_tracking"):  # weight 0 too
+        RewardManager(fresh_a1, {"lazy": RewardTermCfg("planar_velocity_tracking", 0.0, {"sharp": 5.0})})
 
 
 def test_subclass_adds_and_overrides_terms():
@@ -59,20 +66,34 @@ def test_subclass_adds_and_overrides_terms():
         def upright(self):
             return torch.ones(self.num_envs)
 
-        def task(self):  # overriding keeps it a term
+    class Override(Custom):
+        def upright(self):  # overriding keeps it a term
             return torch.zeros(self.num_envs)
 
-    terms = available_terms(Custom)
-    assert {"upright", "task"} <= set(terms)
-    assert terms["task"] is Custom.task
+    assert set(available_terms(Custom)) == {"upright"}
+    assert available_terms(Override)["upright"] is Override.upright
 
 
-def test_generic_terms_come_after_the_task_methods(fresh_a1):
+def test_a_method_replaces_the_function_of_its_name_and_the_table_says_so():
+    class Still(A1Flat):
+        @reward_term
+        def task(self):
+            return torch.full((self.num_envs,), 0.5)
+
+    cfg = get_task("a1_flat").make_cfg()
+    cfg.env.num_envs = 2
+    task = Still(cfg, "cpu")
+    assert task.rewards.terms["task"]().tolist() == [0.5, 0.5]
+    assert "method Still.task (replaces planar_velocity_tracking)" in task.rewards.table()
+
+
+def test_configured_and_generic_terms(fresh_a1):
     from lap_warp.mdp import rewards
 
-    manager = RewardManager(fresh_a1, {"alive": 1.0, "joint_vel_l2": -0.1, "task": 1.0})
-    assert manager.terms["task"].__func__ is type(fresh_a1).task  # the task's own method
+    manager = RewardManager(fresh_a1, {"alive": 1.0, "joint_vel_l2": -0.1, "task": fresh_a1.cfg.rewards["task"]})
+    torch.testing.assert_close(manager.terms["task"](), rewards.planar_velocity_tracking(fresh_a1, fresh_a1.robot, 5.0))
     torch.testing.assert_close(manager.terms["joint_vel_l2"](), rewards.joint_vel_l2(fresh_a1, fresh_a1.robot))
+    assert "planar_velocity_tracking(sharpness=5.0)" in manager.table()
 
 
 def test_task_reward_formula(fresh_a1):
@@ -80,7 +101,7 @@ def test_task_reward_formula(fresh_a1):
     task.sim.qvel[:, 0] = 0.23
     task.sim.qvel[:, 1] = torch.tensor([0.0, 0.1, 0.2, 0.3])
     expected = torch.exp(-5.0 * torch.tensor([0.0, 0.1, 0.2, 0.3]))
-    torch.testing.assert_close(task.task(), expected)
+    torch.testing.assert_close(task.rewards.terms["task"](), expected)
 
 
 def test_falls_terminate(fresh_a1, zero_action):
@@ -194,3 +215,18 @@ def test_episode_logger_means_of_ended_episodes():
     log.flush_ended()  # nothing ended since: the means stand
     assert list(log.rewbuffer) == [pytest.approx(13 / 3)]
     assert log.cur_reward_sum.tolist() == [0.0, 8.0, 3.0]
+
+
+def test_a_time_out_term_ends_episodes_as_time_outs_not_falls():
+    from lap_warp.task_cfg import TermCfg
+
+    cfg = get_task("a1_flat").make_cfg()
+    cfg.env.num_envs = 2
+    cfg.terminations["too_low"] = TermCfg("base_below", params={"min_height": 10.0}, time_out=True)
+    task = A1Flat(cfg, "cpu")
+    _, _, done, extras = task.step(torch.zeros(2, task.num_actions))
+    assert done.all() and extras["time_outs"].all() and not task.terminated.any()
+    cfg.terminations["too_low"].time_out = False
+    task = A1Flat(cfg, "cpu")
+    _, _, done, extras = task.step(torch.zeros(2, task.num_actions))
+    assert done.all() and task.terminated.all() and not extras["time_outs"].any()

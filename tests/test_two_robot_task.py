@@ -105,5 +105,5 @@ def test_generic_reward_terms_per_robot_and_their_mean(task):
     torch.testing.assert_close(left, torch.full((task.num_envs,), 3.0))
     torch.testing.assert_close(right, torch.zeros(task.num_envs))
     torch.testing.assert_close(mean, (left + right) / 2)
-    with pytest.raises(Exception, match="unknown reward term.*middle/torque_l2"):
+    with pytest.raises(Exception, match=r"rewards.middle/torque_l2: unknown robot .middle.; the task.s robots: \[.left., .right.\]"):
         RewardManager(task, {"middle/torque_l2": 1.0})

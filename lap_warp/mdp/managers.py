@@ -61,7 +61,8 @@ class ObservationGroup:
 
 
 class Terminations:
-    """The episode ends in a fall where any term is true."""
+    """The episode ends in a fall where any term is true; a term with ``time_out``
+    ends it as a time-out instead (the learner bootstraps its value)."""
 
     def __init__(self, task, terms: dict):
         self.task = task
@@ -69,14 +70,23 @@ class Terminations:
         self.terms = []
         for term_name, cfg in terms.items():
             where = f"terminations.{term_name}"
-            self.terms.append((TERMINATIONS.resolve(cfg.func, cfg.params, where), robot_of(task, cfg.robot, where)))
+            self.terms.append((TERMINATIONS.resolve(cfg.func, cfg.params, where), robot_of(task, cfg.robot, where),
+                               bool(getattr(cfg, "time_out", False))))
         # Each term's value at the last step ([num_envs, terms]): which limit a fall crossed.
         self.last_values = torch.zeros(task.num_envs, len(self.terms), dtype=torch.bool, device=task.device)
+        # Where a time-out term is true at the last step.
+        self.time_out = torch.zeros(task.num_envs, dtype=torch.bool, device=task.device)
 
     def compute(self) -> torch.Tensor:
+        """[N] falls; ``time_out`` holds the time-out terms' verdict."""
         fell = torch.zeros(self.task.num_envs, dtype=torch.bool, device=self.task.device)
-        for k, (fn, robot) in enumerate(self.terms):
+        timed_out = torch.zeros_like(fell)
+        for k, (fn, robot, is_time_out) in enumerate(self.terms):
             value = fn(self.task, robot)
             self.last_values[:, k] = value
-            fell = fell | value
+            if is_time_out:
+                timed_out = timed_out | value
+            else:
+                fell = fell | value
+        self.time_out = timed_out
         return fell

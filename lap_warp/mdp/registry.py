@@ -1,15 +1,38 @@
-"""Term functions by name, one table per kind of term."""
+"""Term functions by name, one table per kind of term.
+
+A term config's ``func`` is a name registered in the kind's table
+(``@table.term``) or a ``"module:attr"`` reference, so every config
+round-trips through YAML and a task's own terms need no global table. A term
+is either a function ``fn(task, robot, **params)``, or a class whose
+``__init__(self, cfg, task)`` makes its state and whose
+``__call__(self, task, robot, **params)`` evaluates it; a class term may
+have ``reset(mask)`` (called for the worlds that start again) and
+``before_step()`` (called before the physics of every step).
+"""
 
 from __future__ import annotations
 
+import importlib
 import inspect
 from typing import Callable
 
 from lap_warp.errors import LapWarpError
 
 
+def import_reference(ref: str, where: str):
+    """The object ``"module:attr"`` names, or a one-line error."""
+    module, _, attr = ref.partition(":")
+    try:
+        obj = importlib.import_module(module)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as e:
+        raise LapWarpError(f"{where}: cannot import '{ref}': {e}") from None
+    return obj
+
+
 class TermTable:
-    """Functions ``fn(task, robot, **params)`` registered by name (``@table.term``)."""
+    """Terms registered by name (``@table.term``); see the module's docstring."""
 
     def __init__(self, kind: str):
         self.kind = kind
@@ -19,13 +42,43 @@ class TermTable:
         self.functions[fn.__name__] = fn
         return fn
 
-    def resolve(self, name: str, params: dict, where: str) -> Callable:
-        """The function ``name`` with ``params`` bound, checked now, not at the first step."""
+    def lookup(self, name: str, where: str) -> Callable | type:
+        """The function or class ``name`` names: a registered name or ``module:attr``."""
+        if ":" in name:
+            fn = import_reference(name, where)
+            if not callable(fn):
+                raise LapWarpError(f"{where}: '{name}' is not a function or a class")
+            return fn
         if name not in self.functions:
             raise LapWarpError(f"{where}: unknown {self.kind} term '{name}'; available: {sorted(self.functions)}")
-        fn = self.functions[name]
+        return self.functions[name]
+
+    def check_params(self, fn: Callable | type, name: str, params: dict, where: str) -> None:
+        """``params`` fit the term's signature (after ``task, robot``), checked now, not at the first step."""
+        target = fn.__call__ if inspect.isclass(fn) else fn
+        leading = (None, None, None) if inspect.isclass(fn) else (None, None)
         try:
-            inspect.signature(fn).bind(None, None, **params)
+            inspect.signature(target).bind(*leading, **params)
         except TypeError as e:
             raise LapWarpError(f"{where}: bad parameters {params} for {self.kind} term '{name}': {e}") from None
-        return lambda task, robot: fn(task, robot, **params)
+
+    def resolve(self, name: str, params: dict, where: str, cfg=None, task=None) -> Callable:
+        """``fn(task, robot)``: the term ``name`` with ``params`` bound (a class term is
+        made now, with ``cfg`` and ``task``); checked now, not at the first step."""
+        fn = self.lookup(name, where)
+        self.check_params(fn, name, params, where)
+        if inspect.isclass(fn):
+            fn = fn(cfg, task)
+        return _Bound(fn, params)
+
+
+class _Bound:
+    """A term with its parameters bound; a class term's ``reset`` and ``before_step`` pass through."""
+
+    def __init__(self, fn: Callable, params: dict):
+        self.fn, self.params = fn, params
+        self.reset = getattr(fn, "reset", None)
+        self.before_step = getattr(fn, "before_step", None)
+
+    def __call__(self, task, robot):
+        return self.fn(task, robot, **self.params)

@@ -1,25 +1,28 @@
 """Reward terms of a task, and the manager that sums them.
 
-A reward term returns a tensor [num_envs] from the task's current state. It
-is either a method of the task marked with ``@reward_term`` (its name is the
-method's), or a generic function of ``lap_warp.mdp.rewards`` (tracking,
-alive, penalties, style): on a one-robot task, evaluated on its robot; with
-several robots, ``name`` is the mean over them and ``<robot>/name`` is one
-robot's. The task's config
-maps names to weights (``rewards.task=0.67``): the weighted sum is the reward
-of one control step (weights are per step, not per second). A method comes
-before a function of the same name; zero weights are skipped, an unknown
-name is an error that lists the terms the task has, and a subclass adds a
-term by defining a new marked method or replaces one by overriding it.
+A reward term returns a tensor [num_envs] from the task's current state. The
+config's ``rewards`` maps names to term configs (``RewardTermCfg``: a
+function of ``lap_warp.mdp.rewards`` or ``module:attr``, its weight, its
+parameters, its robot; a bare number is a weight): the weighted sum is the
+reward of one control step (weights are per step, not per second). A task
+method marked ``@reward_term`` is a term too, by its name, and replaces a
+function of the same name (legged_gym's way: a subclass adds a term by
+defining a marked method, or replaces one by overriding it). On a task of
+several robots, a term with no robot is the mean over them, and the key
+``<robot>/<name>`` names one robot's. Zero weights are skipped unless the
+term is monitored (evaluated and logged, not rewarded); an unknown name or
+parameter is an error that says what is valid.
 """
 
 from __future__ import annotations
 
+from types import SimpleNamespace
 from typing import Callable
 
 import torch
 
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.managers import robot_of
 from lap_warp.mdp.rewards import REWARDS
 
 _MARK = "_lap_reward_term"
@@ -32,7 +35,7 @@ def reward_term(fn: Callable) -> Callable:
 
 
 def available_terms(task_class: type) -> dict[str, Callable]:
-    """Every reward term of ``task_class`` (inherited ones included), by name."""
+    """Every reward term method of ``task_class`` (inherited ones included), by name."""
     terms: dict[str, Callable] = {}
     for klass in reversed(task_class.__mro__):
         for name, attr in vars(klass).items():
@@ -43,39 +46,35 @@ def available_terms(task_class: type) -> dict[str, Callable]:
     return terms
 
 
-def generic_terms(robots: dict) -> dict[str, Callable]:
-    """The generic terms as task methods ``fn(task)``: each robot's under
-    ``<robot>/<term>``, and under ``<term>`` the only robot's, or the mean over
-    the robots."""
-    terms: dict[str, Callable] = {}
-    for name, fn in REWARDS.functions.items():
-        for robot_name, robot in robots.items():
-            terms[f"{robot_name}/{name}"] = lambda task, fn=fn, robot=robot: fn(task, robot)
-        if len(robots) == 1:
-            terms[name] = terms[f"{robot_name}/{name}"]
-        else:
-            terms[name] = lambda task, fn=fn: torch.stack([fn(task, r) for r in robots.values()]).mean(0)
-    return terms
+def _spec(value=0.0) -> SimpleNamespace:
+    """A term config (func, weight, params, robot) of a ``RewardTermCfg`` or a bare weight."""
+    if isinstance(value, (int, float)):
+        return SimpleNamespace(func="", weight=float(value), params={}, robot="")
+    return SimpleNamespace(func=value.func, weight=value.weight, params=dict(value.params), robot=value.robot)
 
 
 class RewardManager:
     """Evaluates the weighted terms and keeps their per-episode sums (``reset``
-    clears those of the worlds that start again)."""
+    clears those of the worlds that start again, and resets stateful terms)."""
 
-    def __init__(self, task, weights: dict[str, float], monitor=()):
-        terms = generic_terms(getattr(task, "robots", {}))
-        terms |= available_terms(type(task))
-        unknown = sorted((set(weights) | set(monitor)) - set(terms))
-        if unknown:
-            raise LapWarpError(
-                f"unknown reward term(s) {unknown} for task {type(task).__name__}; available: {sorted(terms)}"
-            )
+    def __init__(self, task, terms: dict, monitor=()):
         self.task = task
-        self.weights = {name: float(w) for name, w in weights.items() if w is not None and float(w) != 0.0}
+        methods = available_terms(type(task))
+        specs = {name: _spec(value) for name, value in terms.items() if value is not None}
+        for name in monitor:
+            specs.setdefault(name, _spec())
+        self.weights = {name: float(spec.weight) for name, spec in specs.items() if float(spec.weight) != 0.0}
         # Monitored terms are evaluated and logged with weight 0 (e.g. the style
         # reward of a policy not trained on it).
         evaluated = list(self.weights) + [m for m in monitor if m not in self.weights]
-        self.terms = {name: terms[name].__get__(task) for name in evaluated}  # bound to the task
+        self.terms: dict[str, Callable[[], torch.Tensor]] = {}
+        self.sources: dict[str, str] = {}
+        self.objects: dict[str, Callable] = {}  # a one-robot term's function or class instance, by name
+        self._stateful = []
+        for name in evaluated:
+            self.terms[name], self.sources[name] = self._make(name, specs[name], methods)
+        for name in specs.keys() - set(evaluated):  # skipped (weight 0), but checked like the others
+            self._check(name, specs[name], methods)
         n, dev = task.num_envs, task.device
         # Unweighted sums over the running episode, and the last step's values.
         self.episode_sums = {name: torch.zeros(n, device=dev) for name in evaluated}
@@ -84,6 +83,56 @@ class RewardManager:
         # policy's reward, not only that of the episodes that ended.
         self.rollout_sums = {name: torch.zeros((), device=dev) for name in evaluated}
         self.rollout_steps = 0
+
+    def _check(self, name: str, spec, methods: dict) -> None:
+        func, params, robot_name = spec.func, spec.params, spec.robot
+        if name in methods:
+            return
+        if not func and "/" in name and not robot_name:
+            robot_name, func = name.split("/", 1)
+        where = f"rewards.{name}"
+        fn = self._lookup(name, func or name, methods)
+        REWARDS.check_params(fn, func or name, params, where)
+        if robot_name:
+            robot_of(self.task, robot_name, where)
+
+    def _lookup(self, name: str, func: str, methods: dict):
+        if ":" not in func and func not in REWARDS.functions:
+            raise LapWarpError(f"unknown reward term '{name}' for task {type(self.task).__name__}; available: "
+                               f"{sorted(set(REWARDS.functions) | set(methods))} (or a function by module:attr)")
+        return REWARDS.lookup(func, f"rewards.{name}")
+
+    def _make(self, name: str, spec, methods: dict) -> tuple[Callable[[], torch.Tensor], str]:
+        """The term ``name`` as ``fn() -> [N]`` on the task, and where it comes from."""
+        func, params, robot_name = spec.func, spec.params, spec.robot
+        task, where = self.task, f"rewards.{name}"
+        if name in methods:
+            replaced = func or (name if name in REWARDS.functions else "")
+            source = f"method {type(task).__name__}.{name}" + (f" (replaces {replaced})" if replaced else "")
+            return methods[name].__get__(task), source
+        if not func and "/" in name and not robot_name:  # "<robot>/<term>": one robot's term
+            robot_name, func = name.split("/", 1)
+        func = func or name
+        self._lookup(name, func, methods)
+        robots = getattr(task, "robots", {})
+        if robot_name or len(robots) == 1:
+            robot = robot_of(task, robot_name, where)
+            term = REWARDS.resolve(func, params, where, cfg=spec, task=task)
+            fn = lambda: term(task, robot)  # noqa: E731
+            self._stateful.append(term)
+            self.objects[name] = term.fn
+        else:  # each robot's, averaged
+            bound = [(REWARDS.resolve(func, params, where, cfg=spec, task=task), r) for r in robots.values()]
+            self._stateful += [t for t, _ in bound]
+            fn = lambda: torch.stack([t(task, r) for t, r in bound]).mean(0)  # noqa: E731
+        shown = f"{func}({', '.join(f'{k}={v}' for k, v in params.items())})"
+        return fn, shown + (f" on {robot_name}" if robot_name else "")
+
+    def before_step(self) -> None:
+        """Before the physics of a step: the terms that read the state it starts from."""
+        for term in self._stateful:
+            if term.before_step is not None:
+                term.before_step()
 
     def compute(self, valid: torch.Tensor) -> torch.Tensor:
         """The step's reward [num_envs]; worlds where ``valid`` is false (a
@@ -101,9 +150,12 @@ class RewardManager:
         return total
 
     def reset(self, mask: torch.Tensor) -> None:
-        """Start the episode sums afresh in the worlds of ``mask``."""
+        """Start the episode sums afresh in the worlds of ``mask``, and the terms' own state."""
         for sums in self.episode_sums.values():
             sums.masked_fill_(mask, 0.0)
+        for term in self._stateful:
+            if term.reset is not None:
+                term.reset(mask)
 
     def pop_rollout_means(self) -> dict[str, torch.Tensor]:
         """Each term's mean over every world and step since the last call
@@ -118,6 +170,7 @@ class RewardManager:
 
     def table(self) -> str:
         """The active terms and their weights, for the start-up printout."""
-        rows = [f"  {name:<28} {w:+.4f}" for name, w in self.weights.items()]
-        rows += [f"  {name:<28} (logged, not rewarded)" for name in self.terms if name not in self.weights]
+        rows = [f"  {name:<28} {w:+.4f}  {self.sources[name]}" for name, w in self.weights.items()]
+        rows += [f"  {name:<28} (logged, not rewarded)  {self.sources[name]}" for name in self.terms
+                 if name not in self.weights]
         return "reward terms (weight per step):\n" + "\n".join(rows or ["  (none)"])

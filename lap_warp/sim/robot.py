@@ -174,6 +174,7 @@ class Robot:
         touch = [sim.sensor_slice(prefix + s).start for s in cfg.foot_touch_sensors]
         self.touch_ids = torch.tensor(touch, dtype=torch.long, device=dev)
         self.foot_geom_ids = [sim._id(mujoco.mjtObj.mjOBJ_GEOM, prefix + g, "geom") for g in cfg.foot_geoms]
+        self.foot_body_ids = torch.tensor([int(mjm.geom_bodyid[g]) for g in self.foot_geom_ids], device=dev)
         if len(cfg.standing_joint_pos) != self.num_joints:
             raise LapWarpError(f"robot.standing_joint_pos needs {self.num_joints} values, "
                                f"got {len(cfg.standing_joint_pos)}")
