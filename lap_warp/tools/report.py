@@ -2,9 +2,9 @@
 
     python -m lap_warp.tools.report results/sweep_2m.json --plot sweep_2m.png
 
-First, the paper's metric: per task, the mean and standard deviation over
-seeds of the task and style returns of whole evaluation episodes and their
-fall share, at the evaluation points (10, 25, 50 and 100 % of the budget),
+First, the paper's metric: per task, the mean and sample standard deviation
+(ddof 1) over seeds of the task and style returns of whole evaluation
+episodes and their fall share, at the evaluation points (10, 25, 50 and 100 % of the budget),
 and the first evaluation at which each run walks (at least 95 % of its
 episodes reach the time-out): iteration, env steps and training time.
 Then, as a secondary view, the per-step task and style rewards of training,
@@ -96,7 +96,7 @@ def _point_header(data: dict) -> list[str]:
 
 
 def table(data: dict, metric: str) -> str:
-    """Markdown: one row per task, mean +- std over seeds at each point."""
+    """Markdown: one row per task, mean ± sample std over seeds at each point."""
     groups = by_task(data)
     rows = _point_header(data)
     for task, runs in groups.items():
@@ -114,16 +114,17 @@ def eval_at(run: dict, fraction: float) -> dict | None:
 
 
 def format_cell(values: list, spec: str) -> str:
-    """Mean ± std over seeds; one seed has no spread to show (a "± 0.0" would read as a measured
-    one), and a metric no run has is "-"."""
+    """Mean ± sample std (ddof 1) over seeds; one seed has no spread to show (a "± 0.0" would read
+    as a measured one), and a metric no run has is "-"."""
     v = np.array([np.nan if x is None else x for x in values], dtype=float)
     if not len(v) or np.isnan(v).all():
         return "-"
-    return f"{np.nanmean(v):{spec}} ± {np.nanstd(v):{spec}}" if len(v) > 1 else f"{v[0]:{spec}}"
+    v = v[~np.isnan(v)]
+    return f"{v.mean():{spec}} ± {v.std(ddof=1):{spec}}" if len(v) > 1 else f"{v[0]:{spec}}"
 
 
 def eval_table(data: dict, key: str, scale: float = 1.0, spec: str = ".1f") -> str:
-    """Markdown: one row per task, mean +- std over seeds of an evaluation figure at each point."""
+    """Markdown: one row per task, mean ± sample std over seeds of an evaluation figure at each point."""
     rows = _point_header(data)
     for task, runs in by_task(data).items():
         cells = []
@@ -189,9 +190,9 @@ def eval_curve(run: dict, key: str, scale: float = 1.0) -> tuple[np.ndarray, np.
 
 
 def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, references=(), bounds=None) -> None:
-    """One panel: per task, mean ± std over seeds; ``references`` are (label, value) lines. ``ylim``
-    is the least range shown: it widens to hold every value (a return can be negative). ``bounds``,
-    where the metric has them (a share), clip the std band: a fall share cannot go below 0 %."""
+    """One panel: per task, mean ± sample std (ddof 1) over seeds; ``references`` are (label, value)
+    lines. ``ylim`` is the least range shown: it widens to hold every value (a return can be negative).
+    ``bounds``, where the metric has them (a share), clip the std band: a fall share cannot go below 0 %."""
     lo, hi = np.inf, -np.inf
     for i, (task, runs) in enumerate(by_task(data).items()):  # a task keeps its colour on every panel
         color = f"C{i % 10}"
@@ -202,7 +203,8 @@ def _panel(ax, data: dict, series, ylabel: str, ylim, smooth_it: bool, reference
         steps = curves[0][0][:n]
         width = max(1, n // 30) if smooth_it else 1
         values = np.stack([smooth(c[1][:n], width) for c in curves])
-        mean, std = values.mean(0), values.std(0)
+        mean = values.mean(0)
+        std = values.std(0, ddof=1) if len(values) > 1 else np.zeros_like(mean)
         ax.plot(steps / 1e6, mean, marker="" if smooth_it else "o", color=color,
                 label=f"{task} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
         band = (mean - std, mean + std) if bounds is None else np.clip((mean - std, mean + std), *bounds)
@@ -254,7 +256,7 @@ def plot(data: dict, path, title: str = "", references=(), dpi: int = 110) -> No
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     axes[0][0].legend(fontsize=8)
-    fig.suptitle(title or f"{data['meta']['num_envs']} envs, mean ± std over seeds")
+    fig.suptitle(title or f"{data['meta']['num_envs']} envs, mean ± sample std over seeds")
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
@@ -294,13 +296,13 @@ def main(argv=None) -> None:
         print(f"## {path}: {data['meta'].get('num_envs', '?')} envs\n")
         if has_evals(data):
             for key, label, scale, spec in EVAL_METRICS:
-                print(f"{label} (whole evaluation episodes of the mean action, mean ± std over seeds):\n\n"
+                print(f"{label} (whole evaluation episodes of the mean action, mean ± sample std over seeds):\n\n"
                       f"{eval_table(data, key, scale, spec)}\n")
             print(f"walking (at least 95 % of the evaluation episodes reach the time-out):\n\n{walk_table(data)}\n")
         else:
             print("(no whole-episode evaluations in this grid: per-step figures only)\n")
         for metric in METRICS:
-            print(f"{metric} (training, per step, mean ± std over seeds):\n\n{table(data, metric)}\n")
+            print(f"{metric} (training, per step, mean ± sample std over seeds):\n\n{table(data, metric)}\n")
         print(throughput(data) + "\n")
         if args.plot:
             target = Path(args.plot)
