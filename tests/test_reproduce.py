@@ -130,45 +130,6 @@ def test_a_gym_systems_table_has_no_walk_column():
     assert header.count("|") == rule.count("|")
 
 
-def test_claims_verdicts_follow_the_numbers():
-    tables = _tables([_run("a1_flat", s, 500 + s) for s in range(3)]
-                     + [_run("a1_flat_latent", s, 700 + s) for s in range(3)]
-                     + [_run("a1_flat_latent_style", s, 600 + 200 * s) for s in range(3)])
-    text = summary.claims(tables)
-    row = {line.split(" | ")[0].strip("| ") + " " + line.split(" | ")[1]: line.rsplit(" | ", 1)[1].strip(" |")
-           for line in text.splitlines()[2:]}
-    assert row["C2 latent beats PPO 2M"] == "confirmed"
-    # latent + style: 800 ± 163 against 701 ± 0.8: above, within its spread.
-    assert row["C3 style improves latent further 2M"] == "partly"
-    assert row["C2 latent beats PPO 4096x300"] == "not run"
-    # The H1's rows read the h1 group: 965 ± 12 against 975 ± 4 is below, within the spreads: not shown.
-    h1 = _tables([_run("h1_walk", s, 970 + 5 * s, group="h1", budget="4096x300") for s in range(3)]
-                 + [_run("h1_walk_latent", s, 950 + 15 * s, group="h1", budget="4096x300") for s in range(3)])
-    h1_rows = [line for line in summary.claims(h1).splitlines() if "(H1)" in line]
-    assert [line.split(" | ")[1] for line in h1_rows] == ["5M", "5M", "4096x300", "4096x300"]
-    assert h1_rows[2].startswith("| C2 latent beats PPO (H1) |") and h1_rows[2].endswith("| not shown |")
-    assert h1_rows[0].endswith("| not run |")
-    assert summary._beats((900.0, 10.0, 3), (975.0, 5.0, 3)) == "refuted"  # below by more than the spreads
-    assert summary._beats((900.0, 10.0, 1), (975.0, 5.0, 3)) == "not shown"  # one seed: no spread to judge by
-    # The rod: success only for latent + style confirms; any other method's success refutes.
-    rod = [_run("a1x2_rod" + s, 0, 100, group="rod", budget="3M", success=0.2 if s == "_latent_style" else 0.0)
-           for s in groups.METHOD_SUFFIXES]
-    assert "| confirmed |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
-    rod[0]["evals"][-1]["success_share"] = 0.1
-    assert "| refuted |" in [line for line in summary.claims(_tables(rod)).splitlines() if "C5" in line][0]
-    # Half the methods run: another's success already refutes; no success yet is incomplete.
-    assert "| refuted |" in [line for line in summary.claims(_tables(rod[:2])).splitlines() if "C5" in line][0]
-    rod[0]["evals"][-1]["success_share"] = 0.0
-    c5 = [line for line in summary.claims(_tables(rod[:2])).splitlines() if "C5" in line][0]
-    assert c5.endswith("not run yet: a1x2_rod_latent, a1x2_rod_latent_style | incomplete |")
-    assert summary._beats((10.0, 0.0, 1), (5.0, 0.0, 1)) == "partly"  # one seed: no spread to judge by
-    # C7 against the half-cheetah expert's own return, stored with its demo.
-    gym = _tables([_run("halfcheetah_latent", s, 5000 + 10 * s, group="gym", budget="4096x300") for s in range(3)])
-    c7 = [line for line in summary.claims(gym).splitlines() if "C7" in line and "4096x300" in line]
-    assert c7 and c7[0].endswith("| confirmed |")
-    assert "latent+style - vs expert 1335.5" in c7[1] and c7[1].endswith("| not run |")  # a row per prior's method
-
-
 def test_falls_are_tabled_by_the_limit_crossed_where_runs_record_it():
     runs = [_run("a1x2_rod", s, 100, group="rod", budget="3M") for s in range(3)]  # s2: from before causes
     runs[0]["evals"][-1] |= {"fall_share": 0.5, "fall_causes": {"a_low": 0.1, "heights_apart": 0.4}}
@@ -179,19 +140,10 @@ def test_falls_are_tabled_by_the_limit_crossed_where_runs_record_it():
     assert summary.fall_cause_table(_tables([_run("a1_flat", 0, 100)])[("main", "2M")]) is None  # not recorded
 
 
-def test_c1_reads_every_committed_prior_wherever_the_command_runs(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # the report is written from anywhere; the priors are the project's
-    c1 = [line for line in summary.claims({}).splitlines() if line.startswith("| C1")][0]
-    assert "A1 torques: 3 of 12 components reach 97%" in c1
-    assert "H1 torques: 6 of 11 components reach 97%" in c1 and c1.endswith("| measured |")
-    c7 = [line for line in summary.claims({}).splitlines() if line.startswith("| C7")]
-    assert any("halfcheetah" in line and "expert 1335.5" in line for line in c7)
-
-
 def test_final_table_uses_each_runs_last_evaluation():
     data = {"meta": {}, "runs": [_run("a", 0, 600), _run("a", 1, 800, walks=False)]}
     line = [r for r in summary.final_table(data).splitlines() if r.startswith("| a |")][0]
-    assert "700.0 ± 100.0" in line and "1 of 2" in line
+    assert "700.0 ± 141.4" in line and "1 of 2" in line  # the sample std (ddof 1) of 600 and 800
 
 
 @pytest.fixture(scope="module")

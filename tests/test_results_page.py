@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from lap_warp.reproduce import summary
+from lap_warp.reproduce import claims, summary
 
 ROOT = Path(__file__).resolve().parent.parent
 SUMMARIES = [ROOT / "docs/results/paper_grid.json", ROOT / "docs/results/humanoid_4096x1000.json"]
@@ -20,7 +20,7 @@ def tables():
 
 def generated(tables) -> dict[str, str]:
     return {"task return": summary.overview(tables), "falls": summary.overview(tables, "fall_share", 100.0),
-            "rod success": summary.overview(tables, *summary.ROD_SUCCESS), "claims": summary.claims(tables)}
+            "rod success": summary.overview(tables, *summary.ROD_SUCCESS)} | claims.tables_of(tables)
 
 
 def test_the_results_page_shows_the_summarys_tables(tables):
@@ -36,7 +36,7 @@ def test_a_changed_run_changes_the_tables(tables):
     run = next(r for r in changed[("main", "2M")]["runs"] if r["task"] == "a1_flat_latent")
     run["evals"][-1]["task_return"] += 50.0
     page = (ROOT / "docs/results.md").read_text()
-    for name in ("task return", "claims"):
+    for name in ("task return", "claims", "learning speed"):
         assert generated(changed)[name] not in page, name
 
 

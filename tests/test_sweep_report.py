@@ -38,8 +38,8 @@ def test_table_is_mean_and_std_over_seeds_in_the_window():
     row = report.table(data, "task_per_step").splitlines()[2]
     cells = [c.strip() for c in row.split("|")[1:-1]]
     assert cells[0] == "t" and cells[1] == "2"
-    assert cells[4] == f"{np.mean(per_seed):.3f} ± {np.std(per_seed):.3f}"
-    assert cells[5] == f"{np.mean([a[-2:].mean(), (a + 0.2)[-2:].mean()]):.3f} ± 0.100"
+    assert cells[4] == f"{np.mean(per_seed):.3f} ± {np.std(per_seed, ddof=1):.3f}"  # the sample std
+    assert cells[5] == f"{np.mean([a[-2:].mean(), (a + 0.2)[-2:].mean()]):.3f} ± 0.141"  # 0.2 / sqrt(2)
     # One seed: its value, with no spread claimed.
     single = report.table({"meta": {"num_envs": 8}, "runs": [fake_run("t", 0, a)]}, "task_per_step")
     cells = [c.strip() for c in single.splitlines()[2].split("|")[1:-1]]
@@ -179,7 +179,8 @@ def test_report_tables_the_returns_and_marks_the_walking_point():
     data = {"meta": {"num_envs": 8}, "runs": runs}
     cells = [c.strip() for c in report.eval_table(data, "task_return").splitlines()[2].split("|")[1:-1]]
     # The points of 20 iterations are iterations 1, 4, 9 and 19; seed 0 scores 100..400, seed 1 300..600.
-    assert cells[:2] == ["t", "2"] and cells[2] == "200.0 ± 100.0" and cells[5] == "500.0 ± 100.0"
+    # Their sample std (ddof 1): 200 / sqrt(2).
+    assert cells[:2] == ["t", "2"] and cells[2] == "200.0 ± 141.4" and cells[5] == "500.0 ± 141.4"
     falls = report.eval_table(data, "fall_share", 100.0).splitlines()[2]
     assert "50.0 ± 0.0" in falls and falls.rstrip(" |").endswith("0.0 ± 0.0")
     walk = report.walk_table(data).splitlines()[2]
@@ -237,14 +238,14 @@ def test_a_plots_axes_hold_negative_returns_and_the_expert_line():
     assert [line.get_color() for line in ax.get_lines()] == ["C1"]  # the second task's colour, as elsewhere
     ax.cla()
     falls = [fake_run("a1", s, [0.2, 0.4]) for s in range(3)]
-    for r, share in zip(falls, (0.9, 0.0, 0.0)):  # 30 ± 42 %: the band would reach -12 %
+    for r, share in zip(falls, (0.9, 0.0, 0.0)):  # 30 ± 52 % (sample std): the band would reach -22 %
         r["evals"] = [{"iteration": 0, "env_steps": 256, "fall_share": share},
                       {"iteration": 1, "env_steps": 512, "fall_share": share}]
     report._panel(ax, {"meta": {}, "runs": falls}, lambda r: report.eval_curve(r, "fall_share", 100.0), "falls",
                   (0, 100), False, bounds=(0, 100))
     assert ax.get_ylim() == (0.0, 100.0)
     band = ax.collections[0].get_paths()[0].vertices[:, 1]
-    assert band.min() == pytest.approx(0.0) and band.max() == pytest.approx(30.0 + np.std([90.0, 0.0, 0.0]))
+    assert band.min() == pytest.approx(0.0) and band.max() == pytest.approx(30.0 + np.std([90.0, 0.0, 0.0], ddof=1))
     plt.close(fig)
     assert not report._has_curve(data, "style_per_step") and report._has_curve(data, "task_per_step")
 

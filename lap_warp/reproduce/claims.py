@@ -303,11 +303,13 @@ def _table(head: list[str], rows) -> str:
 
 
 def tables_of(tables: dict) -> dict[str, str]:
-    """The claims' markdown tables by name: C1, the comparisons (C2 to C6), learning speed, C7."""
+    """The claims' markdown by name: C1, the comparisons (C2 to C6), learning speed, C7, and the rules
+    (with the number of tests in the family)."""
     claims = decide(tables)
+    family = sum(1 for r in claims.family if not math.isnan(r.p_holm))
     return {"C1": "\n".join(pca_rows()), "claims": _table(COMPARISON_HEAD, claims.final),
             "learning speed": _table(COMPARISON_HEAD, claims.speed), "C7": _table(CAP_HEAD, claims.caps),
-            "family": f"{sum(1 for r in claims.family if not math.isnan(r.p_holm))}"}
+            "rules": RULES.format(family=family)}
 
 
 def method_table(tables: dict, rows_of) -> str:
@@ -347,4 +349,4 @@ def section(tables: dict) -> str:
     return (f"C1, few components explain the demo's torques (the prior's PCA reports):\n\n{t['C1']}\n\n"
             f"C2 to C6, final evaluations:\n\n{t['claims']}\n\nLearning speed, C2's sample-efficiency half "
             f"(latent against PPO):\n\n{t['learning speed']}\n\nC7, the prior does not cap the agent at its "
-            f"expert's return:\n\n{t['C7']}\n\n{RULES.format(family=t['family'])}")
+            f"expert's return:\n\n{t['C7']}\n\n{t['rules']}")

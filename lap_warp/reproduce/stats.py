@@ -27,6 +27,7 @@ ALPHA = 0.05
 CONFIDENCE = 0.95
 RESAMPLES = 9999
 SEED = 0
+EXACT_SPLITS = 200_000  # beyond this many splits of the seeds, the test samples them (seeded)
 IQM_TRIM = 0.25  # the interquartile mean: the mean of the middle half (rliable's IQM)
 
 
@@ -107,13 +108,17 @@ def smallest_p(n_a: int, n_b: int) -> float:
 
 def permutation_p(a, b) -> float:
     """Two-sided p of the exact permutation test of the difference of means (every split of the
-    pooled samples into groups of a's and b's sizes); nan where either has a single sample (scipy
-    tests two or more)."""
+    pooled samples into groups of a's and b's sizes; a seeded sample of EXACT_SPLITS of them where
+    there are more, far beyond a grid's seeds); nan where either has a single sample (scipy tests
+    two or more)."""
     a, b = clean(a), clean(b)
     if min(len(a), len(b)) < 2:
         return float("nan")
+    splits = math.comb(len(a) + len(b), len(a))
     result = _scipy_stats().permutation_test((a, b), _mean_diff, permutation_type="independent",
-                                             alternative="two-sided", n_resamples=np.inf, vectorized=True)
+                                             alternative="two-sided", vectorized=True,
+                                             n_resamples=np.inf if splits <= EXACT_SPLITS else EXACT_SPLITS,
+                                             rng=np.random.default_rng(SEED))
     return float(result.pvalue)
 
 
