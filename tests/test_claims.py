@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from lap_warp.reproduce import claims, groups, stats
+from lap_warp.errors import LapWarpError
+from lap_warp.reproduce import claims, groups, stats, summary
 
 
 def test_the_exact_permutation_test_gives_the_counted_p_values():
@@ -202,3 +203,13 @@ def test_learning_speed_measures():
     assert claims.to_walk(never, "env_steps") == 2000  # the whole budget: a lower bound
     del run["evals"][1]
     assert np.isnan(claims.auc(run))
+
+
+def test_without_scipy_the_grid_report_says_so_and_summary_report_refuses(tmp_path, monkeypatch):
+    monkeypatch.setattr(stats, "available", lambda: False)
+    tables = _tables([_run("a1_flat", seed, 500) for seed in range(2)])
+    lines = summary.render(tables, "header", None)
+    assert lines[-1].startswith("## Claims\n\nNot decided here: the claims' statistics need scipy")
+    with pytest.raises(LapWarpError, match="need scipy"):
+        summary.main(["report", "docs/results/paper_grid.json", "--out", str(tmp_path / "out")])
+    assert not (tmp_path / "out").exists()  # nothing written

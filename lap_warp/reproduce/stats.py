@@ -16,6 +16,7 @@ uncertainty of so few samples, and is shown as a description, not a test.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import dataclass
 
@@ -31,11 +32,19 @@ EXACT_SPLITS = 200_000  # beyond this many splits of the seeds, the test samples
 IQM_TRIM = 0.25  # the interquartile mean: the mean of the middle half (rliable's IQM)
 
 
+MISSING = 'the claims\' statistics need scipy: pip install -e ".[stats]"'
+
+
+def available() -> bool:
+    """Whether scipy, which the tests and intervals need, is installed."""
+    return importlib.util.find_spec("scipy") is not None
+
+
 def _scipy_stats():
     try:
         from scipy import stats
     except ImportError:
-        raise LapWarpError('the claims\' statistics need scipy: pip install -e ".[stats]"') from None
+        raise LapWarpError(MISSING) from None
     return stats
 
 

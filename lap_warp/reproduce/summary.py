@@ -25,6 +25,7 @@ import numpy as np
 from lap_warp.errors import LapWarpError
 from lap_warp.reproduce import claims
 from lap_warp.reproduce import groups as g
+from lap_warp.reproduce import stats
 from lap_warp.reproduce.claims import expert_return, final_eval
 from lap_warp.tools import report
 
@@ -142,6 +143,12 @@ def render(tables: dict, header: str, out: Path | None, dpi: int = 110) -> list[
             if legged:
                 lines.append(f"Walking:\n\n{report.walk_table(trained)}\n")
             lines += _plots(out, group, budget, trained, dpi)
+    if not stats.available():
+        # A grid's report after each piece must not fail for want of the tests' package: it says so,
+        # and ``summary report`` writes the claims from OUT/summary.json where scipy is installed.
+        lines.append(f"## Claims\n\nNot decided here: {stats.MISSING}, then `python -m "
+                     "lap_warp.reproduce.summary report OUT/summary.json --out OUT`.\n")
+        return lines
     lines.append("## Statistics per method\n\nTask return per episode, final evaluation: mean ± sample std (ddof 1), "
                  "95 % bootstrap CIs (percentile) of the mean and of the interquartile mean (IQM) over seeds:\n\n"
                  f"{claims.method_table(tables, OVERVIEW)}\n")
@@ -289,6 +296,8 @@ def main(argv=None) -> None:
         out.write_text(dumps(compact(grid, card=args.card)))
         print(f"summary: {out}")
         return
+    if not stats.available():
+        raise LapWarpError(stats.MISSING)
     tables = load_summaries(args.summaries)
     count = sum(len(t["runs"]) for t in tables.values())
     header = (f"Written from {', '.join(Path(p).name for p in args.summaries)} ({count} runs) by "
