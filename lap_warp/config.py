@@ -99,11 +99,13 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
     return value
 
 
-def merge(cfg: Any, updates: dict, path: str = "") -> Any:
+def merge(cfg: Any, updates: dict, path: str = "", whole: bool = False) -> Any:
     """A copy of the dataclass ``cfg`` with the nested ``updates`` applied.
 
-    Dict-typed fields (reward weights) take new keys; dataclass fields reject
-    unknown keys with the list of valid ones.
+    Dict-typed fields (the terms) take new keys and update the ones they name;
+    ``whole``: the updates are a whole config (a saved one), and a dict field
+    they name holds their entries alone. Dataclass fields reject unknown keys
+    with the list of valid ones.
     """
     cfg = copy.deepcopy(cfg)
     types_ = _field_types(type(cfg))
@@ -114,12 +116,17 @@ def merge(cfg: Any, updates: dict, path: str = "") -> Any:
         tp = types_[key]
         current = getattr(cfg, key)
         if dataclasses.is_dataclass(current) and isinstance(value, dict):
-            setattr(cfg, key, merge(current, value, where))
+            setattr(cfg, key, merge(current, value, where, whole))
         elif isinstance(current, dict) and isinstance(value, dict):
-            setattr(cfg, key, _merge_entries(current, value, tp, where))
+            setattr(cfg, key, _merge_entries({} if whole else current, value, tp, where))
         else:
             setattr(cfg, key, _coerce(value, tp, where))
     return cfg
+
+
+def from_dict(cls: type, data: dict) -> Any:
+    """The config ``cls`` that ``data`` (``to_dict``'s, or a saved config.yaml's) describes whole."""
+    return merge(cls(), data, whole=True)
 
 
 def _merge_entries(current: dict, updates: dict, tp: Any, path: str) -> dict:

@@ -101,6 +101,27 @@ def register_task(name: str, task_class: type | str, cfg, description: str = "",
     _TASKS[name] = entry
 
 
+# The paper's methods as variants of a base task: name suffix -> (its config's keywords, what it is).
+METHOD_VARIANTS = {
+    "": ({}, "torque control (PPO)"),
+    "_style": ({"style": True}, "torque control, style reward"),
+    "_latent": ({"latent": True}, "latent prior"),
+    "_latent_style": ({"latent": True, "style": True}, "latent prior + style reward"),
+}
+
+
+def register_variants(name: str, task_class: type | str, cfg, what: str, cfg_kwargs: dict | None = None,
+                      latent_kwargs: dict | None = None, suffixes=tuple(METHOD_VARIANTS)) -> None:
+    """Register ``name`` and its method variants (``METHOD_VARIANTS``, those of ``suffixes``):
+    ``name + suffix``, the config function ``cfg`` called with ``cfg_kwargs``, the variant's
+    keywords (``latent``, ``style``) and, for a latent variant, ``latent_kwargs``; described
+    as "``what``, <the method>"."""
+    for suffix in suffixes:
+        keywords, method = METHOD_VARIANTS[suffix]
+        kwargs = dict(cfg_kwargs or {}) | keywords | (dict(latent_kwargs or {}) if keywords.get("latent") else {})
+        register_task(name + suffix, task_class, cfg, f"{what}, {method}", kwargs)
+
+
 def load_builtin_tasks() -> None:
     """Register the tasks of every installed package's ``lap_warp.tasks``
     entry point (lap-warp's own: the ``tasks`` package), once."""

@@ -52,7 +52,7 @@ class CommandsCfg:
 
 @dataclass
 class ObsTermCfg:
-    """One observation term: a function of ``lap_warp.mdp.observations`` by name."""
+    """One observation term: a function of ``lap_warp.mdp.observations`` by name, or ``module:attr``."""
 
     func: str = ""
     robot: str = ""  # the task's robot it reads ("": a one-robot task's only robot)

@@ -28,7 +28,6 @@ import robots.a1 as a1
 import robots.a1x2_rod as rod
 from lap_warp.math_utils import quat_rotate_inverse, quat_to_rpy
 from lap_warp.mdp.actions import ActionsCfg
-from lap_warp.mdp.observations import OBSERVATIONS
 from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import ObservationsCfg, ObsTermCfg, RewardTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg
@@ -97,14 +96,12 @@ class A1x2Rod(LeggedTask):
         return {"success": self.last_success, "reached": self.reached}
 
 
-@OBSERVATIONS.term
 def rod_state(task, robot) -> torch.Tensor:
     """The rod's height, orientation, linear velocity (world) and angular velocity (its frame) [N, 11]."""
     view = task.rod_view
     return torch.cat((view.pos_w[:, 2:3], view.quat_w, view.lin_vel_w, view.ang_vel_b), -1)
 
 
-@OBSERVATIONS.term
 def target_in_rod_frame(task, robot) -> torch.Tensor:
     """The target relative to the rod's centre, in the rod's heading frame (its yaw) [N, 2]."""
     yaw = quat_to_rpy(task.rod_view.quat_w)[:, 2]
@@ -124,7 +121,9 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
     """The rod task; ``latent`` puts the A1 prior on each robot (w = 0.1), ``style``
     adds each robot's style reward, averaged, and the phase observation."""
     policy = {k: v for name in rod.ROBOTS for k, v in robot_terms(name).items()}
-    policy |= {"rod": ObsTermCfg("rod_state", robot="a"), "target": ObsTermCfg("target_in_rod_frame", robot="a")}
+    # The task's own observation terms, by reference (no global table holds them).
+    policy |= {"rod": ObsTermCfg("tasks.a1x2_rod:rod_state", robot="a"),
+               "target": ObsTermCfg("tasks.a1x2_rod:target_in_rod_frame", robot="a")}
     if style:
         policy["phase"] = ObsTermCfg("phase", robot="a")
     terminations = {}

@@ -56,7 +56,8 @@ def benchmark_reward(system: str, weight: float) -> RewardTermCfg:
     b = SYSTEMS[system]
     return RewardTermCfg("gym_benchmark", weight, {
         "forward_weight": b.FORWARD_REWARD_WEIGHT, "healthy_reward": b.HEALTHY_REWARD,
-        "ctrl_cost_weight": b.CTRL_COST_WEIGHT, "healthy_z": b.HEALTHY_Z, "com": system == "humanoid"})
+        "ctrl_cost_weight": b.CTRL_COST_WEIGHT, "healthy_z": None if b.HEALTHY_Z is None else list(b.HEALTHY_Z),
+        "com": system == "humanoid"})
 
 
 def gym_cfg(system: str, latent: bool = False, style: bool = False) -> TaskCfg:
@@ -93,7 +94,7 @@ def humanoid_expert_cfg() -> TaskCfg:
     cfg.observations.policy["phase"] = ObsTermCfg("phase")
     cfg.rewards = {"task": benchmark_reward("humanoid", 1.0),
                    "gait_contact": RewardTermCfg("gait_contact_schedule", 1.0, {
-                       "stance_share": HUMANOID_STANCE_SHARE, "offsets": (0.0, 0.5), "force_share": CONTACT_FORCE})}
+                       "stance_share": HUMANOID_STANCE_SHARE, "offsets": [0.0, 0.5], "force_share": CONTACT_FORCE})}
     # Its falls settle only late and not for good: a long run, evaluated often, so that the
     # recorder can pick the checkpoints whose evaluations fell least (robots.policy_expert).
     cfg.runner.max_iterations, cfg.eval.every = 3000, 100

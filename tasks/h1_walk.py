@@ -54,7 +54,7 @@ def h1_terminations() -> dict[str, TermCfg]:
     return {
         "pelvis_height": TermCfg("base_height_outside", params={"low": low, "high": high}),
         "pelvis_tilted": TermCfg("base_rpy_outside", params={
-            "roll": tuple(map(rad, h1.ROLL_RANGE_DEG)), "pitch": tuple(map(rad, h1.PITCH_RANGE_DEG)),
+            "roll": list(map(rad, h1.ROLL_RANGE_DEG)), "pitch": list(map(rad, h1.PITCH_RANGE_DEG)),
             "max_yaw": rad(h1.MAX_YAW_DEG)}),
     }
 
@@ -89,8 +89,9 @@ def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
 def h1_expert_rewards() -> dict[str, RewardTermCfg]:
     """The expert's gait: forward speed, a two-foot contact schedule on its clock with the
     swinging sole lifted, a level pelvis at its walking height, legs in their plane, smooth actions."""
-    schedule = {"stance_share": STANCE_SHARE, "offsets": (0.0, 0.5)}  # the right foot half a cycle after the left
-    hips = tuple(f"{side}_{j}" for side in h1.SIDES for j in ("hip_yaw", "hip_roll"))
+    # Parameters as YAML holds them (lists), so that the config round-trips.
+    schedule = {"stance_share": STANCE_SHARE, "offsets": [0.0, 0.5]}  # the right foot half a cycle after the left
+    hips = [f"{side}_{j}" for side in h1.SIDES for j in ("hip_yaw", "hip_roll")]
     return {
         "task": RewardTermCfg("forward_speed_tracking", 1.0, {"sharpness": 1.0}),
         "alive": RewardTermCfg("alive", 0.3),
