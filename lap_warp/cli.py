@@ -11,7 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lap_warp.config import load_yaml, merge, parse_overrides
+from lap_warp.config import (Rule, at_least, between, check_no_nan, check_values, each, load_yaml, merge,
+                             parse_overrides, positive)
 from lap_warp.errors import LapWarpError
 from lap_warp.registry import get_task, import_user_module, task_names
 
@@ -27,6 +28,10 @@ def default_device() -> str:
     import torch
     import warp as wp
 
+    from lap_warp.sim import init_warp
+
+    init_warp()
+
     if torch.cuda.is_available():
         try:
             if wp.get_cuda_device_count() > 0:
@@ -38,6 +43,9 @@ def default_device() -> str:
 
 def check_device(device: str) -> None:
     """A device both torch and Warp can use, or a one-line error that says why not."""
+    from lap_warp.sim import init_warp
+
+    init_warp()  # the first use of Warp (quietly): here, where each front end resolves its device
     if device == "cpu":
         return
     import torch
@@ -71,7 +79,7 @@ def select_task(args) -> str:
             print(f"{name:<28} {get_task(name).description}")
         raise SystemExit(0)
     if not args.task:
-        raise LapWarpError(f"--task is required; registered tasks: {', '.join(task_names())}")
+        raise LapWarpError(f"--task is required; --list shows the {len(task_names())} registered tasks")
     get_task(args.task)  # an unknown name is refused here
     return args.task
 
@@ -105,9 +113,40 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
         cfg.eval.num_envs = CPU_DEFAULT_EVAL_ENVS
     if args.seed is not None:
         cfg.env.seed = args.seed
-    if cfg.env.num_envs < 1:
-        raise LapWarpError(f"env.num_envs must be >= 1, got {cfg.env.num_envs}")
+    check_task_values(cfg)
     return args.task, entry.task_class, cfg, device
+
+
+# What the task-level values may be, by path in TaskCfg (the simulation's and the runner's
+# rules live with them: lap_warp.sim.core.SIM_RULES, lap_warp.learn.rl.RUNNER_RULES).
+TASK_RULES = {
+    "env.num_envs": at_least(1),
+    "env.episode_length": at_least(1),
+    "env.capacity_check_interval": at_least(1),
+    "env.phase_cycle": at_least(0),
+    **{f"init_state.{name}": at_least(0.0) for name in ("joint_pos_noise", "joint_vel_noise", "height_noise",
+                                                         "rpy_noise", "yaw_range", "lin_vel_noise", "ang_vel_noise")},
+    "init_state.from_demo_prob": between(0.0, 1.0),
+    "observations.clip": positive(),
+    "style.scale": at_least(0.0),
+    "randomization.friction_range": Rule(lambda v: 0 < v[0] <= v[1] < float("inf"), "[low, high] with 0 < low <= high"),
+    "randomization.push_vel": at_least(0.0),
+    "eval.num_envs": at_least(0),
+    "eval.at": each(Rule(lambda v: 0 < v <= 1, "in (0, 1]")),
+    "eval.every": at_least(0),
+}
+
+
+def check_task_values(cfg: TaskCfg) -> None:
+    """Every value of the resolved config means something, not only has its type:
+    ranges, choices, non-empty lists, no NaN; one line for the first that does not."""
+    from lap_warp.learn.rl import check_runner_cfg
+    from lap_warp.sim.core import check_sim_cfg
+
+    check_no_nan(cfg)
+    check_values(cfg, TASK_RULES)
+    check_sim_cfg(cfg.sim)
+    check_runner_cfg(cfg.runner, cfg.env.num_envs)
 
 
 def run_training(argv=None, args=None) -> Path:

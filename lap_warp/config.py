@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import re
 import types
 import typing
@@ -16,6 +17,12 @@ import yaml
 from lap_warp.errors import LapWarpError
 
 _SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def did_you_mean(name: str, options) -> str:
+    """``" (did you mean 'a1_flat'?)"`` for the options nearest ``name``, or "" where none is near."""
+    close = difflib.get_close_matches(name, [str(o) for o in options], n=3, cutoff=0.6)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
 
 
 def to_dict(cfg: Any) -> dict:
@@ -107,7 +114,8 @@ def merge(cfg: Any, updates: dict, path: str = "") -> Any:
     for key, value in updates.items():
         where = f"{path}.{key}" if path else key
         if key not in types_:
-            raise LapWarpError(f"unknown config key '{where}'; valid keys here: {sorted(types_)}")
+            raise LapWarpError(f"unknown config key '{where}'{did_you_mean(key, types_)}; "
+                               f"valid keys here: {sorted(types_)}")
         tp = types_[key]
         current = getattr(cfg, key)
         if dataclasses.is_dataclass(current) and isinstance(value, dict):
@@ -163,3 +171,83 @@ def load_yaml(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise LapWarpError(f"config file {path} must hold a mapping at the top level")
     return data
+
+
+# ------------------------------------------------------------------ values
+# A value of the right type can still mean nothing (a negative rate, an empty
+# layer list): each owner of a config section declares what its values may be,
+# as a table of rules, and the front ends check the resolved config once, before
+# anything is built or written.
+
+
+@dataclasses.dataclass(frozen=True)
+class Rule:
+    """What a config value may be: ``test(value)`` is true, ``valid`` says so in words."""
+
+    test: typing.Callable[[Any], bool]
+    valid: str
+
+
+def at_least(least) -> Rule:
+    return Rule(lambda v: v >= least, f">= {least}")  # a NaN compares false: refused too
+
+
+def positive() -> Rule:
+    return Rule(lambda v: 0 < v < float("inf"), "> 0 and finite")
+
+
+def between(low, high) -> Rule:
+    return Rule(lambda v: low <= v <= high, f"in [{low}, {high}]")
+
+
+def one_of(*choices) -> Rule:
+    return Rule(lambda v: v in choices, f"one of {', '.join(map(str, choices))}")
+
+
+def non_empty(item: Rule | None = None) -> Rule:
+    """A non-empty list, each item ``item`` where given."""
+    valid = "a non-empty list" + (f" of values {item.valid}" if item else "")
+    return Rule(lambda v: len(v) > 0 and (item is None or all(item.test(x) for x in v)), valid)
+
+
+def each(item: Rule) -> Rule:
+    return Rule(lambda v: all(item.test(x) for x in v), f"a list of values {item.valid}")
+
+
+def _lookup(cfg: Any, path: str) -> Any:
+    for part in path.split("."):
+        cfg = cfg[part] if isinstance(cfg, dict) else getattr(cfg, part)
+    return cfg
+
+
+def check_values(cfg: Any, rules: dict[str, Rule], prefix: str = "") -> None:
+    """Raise at the first value of ``cfg`` that breaks its rule: ``rules`` maps a
+    dotted path under ``cfg`` to its ``Rule``; a value None (derived later) passes."""
+    for path, rule in rules.items():
+        value = _lookup(cfg, path)
+        if value is None:
+            continue
+        try:
+            ok = bool(rule.test(value))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            shown = list(value) if isinstance(value, tuple) else value
+            raise LapWarpError(f"{prefix}{path} must be {rule.valid}, got {shown!r}")
+
+
+def check_no_nan(cfg: Any, path: str = "") -> None:
+    """No number anywhere in ``cfg`` (dataclasses, dicts, lists) is NaN: it never means anything."""
+    if isinstance(cfg, float) and cfg != cfg:
+        raise LapWarpError(f"{path}: NaN is not a valid value")
+    if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type):
+        items = ((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg))
+    elif isinstance(cfg, dict):
+        items = cfg.items()
+    elif isinstance(cfg, (list, tuple)):
+        items = ((f"[{i}]", v) for i, v in enumerate(cfg))
+    else:
+        return
+    for key, value in items:
+        where = f"{path}{key}" if str(key).startswith("[") else (f"{path}.{key}" if path else str(key))
+        check_no_nan(value, where)

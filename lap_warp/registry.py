@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
+from lap_warp.config import did_you_mean
 from lap_warp.errors import LapWarpError
 
 if TYPE_CHECKING:
@@ -146,7 +147,8 @@ def get_task(name: str) -> TaskEntry:
         if not _TASKS:
             raise LapWarpError(f"unknown task '{name}': no task is registered (the built-in tasks register through "
                                "the installed package's entry point: pip install -e .)")
-        raise LapWarpError(f"unknown task '{name}'; registered tasks: {', '.join(sorted(_TASKS))}")
+        raise LapWarpError(f"unknown task '{name}'{did_you_mean(name, _TASKS)}; "
+                           f"--list shows the {len(_TASKS)} registered tasks")
     return _TASKS[name]
 
 

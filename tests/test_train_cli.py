@@ -55,7 +55,7 @@ def test_train_checkpoint_and_resume(tmp_path, capsys):
 def test_unknown_task_fails_clearly(tmp_path):
     r = train("--task", "a1_moon", *FAST, log_root=tmp_path)
     assert r.returncode == 2
-    assert "unknown task 'a1_moon'" in r.stderr and "a1_flat" in r.stderr
+    assert "unknown task 'a1_moon'" in r.stderr and "--list shows the" in r.stderr
     assert "Traceback" not in r.stderr
 
 

@@ -16,9 +16,9 @@ from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
-from lap_warp.config import to_dict
+from lap_warp.config import at_least, between, check_values, non_empty, one_of, positive, to_dict
 from lap_warp.errors import Interrupted, LapWarpError
-from lap_warp.files import atomic_path
+from lap_warp.files import atomic_path, write_json
 from lap_warp.learn.stopping import GracefulStop
 from lap_warp.paths import source_commit
 from lap_warp.task_cfg import RunnerCfg
@@ -55,6 +55,38 @@ class RslRlVecEnv(VecEnv):
         if self._steps % self.log_interval == 0:
             extras["log"] = self.task.pop_episode_log()
         return obs, reward, done.long(), extras
+
+
+# rsl-rl 5.5's activation names (rsl_rl.utils.resolve_nn_activation) and PPO's schedules.
+ACTIVATIONS = ("elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish",
+               "identity")
+RUNNER_RULES = {
+    "num_steps_per_env": at_least(1),
+    "max_iterations": at_least(1),
+    "save_interval": at_least(1),
+    "hidden_dims": non_empty(at_least(1)),
+    "activation": one_of(*ACTIVATIONS),
+    "init_std": positive(),
+    "learning_rate": positive(),
+    "schedule": one_of("adaptive", "fixed"),
+    "desired_kl": positive(),
+    "num_learning_epochs": at_least(1),
+    "num_mini_batches": at_least(1),
+    "clip_param": positive(),
+    "gamma": between(0.0, 1.0),
+    "lam": between(0.0, 1.0),
+    "entropy_coef": at_least(0.0),
+    "value_loss_coef": at_least(0.0),
+    "max_grad_norm": positive(),
+}
+
+
+def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
+    """The runner's values mean something, and a minibatch holds at least one sample."""
+    check_values(cfg, RUNNER_RULES, "runner.")
+    if num_envs * cfg.num_steps_per_env < cfg.num_mini_batches:
+        raise LapWarpError(f"runner.num_mini_batches {cfg.num_mini_batches} is more than the {num_envs} x "
+                           f"{cfg.num_steps_per_env} samples of a rollout (env.num_envs x runner.num_steps_per_env)")
 
 
 def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
@@ -398,14 +430,40 @@ def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
     return task, runner
 
 
-def find_checkpoint(spec: str, log_root: Path, task_name: str) -> Path:
-    """A checkpoint from a file, a run folder, or ``latest`` (newest run of the task)."""
+# Written into a run folder when its training ends as asked (not when it is stopped or fails).
+FINISHED_MARK = "finished.json"
+
+
+def mark_finished(run_dir: Path, checkpoint: Path) -> None:
+    write_json(Path(run_dir) / FINISHED_MARK, {"checkpoint": Path(checkpoint).name})
+
+
+def find_checkpoint(spec: str, log_root: Path, task_name: str, finished_only: bool = False, notify=print) -> Path:
+    """A checkpoint from a file, a run folder, or ``latest``: the newest checkpoint
+    of the task's newest run, or with ``finished_only`` of its newest run that
+    finished (``FINISHED_MARK``; the newest run at all where none did). ``latest``
+    says in one line (``notify``) which run it took."""
     if spec == "latest":
         task_dir = log_root / task_name
-        runs = sorted((d for d in task_dir.glob("*") if d.is_dir() and any(d.glob("model_*.pt"))), key=lambda d: d.stat().st_mtime)
+        runs = sorted((d for d in task_dir.glob("*") if d.is_dir() and any(d.glob("model_*.pt"))),
+                      key=lambda d: d.stat().st_mtime)
         if not runs:
             raise LapWarpError(f"no runs with checkpoints under {task_dir}")
-        return latest_checkpoint(runs[-1])
+        finished = sorted((d for d in runs if (d / FINISHED_MARK).is_file()),
+                          key=lambda d: (d / FINISHED_MARK).stat().st_mtime)
+        if finished_only and finished:
+            run = finished[-1]
+            newer = runs[runs.index(run) + 1:]
+            why = f"the newest finished run; {len(newer)} newer unfinished run(s) passed over" if newer else \
+                "the newest run, finished"
+        elif finished_only:
+            run, why = runs[-1], f"no run of {task_name} finished: the newest, stopped or still running"
+        else:
+            run = runs[-1]
+            why = "the newest run" + (", finished" if run in finished else ", unfinished")
+        checkpoint = latest_checkpoint(run)
+        notify(f"[lap-warp] {spec}: {checkpoint} ({why})")
+        return checkpoint
     path = Path(spec)
     if path.is_dir():
         return latest_checkpoint(path)

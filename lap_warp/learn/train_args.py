@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from lap_warp.cli_args import add_task_args, check_at_least
 from lap_warp.errors import LapWarpError
@@ -29,7 +30,12 @@ def parse_args(argv=None, description: str = __doc__):
 
 
 def check_counts(args) -> None:
-    """The iteration counts given on the command line are whole and positive."""
+    """The iteration counts given on the command line are whole and positive, and
+    the run name names a folder inside the log root."""
     check_at_least(max_iterations=(args.max_iterations, 1), eval_every=(args.eval_every, 1))
     if args.until is not None and (args.until < 1 or not args.resume):
         raise LapWarpError("--until N needs --resume and N >= 1 (without a checkpoint, use --max_iterations)")
+    # The run folder is <log_root>/<task>/<date>_<run_name>: a separator would put it elsewhere.
+    if any(sep and sep in args.run_name for sep in ("/", "\\", os.sep, os.altsep, "\0")):
+        raise LapWarpError(f"--run_name must be a plain name, without '/': got {args.run_name!r} "
+                           "(runs go into --log_root/<task>/<date>_<run_name>)")

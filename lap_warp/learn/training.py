@@ -24,7 +24,8 @@ from lap_warp.learn.distributed import rank_setup, single_process
 from lap_warp.learn.evaluation import Evaluator
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
-from lap_warp.learn.rl import Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint, new_run_dir, runner_dict
+from lap_warp.learn.rl import (FINISHED_MARK, Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint,
+                               latest_checkpoint, mark_finished, new_run_dir, runner_dict)
 from lap_warp.learn.stopping import GracefulStop
 
 
@@ -50,7 +51,8 @@ def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) 
     if args.eval_every is not None:
         cfg.eval.every = args.eval_every
     log_root = Path(args.log_root)
-    checkpoint = find_checkpoint(args.resume, log_root, task_name) if args.resume else None
+    notices = list(notices)
+    checkpoint = find_checkpoint(args.resume, log_root, task_name, notify=notices.append) if args.resume else None
     if checkpoint is not None:
         check_checkpoint_task(checkpoint, task_name)  # before the costly set-up
     if ranks.is_main:
@@ -89,6 +91,8 @@ def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) 
         runner.stop = stop
         if checkpoint is not None:
             log_dir = checkpoint.parent  # a resumed run goes on writing in its own folder
+            if ranks.is_main:  # finished again only when this piece ends as asked
+                (log_dir / FINISHED_MARK).unlink(missing_ok=True)
         else:
             stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
             name = f"{stamp}_{args.run_name}" if args.run_name else stamp
@@ -109,6 +113,8 @@ def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) 
                 remove_run_dir(runner, log_dir)  # a run that failed before its first checkpoint leaves no folder
             raise
     task.sim.check_capacity()
+    if ranks.is_main:
+        mark_finished(log_dir, latest_checkpoint(log_dir))  # what play.py's --checkpoint latest takes
     writer = getattr(runner.logger, "writer", None)
     if writer is not None:
         writer.close()  # flush the TensorBoard events now, not on interpreter exit

@@ -5,6 +5,7 @@ from __future__ import annotations
 import inspect
 from typing import Callable
 
+from lap_warp.config import did_you_mean
 from lap_warp.errors import LapWarpError
 
 
@@ -22,7 +23,8 @@ class TermTable:
     def resolve(self, name: str, params: dict, where: str) -> Callable:
         """The function ``name`` with ``params`` bound, checked now, not at the first step."""
         if name not in self.functions:
-            raise LapWarpError(f"{where}: unknown {self.kind} term '{name}'; available: {sorted(self.functions)}")
+            raise LapWarpError(f"{where}: unknown {self.kind} term '{name}'{did_you_mean(name, self.functions)}; "
+                               f"available: {sorted(self.functions)}")
         fn = self.functions[name]
         try:
             inspect.signature(fn).bind(None, None, **params)

@@ -19,6 +19,7 @@ from typing import Callable
 
 import torch
 
+from lap_warp.config import did_you_mean
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.rewards import REWARDS
 
@@ -68,7 +69,8 @@ class RewardManager:
         unknown = sorted((set(weights) | set(monitor)) - set(terms))
         if unknown:
             raise LapWarpError(
-                f"unknown reward term(s) {unknown} for task {type(task).__name__}; available: {sorted(terms)}"
+                f"unknown reward term(s) {unknown}{did_you_mean(unknown[0], terms)} for task {type(task).__name__}; "
+                f"available: {sorted(terms)}"
             )
         self.task = task
         self.weights = {name: float(w) for name, w in weights.items() if w is not None and float(w) != 0.0}

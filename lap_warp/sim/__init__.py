@@ -10,3 +10,4 @@ if hasattr(wp, "LOG_WARNING"):
     wp.config.log_level = wp.LOG_WARNING
 
 from lap_warp.sim.core import Sim, SimCfg, WarpPhysics, contact_bound  # noqa: F401,E402
+from lap_warp.sim.warp_runtime import init_warp  # noqa: F401,E402

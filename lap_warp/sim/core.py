@@ -10,6 +10,7 @@ a GPU torch and Warp share one stream, so nothing in a step waits on the host.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,8 +22,10 @@ import numpy as np
 import torch
 import warp as wp
 
+from lap_warp.config import at_least, check_values, positive
 from lap_warp.errors import LapWarpError
 from lap_warp.sim.scene import read_model
+from lap_warp.sim.warp_runtime import init_warp
 
 # Overflow bits that mean a capacity set at start-up was too small. mujoco_warp
 # sets the constraint bits in the world that overflowed (its rows are per world),
@@ -89,6 +92,65 @@ class SimCfg:
     # step). "full": a whole forward pass, which costs about one more physics sub-step
     # per control step, since at thousands of worlds some world resets at nearly every step.
     reset_refresh: Literal["kinematics", "full"] = "kinematics"
+
+
+# What each SimCfg value may be (checked by Sim and, before anything is built, by the front ends).
+SIM_RULES = {
+    "timestep": positive(),
+    "decimation": at_least(1),
+    "impratio": positive(),
+    "iterations": at_least(1),
+    "ls_iterations": at_least(1),
+    "tolerance": at_least(0.0),
+    "nconmax": at_least(1),  # None (sized from the model) passes
+    "njmax": at_least(1),
+    "capacity_headroom": at_least(1.0),
+}
+
+
+def check_sim_cfg(cfg: SimCfg, prefix: str = "sim.") -> None:
+    check_values(cfg, SIM_RULES, prefix)
+
+
+def world_bytes(mjm: mujoco.MjModel, nconmax: int, njmax: int) -> int:
+    """An upper estimate of MuJoCo Warp's data for one world, in bytes: what
+    ``make_data`` allocates per world, counted from the sizes. It counts the
+    constraint rows (the dense Jacobian, njmax x nv, and some 24 values a row),
+    the contacts (some 64 values each), the mass matrix and its factors (8 x nv^2),
+    and per body, geom, dof, coordinate, actuator and sensor value the arrays
+    that hold them, with padding; 4 bytes a value. Measured on the A1 and the H1,
+    it is about 1.5 times what make_data takes (tests/test_config_values.py). It
+    leaves out the task's own torch buffers and the learner's storage, a few
+    kilobytes a world."""
+    values = ((njmax + 16) * (mjm.nv + 4 + 24) + nconmax * 64 + 8 * mjm.nv * mjm.nv + 100 * mjm.nbody
+              + 40 * mjm.ngeom + 48 * mjm.nv + 8 * mjm.nq + 16 * mjm.nu + 2 * mjm.nsensordata + 2048)
+    return 4 * values
+
+
+def free_memory(device: str) -> tuple[int, str]:
+    """(bytes free, where): the GPU's free memory on CUDA, the RAM available on the CPU."""
+    if device.startswith("cuda"):
+        free, _ = torch.cuda.mem_get_info(torch.device(device))
+        return int(free), f"free on {device}"
+    try:
+        with open("/proc/meminfo") as f:
+            info = dict(line.split(":", 1) for line in f)
+        return int(info["MemAvailable"].split()[0]) * 1024, "of RAM available"
+    except (OSError, KeyError, ValueError):
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), "of RAM free"
+
+
+def check_memory(mjm: mujoco.MjModel, num_worlds: int, nconmax: int, njmax: int, device: str) -> None:
+    """Refuse, in one line, worlds whose physics data would not fit the device's memory."""
+    per_world = world_bytes(mjm, nconmax, njmax)
+    need = num_worlds * per_world
+    free, where = free_memory(device)
+    if need > free:
+        raise LapWarpError(
+            f"{num_worlds} worlds need about {need / 2**30:.1f} GiB of physics data ({per_world / 1024:.0f} KiB "
+            f"a world: {nconmax} contacts, {njmax} constraint rows, {mjm.nv} dofs), more than the "
+            f"{free / 2**30:.1f} GiB {where}: use fewer worlds (--num_envs, env.num_envs, eval.num_envs)"
+        )
 
 
 def contact_bound(mjm: mujoco.MjModel) -> tuple[int, int]:
@@ -238,8 +300,8 @@ class Sim:
         self.cfg = cfg = cfg or SimCfg()
         if num_worlds < 1:
             raise LapWarpError(f"num_worlds must be >= 1, got {num_worlds}")
-        if cfg.decimation < 1:
-            raise LapWarpError(f"sim.decimation must be >= 1, got {cfg.decimation}")
+        check_sim_cfg(cfg)
+        init_warp()
         self.mjm = self.load(model)
         self._apply_options(self.mjm, cfg)
         self.num_worlds = num_worlds
@@ -250,6 +312,7 @@ class Sim:
         bound_con, bound_rows = contact_bound(self.mjm)
         self.nconmax = cfg.nconmax or max(8, int(np.ceil(bound_con * cfg.capacity_headroom)))
         self.njmax = cfg.njmax or max(16, int(np.ceil(bound_rows * cfg.capacity_headroom)))
+        check_memory(self.mjm, num_worlds, self.nconmax, self.njmax, device)
 
         with wp.ScopedDevice(self.wp_device):
             # Fields given one value per world (domain randomisation) are batched by world.

@@ -11,9 +11,12 @@ from __future__ import annotations
 import torch
 import warp as wp
 
+from lap_warp.sim.warp_runtime import init_warp
+
 
 def use_warp_stream(device: str) -> None:
     """Make Warp's stream of ``device`` torch's current stream (no-op on the CPU)."""
+    init_warp()
     wp_device = wp.get_device(device)
     if not wp_device.is_cuda:
         return
