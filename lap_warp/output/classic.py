@@ -147,16 +147,16 @@ class ClassicPhysics:
                 put(view, field)
 
 
-def run_classic(task, policy_fn, steps: int, solver: dict | None = None):
+def run_classic(task, policy_fn, steps: int, solver: dict | None = None, progress=None):
     """Roll ``task`` out in classic MuJoCo driven by ``policy_fn(obs [B, obs_dim]) -> command``
     (the exported network); returns the recorder and the physics (its solver and
-    warnings). ``task`` must be on the CPU."""
+    warnings). ``task`` must be on the CPU; ``progress(done)`` follows the steps."""
     physics = ClassicPhysics(task, solver)
     task.reset_all()
 
     def act(obs):
         return policy_fn(obs[OBS_GROUP])
 
-    recorder = run_rollout(task, act, steps, refresh=physics.refresh)
+    recorder = run_rollout(task, act, steps, refresh=physics.refresh, progress=progress)
     recorder.steps.pop("raw_action", None)  # the exported network's output is the command itself
     return recorder, physics

@@ -6,6 +6,7 @@ the files written."""
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 
 from lap_warp.cli_args import check_at_least
@@ -16,20 +17,30 @@ from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_ch
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
-from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize
+from lap_warp.output.rollout import (OUTPUT_FILES, Progress, check_out_dir, prepare_out_dir, run_rollout, save_record,
+                                     summarize)
 
 
 def check_arguments(args) -> dict:
     """Checks what needs no task; returns the classic engine's solver."""
     check_at_least(steps=(args.steps, 1), mujoco_envs=(args.mujoco_envs, 1), video_worlds=(args.video_worlds, 1))
-    if args.video_fps <= 0 or min(args.video_size) < 16:
-        raise LapWarpError("--video_fps must be > 0 and --video_size at least 16 x 16")
+    if not 0 < args.video_fps < math.inf or min(args.video_size) < 16:  # "not 0 <" refuses a NaN as well
+        raise LapWarpError(f"--video_fps must be > 0 and finite (got {args.video_fps}) and --video_size at least "
+                           f"16 x 16 (got {args.video_size[0]} x {args.video_size[1]})")
     return reference_solver(args.mujoco_iterations, args.mujoco_ls_iterations)
 
 
+def wrote(path: Path) -> None:
+    size = path.stat().st_size
+    shown = f"{size / 2**20:.1f} MiB" if size >= 2**20 else f"{size / 1024:.0f} KiB"
+    print(f"[lap-warp] wrote {path} ({shown})", flush=True)
+
+
 def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict:
-    record = run_rollout(task, policy, args.steps).arrays(meta | {"engine": "warp"})
+    progress = Progress(f"warp rollout of {task.num_envs} worlds", args.steps)
+    record = run_rollout(task, policy, args.steps, progress=progress).arrays(meta | {"engine": "warp"})
     save_record(out / "rollout.npz", record)
+    wrote(out / "rollout.npz")
     summary = summarize(record) | {"solver": solver_settings(task.sim.mjm)}
     if not args.no_video and gl.backend is None:
         summary["video"] = {"skipped": gl.reason}
@@ -41,7 +52,10 @@ def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict
         w, h = (2 * (s // 2) for s in args.video_size)  # the encoder wants even sizes
         with atomic_path(out / "rollout.mp4") as tmp:
             markers = record["target_xy"][::stride, :worlds] if "target_xy" in record else None
-            frames = render_video(task.sim.mjm, record["qpos"][::stride, :worlds], tmp, fps, w, h, markers=markers)
+            qpos = record["qpos"][::stride, :worlds]
+            frames = render_video(task.sim.mjm, qpos, tmp, fps, w, h, markers=markers,
+                                  progress=Progress(f"video of {worlds} world(s)", len(qpos), unit="frames"))
+        wrote(out / "rollout.mp4")
         summary["video"] = {"frames": frames, "fps": fps, "worlds": worlds}
     return summary
 
@@ -57,10 +71,12 @@ def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, 
     else:
         net = load_torchscript(out / "policy.pt")
         policy = lambda obs: net(obs.cpu())  # noqa: E731
-    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver)
+    progress = Progress(f"mujoco rollout of {task.num_envs} worlds", args.steps)
+    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver, progress)
     policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
     record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
     save_record(out / "rollout_mujoco.npz", record)
+    wrote(out / "rollout_mujoco.npz")
     # MuJoCo's warnings (an unstable state, say) are counts over every world and step.
     return summarize(record) | {"solver": solver_settings(physics.models[0]), "mujoco_warnings": physics.warnings()}
 
@@ -69,21 +85,45 @@ def play(args, gl: GlChoice, solver: dict, task_name: str, task_class: type, cfg
     """Everything play.py does once its arguments are parsed and its task resolved;
     ``gl`` is the OpenGL provider chosen before mujoco was imported, ``solver``
     the classic engine's (``check_arguments``), ``notices`` printed once every input passed."""
+    notices = list(notices)
     out = check_out_dir(args.out or Path("exports") / task_name, args.overwrite)
-    checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name)
+    checkpoint = find_checkpoint(args.checkpoint, Path(args.log_root), task_name, finished_only=True,
+                                 notify=notices.append)
     check_checkpoint_task(checkpoint, task_name)
     apply_run_networks(cfg, checkpoint, args.set)
     for notice in notices:
         print(notice)
 
-    print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
+    engines = "MuJoCo Warp, then classic MuJoCo" if args.engine == "mujoco" else "MuJoCo Warp"
+    print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps in {engines}, "
+          f"{checkpoint}")
     task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
     task.set_training_progress(1.0)  # the policy as deployed: any training-time guidance is over
+    made = not out.exists()
     prepare_out_dir(out, args.overwrite)  # every input is valid: the first write
+    try:
+        summary = export_and_record(args, gl, solver, task_name, task_class, cfg, device, checkpoint, task, runner, out)
+    except BaseException:
+        # A half export (policy files and no summary.json) would pass for a whole one: none is left.
+        for name in OUTPUT_FILES:
+            (out / name).unlink(missing_ok=True)
+        if made and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    for engine in ("warp", "mujoco"):
+        if engine in summary:
+            print(engine_line(engine, summary[engine]))
+    written = ", ".join(name for name in OUTPUT_FILES if (out / name).exists())
+    print(f"[lap-warp] done: {out} ({written})")
+
+
+def export_and_record(args, gl, solver, task_name, task_class, cfg, device, checkpoint, task, runner, out) -> dict:
+    """Every file of the export, summary.json last; returns the summary."""
     policy = runner.get_inference_policy(device)
     check = export_policy(policy, task, out)
     worst = max(check["torchscript_max_abs_error"], check["onnx_max_abs_error"])
-    print(f"[lap-warp] wrote policy.pt and policy.onnx (largest difference to the torch pipeline {worst:.1e})")
+    print(f"[lap-warp] wrote {out / 'policy.pt'} and policy.onnx (largest difference to the torch pipeline "
+          f"{worst:.1e})", flush=True)
 
     meta = {"task": task_name, "checkpoint": str(checkpoint)}
     summary = {"task": task_name, "checkpoint": str(checkpoint), "num_envs": cfg.env.num_envs, "steps": args.steps,
@@ -92,10 +132,8 @@ def play(args, gl: GlChoice, solver: dict, task_name: str, task_class: type, cfg
     if args.engine == "mujoco":
         summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta)
     write_json(out / "summary.json", summary)
-    for engine in ("warp", "mujoco"):
-        if engine in summary:
-            print(engine_line(engine, summary[engine]))
-    print(f"[lap-warp] done: {out}")
+    wrote(out / "summary.json")
+    return summary
 
 
 def engine_line(engine: str, s: dict) -> str:

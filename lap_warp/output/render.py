@@ -104,10 +104,11 @@ def add_marker(scene, xy) -> None:
 
 
 def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640, height: int = 480,
-                 camera: str = CAMERA, markers: np.ndarray | None = None) -> int:
+                 camera: str = CAMERA, markers: np.ndarray | None = None, progress=None) -> int:
     """Write an mp4 of the states ``qpos`` [frames, worlds, nq] (one tile per
     world) seen from ``camera``, with a disc at each of ``markers`` [frames, worlds, 2]
-    (floor positions, e.g. a target) if given; returns the number of frames."""
+    (floor positions, e.g. a target) if given; ``progress(done)`` follows the
+    frames. Returns the number of frames."""
     import imageio.v2 as imageio
     import mujoco
 
@@ -138,6 +139,8 @@ def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640
                         add_marker(renderer.scene, markers[f, n])
                     tiles.append(renderer.render().copy())
                 writer.append_data(grid_frame(tiles))
+                if progress is not None:
+                    progress(f + 1)
     finally:
         writer.close()
     return int(qpos.shape[0])

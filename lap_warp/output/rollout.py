@@ -30,7 +30,9 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
 
 from __future__ import annotations
 
+import datetime
 import json
+import time
 from pathlib import Path
 
 import mujoco
@@ -42,6 +44,7 @@ from lap_warp.learn.evaluation import record_falls, scores_of_record
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.paths import resolve_path
+from lap_warp.sim.core import free_memory
 
 OBS_GROUP = "policy"
 
@@ -181,21 +184,69 @@ def refresh_derived(task) -> None:
     task.sim.forward()
 
 
-def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
-    """Step ``task`` ``steps`` times with ``act(obs TensorDict) -> raw action``."""
+def run_rollout(task, act, steps: int, refresh=refresh_derived, progress=None) -> Recorder:
+    """Step ``task`` ``steps`` times with ``act(obs TensorDict) -> raw action``;
+    ``progress(done)`` is called after each step. After the first step, a record
+    that would not fit in memory is refused."""
     if steps < 1:
         raise LapWarpError(f"--steps must be >= 1, got {steps}")
     recorder = Recorder(task)
     obs = task.get_observations()
     with torch.no_grad():
-        for _ in range(steps):
+        for step in range(steps):
             refresh(task)
             recorder.before_step(obs[OBS_GROUP])
             raw = act(obs)
             obs, reward, done, _ = task.step(raw)
             recorder.after_step(raw, reward, done)
+            if step == 0:
+                check_record_fits(recorder, steps)
+            if progress is not None:
+                progress(step + 1)
     task.sim.check_capacity(worlds=False)
     return recorder
+
+
+def check_record_fits(recorder: Recorder, steps: int) -> None:
+    """Refuse a rollout whose record would not fit: its snapshots stay on the task's
+    device until the end, and are then stacked and copied to the host (twice the size)."""
+    per_step = sum(v[0].numel() * v[0].element_size() for v in recorder.steps.values())
+    need = 2 * steps * per_step
+    free, where = free_memory(str(recorder.task.device))
+    if need > free:
+        raise LapWarpError(f"--steps {steps} x {recorder.task.num_envs} worlds: the rollout record would take about "
+                           f"{need / 2**30:.1f} GiB ({per_step / 1024:.0f} KiB a step), more than the "
+                           f"{free / 2**30:.1f} GiB {where}; record fewer steps or worlds")
+
+
+class Progress:
+    """Progress lines of a long loop: ``[lap-warp] warp rollout: 200/1000 steps,
+    48 steps/s, ETA 0:00:17``, the first once the first items give a rate
+    (``first_s`` after the first one, which may compile or capture), then every
+    ``every_s``, and a last line with the total time."""
+
+    def __init__(self, label: str, total: int, unit: str = "steps", first_s: float = 2.0, every_s: float = 10.0,
+                 clock=time.monotonic, out=print):
+        self.label, self.total, self.unit = label, total, unit
+        self.first_s, self.every_s, self.clock, self.out = first_s, every_s, clock, out
+        self.started = clock()
+        self.first_done = self.printed = None
+
+    def __call__(self, done: int) -> None:
+        now = self.clock()
+        if self.first_done is None:
+            self.first_done = now
+        if done >= self.total:
+            self.out(f"[lap-warp] {self.label}: {self.total} {self.unit} in {now - self.started:.1f} s", flush=True)
+            return
+        waited = now - (self.printed if self.printed is not None else self.first_done)
+        if done < 2 or waited < (self.every_s if self.printed is not None else self.first_s):
+            return
+        rate = (done - 1) / max(now - self.first_done, 1e-9)
+        eta = datetime.timedelta(seconds=int((self.total - done) / rate))
+        self.out(f"[lap-warp] {self.label}: {done}/{self.total} {self.unit}, {rate:,.1f} {self.unit}/s, ETA {eta}",
+                 flush=True)
+        self.printed = now
 
 
 # ------------------------------------------------------------------ summary
