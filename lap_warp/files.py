@@ -55,12 +55,16 @@ def check_writable(path, what: str) -> None:
         raise LapWarpError(f"{what} {path} is not writable: {e.strerror or e} ({existing})") from None
 
 
-def check_output_file(path, what: str) -> None:
+def check_output_file(path, what: str, overwrite: bool | None = None) -> None:
     """Raise unless a file can be written at ``path`` (its folder made later
-    if absent): checked before long work, so that its result is not lost."""
+    if absent): checked before long work, so that its result is not lost.
+    ``overwrite`` False: an existing file is refused too (the command's
+    ``--overwrite`` replaces it); None: the caller decides elsewhere."""
     path = Path(path)
     if path.is_dir():
         raise LapWarpError(f"{what} {path}: a folder, not a file")
+    if overwrite is False and path.exists():
+        raise LapWarpError(f"{what} {path} exists; pass --overwrite to replace it, or choose another {what}")
     check_writable(path.parent, what)
 
 

@@ -146,14 +146,17 @@ def expert_main(argv, description: str, bench, module: str, default_params, epis
     from dataclasses import asdict
 
     from lap_warp.errors import LapWarpError
+    from lap_warp.files import check_output_file
     from lap_warp.prior.demos import save_demo
 
     parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="demo .npz to write")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument("--no_search", action="store_true", help="record the default gait, without the search")
     args = parser.parse_args(argv)
     if not args.out.endswith(".npz"):
         raise LapWarpError(f"--out {args.out}: a .npz file")
+    check_output_file(args.out, "--out", args.overwrite)  # before the search, whose result it is to hold
     mjm = load_model(bench)
     params = default_params
     params, expert_return = (params, episode_return(mjm, params)) if args.no_search else search(mjm, params)

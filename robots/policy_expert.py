@@ -64,6 +64,7 @@ def parse_args(argv, description: str, spec: ExpertSpec):
     parser.add_argument("--checkpoint", required=True, help=f"{spec.task} checkpoint file, run folder or 'latest'")
     parser.add_argument("--log_root", default="logs")
     parser.add_argument("--out", required=True, help="demonstration .npz to write")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument("--device", default="cuda:0")
     parser.add_argument("--worlds", type=int, default=64)
     parser.add_argument("--steps", type=int, default=1000)
@@ -126,7 +127,7 @@ def candidate_checkpoints(spec: str, log_root: Path, task_name: str, count: int)
     order to try them: those with an evaluation in ``eval.jsonl`` by its fall share (then by its
     task return, highest first), then the rest, newest first. A checkpoint file names one: it
     takes ``count`` 1."""
-    newest = find_checkpoint(spec, log_root, task_name)
+    newest = find_checkpoint(spec, log_root, task_name, finished_only=True)  # an expert is a run that finished
     if count == 1:
         return [newest]
     if spec != "latest" and not Path(spec).is_dir():
@@ -152,7 +153,7 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
     out = Path(args.out)
     if out.suffix != ".npz":
         raise LapWarpError(f"--out must be a .npz file, got {out}")
-    check_output_file(out, "--out")  # before the rollout, whose result it is to hold
+    check_output_file(out, "--out", args.overwrite)  # before the rollout, whose result it is to hold
     entry = get_task(spec.task)
     cfg = entry.make_cfg()
     cfg.env.num_envs, cfg.eval.num_envs = args.worlds, 0

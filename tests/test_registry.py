@@ -34,7 +34,7 @@ def test_list_and_a_bad_task_answer_before_torch_or_warp_is_imported(argv, code)
     if code == 0:
         assert "a1_flat " in r.stdout and "humanoid_expert" in r.stdout
     else:
-        assert r.stderr.startswith("error: ") and "a1_flat" in r.stderr, r.stderr
+        assert r.stderr.startswith("error: ") and "--list shows the" in r.stderr, r.stderr
 
 
 def test_a_task_is_imported_only_when_it_is_built():

@@ -1,7 +1,7 @@
 """Fit the latent action prior on a demonstration and write its decoder.
 
     python -m lap_warp.prior --demo robots/a1/trot_demo.npz --latent-dim 6 \\
-        --out robots/a1/prior_decoder.pt
+        --out robots/a1/prior_decoder.pt --overwrite
 
 writes the decoder (torch file), a JSON report and a PNG plot beside it.
 """
@@ -80,13 +80,15 @@ def main(argv=None) -> int:
                              "(for position control), normalised as (q - offset) / scale")
     parser.add_argument("--offset", type=float, nargs="+", help="joint_pos: per joint (or one), the standing pose")
     parser.add_argument("--scale", type=float, nargs="+", help="joint_pos: per joint (or one), the position scale")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out (and its .json, .png)")
     args = parser.parse_args(argv)
     command = f"python -m lap_warp.prior {shlex.join(sys.argv[1:] if argv is None else argv)}"
     try:
         check_at_least(epochs=(args.epochs, 1))
         if Path(args.out).suffix != ".pt":  # its report and plot go beside it as .json and .png
             raise LapWarpError(f"--out must be a .pt file, got {args.out}")
-        check_output_file(args.out, "--out")  # before the fit, whose result it is to hold
+        for path in (Path(args.out), Path(args.out).with_suffix(".json"), Path(args.out).with_suffix(".png")):
+            check_output_file(path, "--out", args.overwrite)  # before the fit, whose result it is to hold
         demo = load_demo(args.demo)
         if not 1 <= args.latent_dim <= demo.num_joints:
             raise LapWarpError(f"--latent-dim must be in [1, {demo.num_joints}], got {args.latent_dim}")

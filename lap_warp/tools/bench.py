@@ -94,12 +94,13 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=1,
                         help="measure each size this many times (a fresh task each time): the run-to-run spread")
     parser.add_argument("--json", help="write the results to this file")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --json")
     args = parser.parse_args(argv)
     # Before any world is built: a bad size or count must not cost the sizes measured before it.
     check_at_least(num_envs=(args.num_envs, 1), steps=(args.steps, 1), train_iterations=(args.train_iterations, 1),
                    warmup_steps=(args.warmup_steps, 0), repeats=(args.repeats, 1))
     if args.json:
-        check_output_file(args.json, "--json")
+        check_output_file(args.json, "--json", args.overwrite)
     # After parsing, so that --help and a malformed argument answer at once.
     import torch
 

@@ -87,6 +87,7 @@ def main(argv=None) -> Path:
     parser.add_argument("rollouts", nargs="+", type=Path, help="rollout.npz files written by play.py")
     parser.add_argument("--labels", nargs="+", help="one title per rollout (default: its folder's name)")
     parser.add_argument("--out", type=Path, required=True, help="PNG of the diagram")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument("--world", type=int, default=0)
     parser.add_argument("--start", type=float, default=1.0, help="s into the rollout (past the start-up)")
     parser.add_argument("--seconds", type=float, default=2.0)
@@ -99,7 +100,7 @@ def main(argv=None) -> Path:
         raise LapWarpError("--seconds must be > 0 and --start >= 0")
     if args.out.suffix.lower() != ".png":
         raise LapWarpError(f"--out {args.out}: a .png file")
-    check_output_file(args.out, "--out")
+    check_output_file(args.out, "--out", args.overwrite)
     panels = [(label, *load_contacts(p, args.world, args.start, args.seconds, args.threshold))
               for label, p in zip(labels, args.rollouts)]
     plot(panels, args.out)

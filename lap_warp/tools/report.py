@@ -273,10 +273,17 @@ def parse_reference(text: str) -> tuple[str, float]:
     return label, number
 
 
+def plot_target(plot: str, i: int, count: int) -> Path:
+    """The PNG of the ``i``-th of ``count`` sweeps: ``--plot`` itself, or with ``_<i>`` where several."""
+    target = Path(plot)
+    return target.with_name(f"{target.stem}_{i}{target.suffix}") if count > 1 else target
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sweeps", nargs="+", help="JSON files written by lap_warp.tools.sweep")
     parser.add_argument("--plot", help="PNG of the curves (one file per sweep: _<i> added if several)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --plot")
     parser.add_argument("--merge", action="store_true", help="report the files as one grid (same budget)")
     parser.add_argument("--reference", action="append", default=[], metavar="LABEL=VALUE",
                         help="a return drawn as a line on the plot's first panel, e.g. an expert's "
@@ -285,8 +292,9 @@ def main(argv=None) -> None:
     references = [parse_reference(text) for text in args.reference]
     if references and not args.plot:
         raise LapWarpError("--reference draws on the plot: give --plot too")
-    if args.plot:
-        check_output_file(args.plot, "--plot")
+    plots = 1 if args.merge else len(args.sweeps)
+    for i in range(plots if args.plot else 0):
+        check_output_file(plot_target(args.plot, i, plots), "--plot", args.overwrite)
     loaded = [load(path) for path in args.sweeps]
     if args.merge:
         loaded, args.sweeps = [merge(loaded, args.sweeps)], [" + ".join(args.sweeps)]
@@ -303,9 +311,7 @@ def main(argv=None) -> None:
             print(f"{metric} (training, per step, mean ± std over seeds):\n\n{table(data, metric)}\n")
         print(throughput(data) + "\n")
         if args.plot:
-            target = Path(args.plot)
-            if len(args.sweeps) > 1:
-                target = target.with_name(f"{target.stem}_{i}{target.suffix}")
+            target = plot_target(args.plot, i, len(args.sweeps))
             plot(data, target, references=references)
             print(f"plot: {target}\n")
 

@@ -1,6 +1,6 @@
 """The torques that hold a robot's standing pose, measured in simulation.
 
-    python -m lap_warp.tools.standing_torques --task a1_flat --kp 40 --kd 1 --out robots/a1/standing_torques.json
+    python -m lap_warp.tools.standing_torques --task a1_flat --kp 40 --kd 1 --out robots/a1/standing_torques.json --overwrite
 
 Builds the task with its motors as PD servos toward the standing pose (the
 physics-rate PD term), starts one world at the pose without noise, holds it
@@ -72,10 +72,11 @@ def main(argv=None) -> None:
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--out", required=True, help="JSON file to write")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
     if args.seconds <= 0:
         raise LapWarpError(f"--seconds must be > 0, got {args.seconds}")
-    check_output_file(args.out, "--out")
+    check_output_file(args.out, "--out", args.overwrite)
     result = measure(args.task, args.kp, args.kd, args.seconds, args.device)
     result["command_line"] = " ".join(shlex.quote(a) for a in [sys.executable, "-m", "lap_warp.tools.standing_torques",
                                                                   *(argv if argv is not None else sys.argv[1:])])

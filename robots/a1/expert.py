@@ -19,7 +19,7 @@ asymmetry (yaw correction) in one batched simulation and keeps the gait
 closest to the target speed that walks straight; without it the tuned
 defaults below are used. Deterministic: no random numbers anywhere.
 
-    python -m robots.a1.expert --out robots/a1/trot_demo.npz
+    python -m robots.a1.expert --out robots/a1/trot_demo.npz --overwrite
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ import warp as wp
 
 from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
+from lap_warp.files import check_output_file
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.sim import Sim, SimCfg
 from robots import a1
@@ -282,12 +283,14 @@ def make_demo(robot, params: TrotParams, command: str) -> tuple[Demonstration, d
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", required=True, help="output .npz path")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument("--search", action="store_true", help="tune amplitudes / asymmetry by a small grid first")
     args = parser.parse_args(argv)
     command = f"python -m robots.a1.expert {shlex.join(sys.argv[1:] if argv is None else argv)}"
     wp.config.quiet = True
     start = time.time()
     try:
+        check_output_file(args.out, "--out", args.overwrite)  # before the rollouts, whose result it is to hold
         robot = a1
         params = TrotParams()
         with wp.ScopedDevice("cpu"):

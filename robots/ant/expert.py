@@ -10,7 +10,7 @@ pose (a fall ends it). Deterministic. One cycle of f = 20/11 Hz is 11 control st
 paper's 11 transitions. The expert's own return is stored with the demo:
 C7 is measured against it.
 
-    python -m robots.ant.expert --out robots/ant/run_demo.npz
+    python -m robots.ant.expert --out robots/ant/run_demo.npz --overwrite
 """
 
 from __future__ import annotations

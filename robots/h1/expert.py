@@ -4,7 +4,7 @@ No H1 expert can be downloaded, and an open-loop gait does not keep a
 humanoid up, so the expert is a policy of this project's own trainer:
 
     python train.py --task h1_expert                      # joint targets through PD, gait rewards
-    python -m robots.h1.expert --checkpoint logs/h1_expert/<run> --out robots/h1/walk_demo.npz
+    python -m robots.h1.expert --checkpoint logs/h1_expert/<run> --out robots/h1/walk_demo.npz --overwrite
 
 The expert must walk 1000 steps in every world with no fall, at the target
 speed +- ``--speed_tolerance`` over the second half; the demo is its first

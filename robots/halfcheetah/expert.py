@@ -8,7 +8,7 @@ front offset keeps the gait with the highest benchmark return over a
 f = 4 Hz is 5 control steps at 20 Hz, the paper's 5 transitions. The
 expert's own return is stored with the demo: C7 is measured against it.
 
-    python -m robots.halfcheetah.expert --out robots/halfcheetah/run_demo.npz
+    python -m robots.halfcheetah.expert --out robots/halfcheetah/run_demo.npz --overwrite
 """
 
 from __future__ import annotations

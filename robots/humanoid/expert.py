@@ -6,7 +6,7 @@ trainer on the benchmark's reward plus a two-foot contact schedule on a
 22-step clock (``humanoid_expert``), so that its gait has that period:
 
     python train.py --task humanoid_expert
-    python -m robots.humanoid.expert --checkpoint logs/humanoid_expert/<run> --out robots/humanoid/run_demo.npz
+    python -m robots.humanoid.expert --checkpoint logs/humanoid_expert/<run> --out robots/humanoid/run_demo.npz --overwrite
 
 The expert must run 1000 steps in every world with no fall, at 1 m/s or more
 over the second half; the demo is the fastest world's first whole gait cycle
