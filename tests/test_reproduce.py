@@ -130,6 +130,16 @@ def test_a_gym_systems_table_has_no_walk_column():
     assert header.count("|") == rule.count("|")
 
 
+def test_a_smoke_report_says_nothing_walks():
+    """A smoke grid's 10-step episodes all reach their time-out: "walks" would mean nothing there."""
+    tables = _tables([_run("a1_flat", 0, 3.0)])
+    assert "| walk |" in "\n".join(summary.render(tables, "header", None))
+    text = "\n".join(summary.render(tables, "header", None, walks=False))
+    assert "| walk |" not in text and "Walking:" not in text and "1 of 1" not in text
+    assert f"env.episode_length={groups.SMOKE_EPISODE}" in groups.smoke([groups.Job("main", "2M", "x", "a1_flat", 0, 512,
+                                                                                     env_steps=2e6)])[0].overrides
+
+
 def test_claims_verdicts_follow_the_numbers():
     tables = _tables([_run("a1_flat", s, 500 + s) for s in range(3)]
                      + [_run("a1_flat_latent", s, 700 + s) for s in range(3)]

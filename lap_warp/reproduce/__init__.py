@@ -116,9 +116,11 @@ def main(argv=None) -> Path:
         todo = [j for j in todo if j not in adopted]
     header = f"Groups: {', '.join(names)}; code {source_commit()}; report of {time.strftime('%Y-%m-%d %H:%M')}."
     if args.smoke:
-        header += "\n\n**Smoke run: tiny CPU runs under the grid's labels; the figures are not results.**"
+        header += ("\n\n**Smoke run: tiny CPU runs under the grid's labels; the figures are not results.** Its "
+                   f"episodes of {groups.SMOKE_EPISODE} steps are too short to say whether a policy walks: the "
+                   "report has no walk column.")
     if args.report_only:
-        path = summary.write(out, jobs, skipped, header)
+        path = summary.write(out, jobs, skipped, header, walks=not args.smoke)
         print(f"[reproduce] report: {path}")
         return path
 
@@ -192,14 +194,14 @@ def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under
     def interrupted(signum, frame):
         print(f"[reproduce] {signal.Signals(signum).name}: stopping the running jobs (they save and exit)", flush=True)
         scheduler.stop()
-        path = summary.write(out, jobs, skipped, header)
+        path = summary.write(out, jobs, skipped, header, walks=not args.smoke)
         print(f"[reproduce] report of what finished: {path}")
         raise SystemExit(128 + signum)
 
     signal.signal(signal.SIGINT, interrupted)
     signal.signal(signal.SIGTERM, interrupted)
     scheduler.run()
-    path = summary.write(out, jobs, skipped, header)
+    path = summary.write(out, jobs, skipped, header, walks=not args.smoke)
     left = len(jobs) - sum(1 for j in jobs if result_path(out, j).exists())
     print(f"[reproduce] {len(scheduler.done)} jobs done now, {len(scheduler.failed)} failed, {left} left; "
           f"report: {path}; bundle: {out / 'bundle.tar.gz'}")

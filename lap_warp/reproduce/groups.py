@@ -149,10 +149,14 @@ def missing(group: str) -> str | None:
     return None
 
 
+SMOKE_EPISODE = 10  # control steps: 0.1 s, too short for a fall or a walk to show
+
+
 def smoke(jobs: list[Job]) -> list[Job]:
     """The plumbing only: the first seed of each row, a few tiny CPU iterations,
-    evaluations of 2 worlds over 10-step episodes."""
-    tiny = ("runner.num_steps_per_env=4", "eval.num_envs=2", "env.episode_length=10", "eval.at=[0.5,1.0]")
+    evaluations of 2 worlds over SMOKE_EPISODE-step episodes."""
+    tiny = ("runner.num_steps_per_env=4", "eval.num_envs=2", f"env.episode_length={SMOKE_EPISODE}",
+            "eval.at=[0.5,1.0]")
     seen, out = set(), []
     for job in jobs:
         if (job.budget, job.label) in seen:

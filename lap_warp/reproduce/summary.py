@@ -232,9 +232,10 @@ def _plots(out: Path | None, group: str, budget: str, trained: dict, dpi: int = 
     return lines
 
 
-def render(tables: dict, header: str, out: Path | None, dpi: int = 110) -> list[str]:
+def render(tables: dict, header: str, out: Path | None, dpi: int = 110, walks: bool = True) -> list[str]:
     """The report's lines: the overview, each group's tables and figures, the claims table. The figures
-    are drawn into ``out/img`` (``out`` None: only referenced)."""
+    are drawn into ``out/img`` (``out`` None: only referenced). ``walks`` False: no walk column nor
+    table (episodes too short for it to mean anything)."""
     lines = [f"# Reproduction of the paper's results\n\n{header}\n"]
     lines.append(f"## Overview\n\nTask return per episode, final evaluation (mean ± std over seeds):\n\n"
                  f"{overview(tables)}\n\nFall share of those episodes (%):\n\n"
@@ -243,7 +244,7 @@ def render(tables: dict, header: str, out: Path | None, dpi: int = 110) -> list[
     for (group, budget), data in sorted(tables.items(), key=lambda kv: (g.GROUPS.index(kv[0][0]), kv[0][1])):
         # "Walks" (95 % of episodes reach the time-out) is the legged tasks' criterion; a Gymnasium
         # system is measured by its return, and the half-cheetah has no fall to end an episode.
-        legged = group != "gym"
+        legged = group != "gym" and walks
         lines.append(f"## {group}, {budget}\n")
         lines.append(f"Final whole-episode evaluation (mean ± std over seeds):\n\n{final_table(data, legged)}\n")
         if causes := fall_cause_table(data):
@@ -259,13 +260,13 @@ def render(tables: dict, header: str, out: Path | None, dpi: int = 110) -> list[
     return lines
 
 
-def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str) -> Path:
+def write(out: Path, jobs: list[g.Job], skipped: dict[str, str], header: str, walks: bool = True) -> Path:
     """``out/report.md`` with every table and plot of what has run, the list of what has not,
     the claims table; ``out/summary.json``, the compact record of the finished runs; and
     ``out/bundle.tar.gz`` holding them with every result file."""
     tables = load_results(out, jobs)
     done = {(r["group"], r["budget"], r["task"], r["seed"]) for t in tables.values() for r in t["runs"]}
-    lines = render(tables, header, out)
+    lines = render(tables, header, out, walks=walks)
     left = [j for j in jobs if (j.group, j.budget, j.label, j.seed) not in done]
     lines.append(f"## Not run yet\n\n{len(left)} of {len(jobs)} jobs left" + (":" if left else "."))
     lines += [f"- {j.key}" for j in left[:200]] + ([f"- ... and {len(left) - 200} more"] if len(left) > 200 else [])
