@@ -4,8 +4,9 @@
         --out exports/a1_flat_latent
     python play.py --task a1_flat --checkpoint logs/a1_flat/<run> --engine mujoco
 
---checkpoint is a file, a run folder, or 'latest' (newest run of the task under
---log_root). Written into --out, each file atomically:
+--checkpoint is a file, a run folder, or 'latest' (the newest checkpoint of the task's
+newest run under --log_root that finished; it says which). Written into --out, each
+file atomically (an export that fails half-way is removed):
   policy.pt, policy.onnx   "policy" observation -> normalised torque command (torque / gear),
                            with the normaliser, the actor's mean, the latent decoder and the clips
   rollout.npz              per step and world: states, actions, torques, reward terms, flags
@@ -33,7 +34,8 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_task_args(parser)
     parser.add_argument("--checkpoint", default="latest", metavar="CKPT",
-                        help="checkpoint file, run folder, or 'latest' of this task (default: latest)")
+                        help="checkpoint file, run folder, or 'latest': the newest finished run of this task "
+                             "(default: latest)")
     parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")
     parser.add_argument("--steps", type=int, default=1000, help="control steps to record")
     parser.add_argument("--out", help="output folder (default: exports/<task>)")

@@ -7,8 +7,9 @@
     torchrun --nproc_per_node=4 train.py --task a1_flat_latent --distributed   # 4 GPUs of one host
 
 Runs are written to logs/<task>/<run>/: checkpoints model_<it>.pt and the
-resolved config (config.yaml), each written atomically, and TensorBoard
-events. Nothing is written before every input is checked (task, overrides,
+resolved config (config.yaml), each written atomically, TensorBoard events, and
+finished.json once the run ends as asked (play.py's 'latest' takes such a run).
+Nothing is written before every input is checked (task, overrides,
 device, checkpoint and its networks, log folder). Ctrl-C or SIGTERM stops
 the run after its iteration, with a checkpoint, and exits non-zero.
 """

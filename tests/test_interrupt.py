@@ -54,6 +54,7 @@ def test_a_signal_saves_a_checkpoint_that_resumes(signum, tmp_path):
     assert stopped_at >= 2 and f"checkpoint {saved[-1]}" in err and "Traceback" not in err
     assert torch.load(saved[-1], weights_only=False)["iter"] == stopped_at
     assert not list(run_dir.glob(".*tmp*"))
+    assert not (run_dir / "finished.json").exists()  # a stopped run is no "latest" for play.py
     if signum != signal.SIGTERM:
         return
     resumed = subprocess.run([sys.executable, str(ROOT / "train.py"), *FAST, "--max_iterations", "1",
@@ -62,6 +63,8 @@ def test_a_signal_saves_a_checkpoint_that_resumes(signum, tmp_path):
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert f"resumed from {saved[-1]} at iteration {stopped_at + 1}" in resumed.stdout
     assert (run_dir / f"model_{stopped_at + 1}.pt").is_file()
+    assert f"latest: {saved[-1]} (the newest run, unfinished)" in resumed.stdout
+    assert (run_dir / "finished.json").is_file()  # the resumed piece ended as asked
 
 
 def tensorboard_records(path: Path) -> tuple[int, bool]:

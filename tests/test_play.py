@@ -392,3 +392,32 @@ def test_summary_scores_each_worlds_first_episode(played):
     assert list(got["fall_causes"]) == rec["fall_term_names"].tolist()
     assert list(got["fall_causes"].values()) == pytest.approx(list(causes / len(returns)))
     assert got["episode_length"] == pytest.approx(np.mean(lengths))
+
+
+def test_the_trained_run_is_marked_finished_and_latest_says_which(log_root, played):
+    run = next((log_root / TASK).iterdir())
+    assert json.loads((run / "finished.json").read_text()) == {"checkpoint": "model_0.pt"}
+    assert (played / "summary.json").is_file()
+
+
+def test_a_failed_export_leaves_no_part_of_itself(checkpoint, tmp_path, capsys, monkeypatch):
+    """A failure after the policy files are written (here in the rollout) removes them: a
+    folder of policy files without summary.json would pass for an export."""
+    from lap_warp.output import playback
+
+    def broken_rollout(*args, **kwargs):
+        raise LapWarpError("the rollout broke")
+
+    monkeypatch.setattr(playback, "record_warp", broken_rollout)
+    out = tmp_path / "new"
+    printed = _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(checkpoint), "--num_envs", "2",
+                      "--steps", "5", "--out", str(out)], capsys, "the rollout broke")
+    assert "wrote" in printed and "policy.pt" in printed  # it got as far as the policy files
+    assert not out.exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "notes.txt").write_text("mine")
+    (kept / "summary.json").write_text("an earlier export's")
+    _fails(["--task", TASK, "--device", "cpu", "--checkpoint", str(checkpoint), "--num_envs", "2", "--steps", "5",
+            "--out", str(kept), "--overwrite"], capsys, "the rollout broke")
+    assert sorted(p.name for p in kept.iterdir()) == ["notes.txt"]

@@ -41,7 +41,7 @@ from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
 from lap_warp.math_utils import quat_to_rpy
-from lap_warp.sim import Sim, SimCfg
+from lap_warp.sim import Sim, SimCfg, init_warp
 from robots import a1
 
 RECORD_RATE_HZ = 100.0
@@ -288,6 +288,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     command = f"python -m robots.a1.expert {shlex.join(sys.argv[1:] if argv is None else argv)}"
     wp.config.quiet = True
+    init_warp()  # Warp's start-up without the CPU's no-driver line
     start = time.time()
     try:
         check_output_file(args.out, "--out", args.overwrite)  # before the rollouts, whose result it is to hold
