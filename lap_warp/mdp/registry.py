@@ -16,6 +16,7 @@ import importlib
 import inspect
 from typing import Callable
 
+from lap_warp.config import did_you_mean
 from lap_warp.errors import LapWarpError
 
 
@@ -50,7 +51,8 @@ class TermTable:
                 raise LapWarpError(f"{where}: '{name}' is not a function or a class")
             return fn
         if name not in self.functions:
-            raise LapWarpError(f"{where}: unknown {self.kind} term '{name}'; available: {sorted(self.functions)}")
+            raise LapWarpError(f"{where}: unknown {self.kind} term '{name}'{did_you_mean(name, self.functions)}; "
+                               f"available: {sorted(self.functions)}")
         return self.functions[name]
 
     def check_params(self, fn: Callable | type, name: str, params: dict, where: str) -> None:

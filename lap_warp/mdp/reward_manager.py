@@ -21,6 +21,7 @@ from typing import Callable
 
 import torch
 
+from lap_warp.config import did_you_mean
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.managers import robot_of
 from lap_warp.mdp.rewards import REWARDS
@@ -98,7 +99,9 @@ class RewardManager:
 
     def _lookup(self, name: str, func: str, methods: dict):
         if ":" not in func and func not in REWARDS.functions:
-            raise LapWarpError(f"unknown reward term '{name}' for task {type(self.task).__name__}; available: "
+            options = set(REWARDS.functions) | set(methods)
+            raise LapWarpError(f"unknown reward term '{name}'{did_you_mean(func, options)} for task "
+                               f"{type(self.task).__name__}; available: "
                                f"{sorted(set(REWARDS.functions) | set(methods))} (or a function by module:attr)")
         return REWARDS.lookup(func, f"rewards.{name}")
 
