@@ -32,7 +32,7 @@ BAD_VALUES = [
     ("train", ["--set", "eval.at=[0.5, 2]"], "eval.at must be a list of values in (0, 1]"),
     ("train", ["--set", "init_state.from_demo_prob=-0.1"], "init_state.from_demo_prob must be in [0.0, 1.0]"),
     ("train", ["--set", "randomization.friction_range=[1.3, 0.7]"], "randomization.friction_range must be [low, high]"),
-    ("train", ["--set", "rewards.task=.nan"], "rewards.task: NaN is not a valid value"),
+    ("train", ["--set", "rewards.task=.nan"], "rewards.task.weight: NaN is not a valid value"),
     ("train", ["--run_name", "../../../escaped"], "--run_name must be a plain name"),
     ("train", ["--num_envs", "100000000"], "100000000 worlds need about"),
     ("train", ["--set", "runner.learning_rat=0.1"], "(did you mean 'learning_rate'?)"),
