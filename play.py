@@ -7,7 +7,9 @@
 --checkpoint is a file, a run folder, or 'latest' (newest run of the task under
 --log_root). Written into --out, each file atomically:
   policy.pt, policy.onnx   "policy" observation -> normalised torque command (torque / gear),
-                           with the normaliser, the actor's mean, the latent decoder and the clips
+                           with the normaliser, the actor's mean, the latent decoder and the clips;
+                           their metadata (joint order, pose, gains, observation layout, ...)
+  scene.xml                the model simulated (a composed scene too), MjSpec's XML at full precision
   rollout.npz              per step and world: states, actions, torques, reward terms, flags
   rollout.mp4              world 0 (or --video_worlds tiles) from the model's "track" camera
   summary.json             per engine: the first episode of each world in the paper's metric (task and
@@ -16,6 +18,9 @@
 --engine mujoco also runs the exported policy in classic MuJoCo (rollout_mujoco.npz),
 with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
 --mujoco_iterations / --mujoco_ls_iterations say otherwise).
+--command VX VY [YAW] or --command_schedule FILE sets the velocity command of a
+task whose policy reads one (refused where it reads none).
+lap_warp/tools/deploy_mujoco.py runs policy.onnx and scene.xml with nothing else.
 Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
 OSMesa; where none loads, the video is skipped and the rest is still written.
 Every argument, the output folder and the checkpoint are checked before
@@ -47,6 +52,11 @@ def parse_args(argv=None):
                         help="line-search iterations of classic MuJoCo (default: MuJoCo's own, 50)")
     parser.add_argument("--mujoco_policy", choices=("torchscript", "onnx"), default="torchscript",
                         help="exported file that drives classic MuJoCo")
+    parser.add_argument("--command", type=float, nargs="+", metavar="V",
+                        help="velocity command VX VY [YAW] (m/s world frame, rad/s) held for the whole rollout, "
+                             "for tasks whose policy reads one")
+    parser.add_argument("--command_schedule", metavar="FILE",
+                        help="commands over time: lines 'time_s vx vy [yaw]', times from 0 (# comments)")
     parser.add_argument("--no_video", action="store_true", help="skip rollout.mp4")
     parser.add_argument("--video_fps", type=float, default=50.0, help="frame rate; frames are every k-th control step")
     parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")

@@ -116,7 +116,8 @@ class ClassicPhysics:
             m, d = self.models[k], self.datas[k]
             self._warnings += self._counts(d)
             mujoco.mj_resetData(m, d)  # clears its warning counters
-            m.geom_friction[:] = friction[k if friction.shape[0] > 1 else 0]
+            if friction.shape[0] > 1:  # randomised per world; else the model's own (float64, not Warp's float32)
+                m.geom_friction[:] = friction[k]
             d.qpos[:] = qpos[k]
             d.qvel[:] = qvel[k]
             mujoco.mj_forward(m, d)
@@ -147,16 +148,16 @@ class ClassicPhysics:
                 put(view, field)
 
 
-def run_classic(task, policy_fn, steps: int, solver: dict | None = None):
+def run_classic(task, policy_fn, steps: int, solver: dict | None = None, command=None):
     """Roll ``task`` out in classic MuJoCo driven by ``policy_fn(obs [B, obs_dim]) -> command``
     (the exported network); returns the recorder and the physics (its solver and
-    warnings). ``task`` must be on the CPU."""
+    warnings). ``task`` must be on the CPU; ``command`` as ``run_rollout``'s."""
     physics = ClassicPhysics(task, solver)
     task.reset_all()
 
     def act(obs):
         return policy_fn(obs[OBS_GROUP])
 
-    recorder = run_rollout(task, act, steps, refresh=physics.refresh)
+    recorder = run_rollout(task, act, steps, refresh=physics.refresh, command=command)
     recorder.steps.pop("raw_action", None)  # the exported network's output is the command itself
     return recorder, physics

@@ -99,9 +99,11 @@ def _onnx_session(path: Path):
     return onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
 
 
-def export_policy(policy, task, out_dir: Path) -> dict:
+def export_policy(policy, task, out_dir: Path, metadata: dict[str, str] | None = None) -> dict:
     """Write ``policy.pt`` (TorchScript) and ``policy.onnx`` into ``out_dir``,
     each checked against the torch pipeline first; returns the check's errors.
+    ``metadata`` (key -> JSON text, ``lap_warp.output.metadata``) goes into both:
+    the ONNX file's ``metadata_props``, the TorchScript file's extra files.
 
     Raises ``LapWarpError`` (and leaves no file) if either export differs from
     the pipeline by more than ``CHECK_TOL``."""
@@ -113,12 +115,12 @@ def export_policy(policy, task, out_dir: Path) -> dict:
 
     scripted = torch.jit.script(module)
     with atomic_path(out_dir / "policy.pt") as tmp:
-        scripted.save(str(tmp))
+        scripted.save(str(tmp), _extra_files=dict(metadata or {}))
         got = torch.jit.load(str(tmp))(obs_cpu)
         report["torchscript_max_abs_error"] = _check("policy.pt", got, want)
 
     with atomic_path(out_dir / "policy.onnx") as tmp:
-        _onnx_export(module, obs_cpu[:1], tmp)
+        _onnx_export(module, obs_cpu[:1], tmp, metadata or {})
         session = _onnx_session(tmp)
         got = torch.from_numpy(session.run(["command"], {"obs": obs_cpu.numpy()})[0])
         report["onnx_max_abs_error"] = _check("policy.onnx", got, want)
@@ -136,10 +138,10 @@ def _check(name: str, got: torch.Tensor, want: torch.Tensor) -> float:
     return error
 
 
-def _onnx_export(module: nn.Module, example: torch.Tensor, path: Path) -> None:
-    """ONNX with a dynamic batch axis, weights inside the one file."""
+def _onnx_export(module: nn.Module, example: torch.Tensor, path: Path, metadata: dict[str, str]) -> None:
+    """ONNX with a dynamic batch axis, weights inside the one file, ``metadata`` in its metadata_props."""
     try:
-        import onnx  # noqa: F401  (the exporter needs it)
+        import onnx
     except ImportError:
         raise LapWarpError("writing policy.onnx needs onnx: pip install -e '.[export]'") from None
     torch.onnx.export(
@@ -152,6 +154,28 @@ def _onnx_export(module: nn.Module, example: torch.Tensor, path: Path) -> None:
         opset_version=18,
         dynamo=False,
     )
+    if metadata:
+        model = onnx.load(str(path))
+        onnx.helper.set_model_props(model, metadata)
+        onnx.save(model, str(path))
+
+
+def read_metadata(path) -> dict:
+    """The metadata of an exported ``policy.onnx`` or ``policy.pt``, key -> value (decoded JSON)."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise LapWarpError(f"exported policy not found: {path}")
+    if path.suffix == ".onnx":
+        import onnx
+
+        return {p.key: json.loads(p.value) for p in onnx.load(str(path), load_external_data=False).metadata_props}
+    import zipfile
+
+    with zipfile.ZipFile(path) as archive:  # TorchScript's extra files lie in the archive's extra/ folder
+        names = [n for n in archive.namelist() if "/extra/" in n]
+        return {n.rsplit("/", 1)[1]: json.loads(archive.read(n)) for n in names}
 
 
 def load_torchscript(path) -> torch.jit.ScriptModule:

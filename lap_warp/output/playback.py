@@ -14,9 +14,12 @@ from lap_warp.files import atomic_path, write_json
 from lap_warp.learn.evaluation import fall_causes_text
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
+from lap_warp.output.commands import CommandSchedule
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
+from lap_warp.output.metadata import deploy_metadata, encode
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
 from lap_warp.output.rollout import check_out_dir, prepare_out_dir, run_rollout, save_record, summarize
+from lap_warp.output.scene_file import export_scene
 
 
 def check_arguments(args) -> dict:
@@ -27,8 +30,8 @@ def check_arguments(args) -> dict:
     return reference_solver(args.mujoco_iterations, args.mujoco_ls_iterations)
 
 
-def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict:
-    record = run_rollout(task, policy, args.steps).arrays(meta | {"engine": "warp"})
+def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice, command=None) -> dict:
+    record = run_rollout(task, policy, args.steps, command=command).arrays(meta | {"engine": "warp"})
     save_record(out / "rollout.npz", record)
     summary = summarize(record) | {"solver": solver_settings(task.sim.mjm)}
     if not args.no_video and gl.backend is None:
@@ -46,7 +49,7 @@ def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict
     return summary
 
 
-def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, meta: dict) -> dict:
+def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, meta: dict, command=None) -> dict:
     """The exported policy in classic MuJoCo, a few worlds of a fresh task, with ``solver``."""
     cfg = copy.deepcopy(cfg)
     cfg.env.num_envs = args.mujoco_envs
@@ -57,7 +60,7 @@ def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, 
     else:
         net = load_torchscript(out / "policy.pt")
         policy = lambda obs: net(obs.cpu())  # noqa: E731
-    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver)
+    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver, command)
     policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
     record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
     save_record(out / "rollout_mujoco.npz", record)
@@ -79,18 +82,23 @@ def play(args, gl: GlChoice, solver: dict, task_name: str, task_class: type, cfg
     print(f"[lap-warp] play {task_name}: {cfg.env.num_envs} envs on {device}, {args.steps} steps, {checkpoint}")
     task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
     task.set_training_progress(1.0)  # the policy as deployed: any training-time guidance is over
+    command = CommandSchedule.from_args(args, task, task_name)
     prepare_out_dir(out, args.overwrite)  # every input is valid: the first write
     policy = runner.get_inference_policy(device)
-    check = export_policy(policy, task, out)
+    scene = export_scene(task, out)
+    check = export_policy(policy, task, out, encode(deploy_metadata(task, task_name, scene["sha256"])))
     worst = max(check["torchscript_max_abs_error"], check["onnx_max_abs_error"])
-    print(f"[lap-warp] wrote policy.pt and policy.onnx (largest difference to the torch pipeline {worst:.1e})")
+    print(f"[lap-warp] wrote scene.xml, policy.pt and policy.onnx with their metadata (largest difference "
+          f"to the torch pipeline {worst:.1e})")
 
     meta = {"task": task_name, "checkpoint": str(checkpoint)}
     summary = {"task": task_name, "checkpoint": str(checkpoint), "num_envs": cfg.env.num_envs, "steps": args.steps,
-               "engine": args.engine, "device": device, "export_check": check}
-    summary["warp"] = record_warp(task, policy, args, out, meta, gl)
+               "engine": args.engine, "device": device, "export_check": check, "scene": scene}
+    if command is not None:  # (time_s, command...) rows
+        summary["command_schedule"] = [[float(t), *map(float, v)] for t, v in zip(command.times, command.values)]
+    summary["warp"] = record_warp(task, policy, args, out, meta, gl, command)
     if args.engine == "mujoco":
-        summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta)
+        summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta, command)
     write_json(out / "summary.json", summary)
     for engine in ("warp", "mujoco"):
         if engine in summary:

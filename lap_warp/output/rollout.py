@@ -21,6 +21,8 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   fall_terms [T, N, K]        each termination term's value (fall_term_names [K]): which limit a fall crossed
   success [T, N]              where the task has one: the episode ends now in a success
   reached [T, N]              with success: the episode ends now, and came within the goal's radius at some step
+  phase [T, N]                the task's phase step of s_t (0 where the task has no gait cycle)
+  command_vel_w [T, N, 2]     the commanded planar velocity at s_t (m/s, world frame)
   command_dir [T, N] (rad), forward_speed [T, N] (m/s along command_dir; the robots' mean)
   foot_force [T, N, F]        each foot's normal contact force (N), the robots' feet in order (foot_names)
   target_xy [T, N, 2]         where the task has one (the rod task): the target on the floor (m)
@@ -31,6 +33,7 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import mujoco
@@ -48,7 +51,9 @@ OBS_GROUP = "policy"
 
 # ------------------------------------------------------------------ outputs
 # Every file play.py writes into --out.
-OUTPUT_FILES = ("policy.pt", "policy.onnx", "rollout.npz", "rollout.mp4", "rollout_mujoco.npz", "summary.json")
+OUTPUT_FILES = ("policy.pt", "policy.onnx", "scene.xml", "rollout.npz", "rollout.mp4", "rollout_mujoco.npz",
+                "summary.json")
+OUTPUT_DIRS = ("scene_assets",)  # the files scene.xml names, where it names any
 
 
 def check_out_dir(path, overwrite: bool) -> Path:
@@ -72,6 +77,8 @@ def prepare_out_dir(path, overwrite: bool) -> Path:
     if overwrite:
         for name in OUTPUT_FILES:
             (out / name).unlink(missing_ok=True)
+        for name in OUTPUT_DIRS:
+            shutil.rmtree(out / name, ignore_errors=True)
     return out
 
 
@@ -118,6 +125,8 @@ class Recorder:
         self._add("xpos_w", t.sim.xpos_w)
         self._add("obs", obs)
         self._add("episode_step", t.episode_steps)
+        self._add("phase", t.phase)
+        self._add("command_vel_w", t.command_vel_w)
         self._add("command_dir", t.command_dir)
         heading = torch.stack((torch.cos(t.command_dir), torch.sin(t.command_dir)), -1)
         speeds = [(r.base.lin_vel_w[:, :2] * heading).sum(-1) for r in t.robots.values()]
@@ -181,14 +190,19 @@ def refresh_derived(task) -> None:
     task.sim.forward()
 
 
-def run_rollout(task, act, steps: int, refresh=refresh_derived) -> Recorder:
-    """Step ``task`` ``steps`` times with ``act(obs TensorDict) -> raw action``."""
+def run_rollout(task, act, steps: int, refresh=refresh_derived, command=None) -> Recorder:
+    """Step ``task`` ``steps`` times with ``act(obs TensorDict) -> raw action``;
+    ``command`` (a ``lap_warp.output.commands.CommandSchedule``) sets the
+    velocity command of each step before the policy sees it."""
     if steps < 1:
         raise LapWarpError(f"--steps must be >= 1, got {steps}")
     recorder = Recorder(task)
     obs = task.get_observations()
     with torch.no_grad():
-        for _ in range(steps):
+        for step in range(steps):
+            if command is not None:  # after the step's resets, which draw the task's own command
+                command.apply(task, step)
+                obs = task.compute_observations()
             refresh(task)
             recorder.before_step(obs[OBS_GROUP])
             raw = act(obs)
