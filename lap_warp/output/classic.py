@@ -19,7 +19,9 @@ Per control step (``LeggedTask.step`` with the classic physics):
   3. each world where an episode starts takes the task's start state;
      ``decimation`` calls of ``mujoco.mj_step`` with that ``ctrl``;
   4. qpos, qvel, time and the derived quantities the task may read
-     (xpos, xquat, cvel, sensordata, qfrc_actuator) go back to the task.
+     (xpos, xquat, cvel, subtree_com, sensordata, qfrc_actuator) go back to the
+     task; where it refreshes body kinematics (hinged bases), classic MuJoCo
+     computes them.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from lap_warp.errors import LapWarpError
 from lap_warp.output.rollout import OBS_GROUP, run_rollout
 
 # Task state views that mirror classic MjData fields of the same meaning.
-_DERIVED = (("xpos_w", "xpos"), ("xquat_w", "xquat"), ("cvel", "cvel"),
+_DERIVED = (("xpos_w", "xpos"), ("xquat_w", "xquat"), ("cvel", "cvel"), ("subtree_com", "subtree_com"),
             ("sensordata", "sensordata"), ("qfrc_actuator", "qfrc_actuator"))
 
 
@@ -82,6 +84,10 @@ class ClassicPhysics:
         task.action_term = CommandAction(task.num_joints)
         task.num_actions = task.num_joints
         sim.use_physics(self)  # the task's steps now run classic MuJoCo
+        # Hinged bases read body kinematics, which the task refreshes after each step and reset:
+        # from classic MuJoCo's state too, so that every observation is the classic engine's.
+        sim.refresh_bodies = self._refresh_bodies
+        self._stepped = False
 
     def step(self) -> None:
         sim = self.task.sim
@@ -96,9 +102,23 @@ class ClassicPhysics:
         if sim.track_force:  # as the Warp backend: the step's mean actuator force
             sim.force_mean.copy_(torch.from_numpy(force / self.decimation).to(sim.force_mean.dtype))
         self._write_back()
+        self._stepped = True
+
+    def _refresh_bodies(self) -> None:
+        """The task's refresh of body kinematics: right after a step, of the state stepped to
+        (its episode counters are not yet advanced, so no world starts now); else, after
+        a reset, with the start states of the worlds reset."""
+        if not self._stepped:
+            self.refresh(self.task)
+            return
+        self._stepped = False
+        for m, d in zip(self.models, self.datas):
+            mujoco.mj_forward(m, d)
+        self._write_back(derived_only=True)
 
     def refresh(self, task) -> None:
         """Derived quantities of the current state (a forward pass per world)."""
+        self._stepped = False
         self._take_start_states()
         for m, d in zip(self.models, self.datas):
             mujoco.mj_forward(m, d)

@@ -30,6 +30,8 @@ and what a runner needs besides to read the terms from MuJoCo's state:
                        pose, foot touch sensors
   joined_root          the free body the robots hang from (the rod), or null
   phase_cycle_steps    control steps of one gait cycle (the ``phase`` term)
+  phase_features       the ``phase`` term's value [cycle, 2] at each step of the cycle, as the
+                       task computes it (float32 sin and cos); null where the policy reads no phase
 
 The observation normaliser, the latent decoder, the residual and the clips
 stay inside the network.
@@ -41,6 +43,7 @@ import json
 import math
 
 import mujoco
+import torch
 
 from lap_warp import __version__
 from lap_warp.output.commands import command_spec
@@ -49,7 +52,7 @@ from lap_warp.sim.core import motor_torque_limits
 TABLE_KEYS = ("joint_names", "default_joint_pos", "action_type", "action_scale", "action_offset", "torque_limits",
               "kp", "kd", "control_dt", "physics_dt", "observation_terms", "command_names", "command_ranges",
               "latency_steps", "task", "model_sha256", "lap_warp_version")
-CONTEXT_KEYS = ("robots", "joined_root", "phase_cycle_steps")
+CONTEXT_KEYS = ("robots", "joined_root", "phase_cycle_steps", "phase_features")
 
 
 def _finite_or_none(values) -> list:
@@ -109,6 +112,19 @@ def robots_metadata(task) -> dict:
             for name, r in task.robots.items()}
 
 
+def phase_features(task) -> list | None:
+    """The task's own phase features at every step of its cycle, [cycle, 2]: a runner
+    looks them up instead of computing a float32 sine its own way."""
+    if not task.obs_policy.uses("phase"):
+        return None
+    saved = task.phase
+    try:
+        task.phase = torch.arange(task.cycle_length, device=task.device)
+        return task.phase_features().cpu().tolist()
+    finally:
+        task.phase = saved
+
+
 def deploy_metadata(task, task_name: str, model_sha256: str) -> dict:
     """Every key of the table and of the runner's context, as Python values."""
     names, ranges = command_spec(task)
@@ -126,6 +142,7 @@ def deploy_metadata(task, task_name: str, model_sha256: str) -> dict:
         "robots": robots_metadata(task),
         "joined_root": task.joined_root.name if task.joined_root is not None else None,
         "phase_cycle_steps": int(task.cycle_length),
+        "phase_features": phase_features(task),
     }
     return {key: meta[key] for key in TABLE_KEYS + CONTEXT_KEYS}
 

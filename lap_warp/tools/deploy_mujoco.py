@@ -55,11 +55,20 @@ class DeployError(Exception):
 
 
 # ------------------------------------------------------------------ rotations (float32, as lap_warp.math_utils)
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of float32 vectors [3] as torch's CPU kernel rounds it: each component
+    fma(a_i, b_j, -(a_j b_i)), the first product exact (in float64), so that the
+    observations equal the trainer's to the last bit."""
+    a64, b64 = a.astype(np.float64), b.astype(np.float64)
+    i, j = [1, 2, 0], [2, 0, 1]
+    return (a64[i] * b64[j] - (a[j] * b[i]).astype(np.float64)).astype(F32)
+
+
 def quat_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Vectors v [3] given in the world frame, expressed in the frame of q (w, x, y, z)."""
     w, u = q[:1], q[1:]
-    t = F32(2.0) * np.cross(u, v)
-    return v - w * t + np.cross(u, t)
+    t = F32(2.0) * cross(u, v)
+    return v - w * t + cross(u, t)
 
 
 def yaw_of(q: np.ndarray) -> F32:
@@ -98,7 +107,7 @@ class Body:
         if self.kind == "free":
             return s.qvel[self.dadr:self.dadr + 3]
         ang, lin = s.cvel[self.id, :3], s.cvel[self.id, 3:]  # about the root's subtree centre of mass
-        return lin + np.cross(ang, s.xpos[self.id] - s.subtree_com[self.root])
+        return lin + cross(ang, s.xpos[self.id] - s.subtree_com[self.root])
 
     def ang_vel_b(self, s) -> np.ndarray:
         if self.kind == "free":
@@ -165,6 +174,8 @@ def command_velocity(run, robot, s, **_):
 
 
 def phase(run, robot, s, **_):
+    if run.phase_table is not None:  # the trainer's own float32 values
+        return run.phase_table[s.phase]
     angle = F32(2.0 * math.pi / run.cycle) * F32(s.phase)
     return np.array((math.sin(angle), math.cos(angle)), dtype=F32)
 
@@ -289,6 +300,8 @@ class Deployment:
         if functions & set(NEEDS_ROOT) and self.root is None:
             raise DeployError(f"terms {sorted(functions & set(NEEDS_ROOT))} need the metadata's joined_root")
         self.cycle = max(1, int(meta["phase_cycle_steps"]))
+        table = meta.get("phase_features")
+        self.phase_table = None if table is None else np.array(table, dtype=F32)
         self.commands = command_table(args, meta)
         lo, hi = meta["latency_steps"]
         self.latency = lo if args.latency is None else args.latency
