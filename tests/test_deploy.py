@@ -1,0 +1,219 @@
+"""Exports a deployment stack can use: the metadata, scene.xml, and the runner that
+needs only the files (lap_warp/tools/deploy_mujoco.py), against play.py --engine mujoco."""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from lap_warp.errors import LapWarpError
+from lap_warp.output.commands import check_command, parse_schedule
+from lap_warp.output.metadata import CONTEXT_KEYS, TABLE_KEYS
+from lap_warp.registry import get_task
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNNER = ROOT / "lap_warp" / "tools" / "deploy_mujoco.py"
+STEPS = 50
+TOL = 1e-5
+TASKS = ("a1_flat_latent", "h1_walk_latent_style", "a1x2_rod_latent_style")
+# The A1 export runs a schedule: the commands change within the compared steps.
+SCHEDULE = "# time vx vy\n0.0 0.23 0.0\n0.2 0.4 0.1\n"
+# Runs the runner with lap-warp, the built-in tasks and robots, and torch made unimportable.
+BLOCKED = ("lap_warp", "tasks", "robots", "torch")
+LAUNCH = ("import runpy, sys\n"
+          f"for name in {BLOCKED!r}: sys.modules[name] = None\n"
+          "sys.argv = ['deploy_mujoco.py', *sys.argv[1:]]\n"
+          "runpy.run_path('deploy_mujoco.py', run_name='__main__')\n")
+
+
+def _run(*args, cwd=ROOT):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run([sys.executable, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600,
+                          env=env)
+
+
+def _never_falls(task: str) -> list[str]:
+    """--set overrides that keep every world in its first episode: the runner has no
+    terminations, so play's rollout is compared while it resets nothing."""
+    cfg = get_task(task).make_cfg()
+    return [f"terminations.{name}={{func: base_below, robot: '{term.robot}', params: {{min_height: -1000.0}}}}"
+            for name, term in cfg.terminations.items()]
+
+
+@pytest.fixture(scope="module", params=TASKS)
+def export(request, tmp_path_factory):
+    """A one-iteration training with tiny settings, then play.py --engine mujoco with its ONNX file."""
+    task = request.param
+    base = tmp_path_factory.mktemp(task)
+    r = _run("train.py", "--task", task, "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
+             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0",
+             "--log_root", base / "logs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = base / "export"
+    extra = []
+    if task == "a1_flat_latent":
+        (base / "schedule.txt").write_text(SCHEDULE)
+        extra = ["--command_schedule", base / "schedule.txt"]
+    r = _run("play.py", "--task", task, "--device", "cpu", "--checkpoint", "latest", "--log_root", base / "logs",
+             "--num_envs", "2", "--steps", str(STEPS), "--out", out, "--engine", "mujoco", "--mujoco_envs", "2",
+             "--mujoco_policy", "onnx", "--no_video", *extra, "--set", *_never_falls(task))
+    assert r.returncode == 0, r.stderr[-3000:]
+    return task, out, extra
+
+
+def _deploy(export_dir: Path, work: Path, *args):
+    """Copy the runner and the export's files alone into ``work`` and run it there."""
+    work.mkdir(parents=True, exist_ok=True)
+    for name in ("policy.onnx", "scene.xml", "rollout_mujoco.npz"):
+        shutil.copy(export_dir / name, work / name)
+    shutil.copy(RUNNER, work / RUNNER.name)
+    return _run("-c", LAUNCH, *args, cwd=work)
+
+
+def _metadata(path: Path) -> dict:
+    import onnx
+
+    return {p.key: json.loads(p.value) for p in onnx.load(str(path)).metadata_props}
+
+
+def test_runner_reproduces_play(export, tmp_path):
+    task, out, extra = export
+    schedule = []
+    if extra:
+        shutil.copy(extra[1], tmp_path / "schedule.txt")
+        schedule = ["--command_schedule", "schedule.txt"]
+    r = _deploy(out, tmp_path, ".", "--steps", STEPS, "--start", "rollout_mujoco.npz", *schedule)
+    assert r.returncode == 0, r.stderr[-3000:]
+    play = np.load(out / "rollout_mujoco.npz")
+    mine = np.load(tmp_path / "deploy" / "rollout.npz")
+    assert not play["done"].any()  # every world in its first episode
+    gear = mujoco.MjModel.from_xml_path(str(out / "scene.xml")).actuator_gear[:, 0]
+    for key in ("qpos", "qvel", "obs", "command", "xpos_w", "phase", "command_vel_w", "forward_speed"):
+        assert mine[key].shape == play[key].shape, key
+        error = float(np.abs(mine[key].astype(np.float64) - play[key]).max())
+        assert error <= TOL, f"{task} {key}: {error:.3g}"
+    torque_error = np.abs((mine["torque"] - play["torque"]) / gear).max()
+    assert torque_error <= TOL, f"{task} torque / gear: {torque_error:.3g}"
+    if extra:  # the schedule's second command from 0.2 s on, in both
+        assert np.allclose(play["command_vel_w"][25], [0.4, 0.1]) and np.allclose(play["command_vel_w"][0], [0.23, 0])
+    summary = json.loads((tmp_path / "deploy" / "summary.json").read_text())
+    assert summary["steps"] == STEPS and summary["num_envs"] == 2 and summary["mujoco"]["solver"]["iterations"] == 100
+
+
+def test_metadata_in_both_files(export):
+    task, out, _ = export
+    from lap_warp.output.export import read_metadata
+
+    onnx_meta, pt_meta = read_metadata(out / "policy.onnx"), read_metadata(out / "policy.pt")
+    assert set(onnx_meta) == set(TABLE_KEYS + CONTEXT_KEYS) and pt_meta == onnx_meta
+    record = np.load(out / "rollout.npz")
+    assert onnx_meta["joint_names"] == record["joint_names"].tolist() and onnx_meta["task"] == task
+    terms = onnx_meta["observation_terms"]
+    assert terms[0]["slice"][0] == 0 and terms[-1]["slice"][1] == record["obs"].shape[-1]
+    assert all(a["slice"][1] == b["slice"][0] for a, b in zip(terms, terms[1:]))
+    model = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
+    assert len(onnx_meta["default_joint_pos"]) == len(onnx_meta["torque_limits"]) == model.nu
+    assert onnx_meta["physics_dt"] == model.opt.timestep and onnx_meta["latency_steps"] == [0, 0]
+    if task == "a1x2_rod_latent_style":
+        assert onnx_meta["command_names"] == [] and onnx_meta["joined_root"] == "rod"
+    else:
+        assert onnx_meta["command_names"] == ["vx_w", "vy_w"] and onnx_meta["joined_root"] is None
+
+
+def test_rollout_replays_against_the_scene(export):
+    """The Warp rollout's states, put into the exported model, give its body positions."""
+    _, out, _ = export
+    record = np.load(out / "rollout.npz")
+    model = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
+    data = mujoco.MjData(model)
+    assert record["body_names"].tolist() == [model.body(i).name for i in range(model.nbody)]
+    for t in (0, STEPS // 2, STEPS - 1):
+        for k in range(record["qpos"].shape[1]):
+            data.qpos[:] = record["qpos"][t, k]
+            mujoco.mj_kinematics(model, data)
+            assert np.abs(data.xpos - record["xpos_w"][t, k]).max() < 1e-5
+
+
+def test_runner_latency_delays_the_command(export, tmp_path):
+    task, out, extra = export
+    if task != "a1_flat_latent":
+        pytest.skip("one task is enough")
+    import onnxruntime
+
+    r = _deploy(out, tmp_path, ".", "--steps", "4", "--start", "rollout_mujoco.npz", "--latency", "2")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "outside the trained range [0, 0]" in r.stdout
+    mine = np.load(tmp_path / "deploy" / "rollout.npz")
+    session = onnxruntime.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
+    first = session.run(None, {"obs": mine["obs"][0]})[0]
+    assert not mine["command"][:2].any() and np.array_equal(mine["command"][2], first)
+
+
+def test_runner_refuses_what_it_does_not_know(export, tmp_path):
+    task, out, _ = export
+    if task != "a1_flat_latent":
+        pytest.skip("one task is enough")
+    import onnx
+
+    model = onnx.load(str(out / "policy.onnx"))
+    props = {p.key: p.value for p in model.metadata_props}
+    terms = json.loads(props["observation_terms"])
+    terms[0]["function"] = "height_scan"
+    props["observation_terms"] = json.dumps(terms)
+    del model.metadata_props[:]
+    onnx.helper.set_model_props(model, props)
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    onnx.save(model, str(bad / "policy.onnx"))
+    r = _deploy(bad, tmp_path / "run1", ".", "--steps", "2")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "height_scan" in r.stderr
+    # A scene other than the one exported with the policy.
+    (bad / "scene.xml").write_text((out / "scene.xml").read_text().replace("<worldbody>", "<worldbody>\n", 1))
+    shutil.copy(out / "policy.onnx", bad / "policy.onnx")
+    r = _deploy(bad, tmp_path / "run2", ".", "--steps", "2")
+    assert r.returncode == 2 and "is not the scene" in r.stderr
+    r = _deploy(out, tmp_path / "run3", ".", "--steps", "2", "--command", "0.2", "0", "0.5")
+    assert r.returncode == 2 and "yaw-rate" in r.stderr
+
+
+def test_play_refuses_a_command_where_the_task_takes_none(export, tmp_path):
+    task, out, _ = export
+    if task != "a1x2_rod_latent_style":
+        pytest.skip("the rod task reads a target, no velocity")
+    logs = out.parent / "logs"
+    r = _run("play.py", "--task", task, "--device", "cpu", "--log_root", logs, "--num_envs", "2", "--steps", "2",
+             "--out", tmp_path / "o", "--no_video", "--command", "0.3", "0")
+    assert r.returncode != 0 and "takes no velocity command" in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("error:") and not (tmp_path / "o").exists()
+
+
+def test_runner_imports_only_numpy_mujoco_onnxruntime():
+    allowed = {"numpy", "mujoco", "onnxruntime", "__future__"} | set(sys.stdlib_module_names)
+    tree = ast.parse(RUNNER.read_text())
+    names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert names <= allowed, names - allowed
+    assert {"numpy", "mujoco", "onnxruntime"} <= names
+
+
+def test_schedule_and_command_checks():
+    table = parse_schedule("# t vx vy\n0 0.2 0\n1.5 0.4 0.1  # faster\n")
+    assert table.tolist() == [[0.0, 0.2, 0.0], [1.5, 0.4, 0.1]]
+    for text in ("", "0.5 0.2 0\n", "0 0.2 0\n0 0.3 0\n", "0 0.2\n", "0 a b\n"):
+        with pytest.raises(LapWarpError):
+            parse_schedule(text)
+    names = ["vx_w", "vy_w"]
+    assert check_command([0.3, 0.1, 0.0], names, "t") == [0.3, 0.1]
+    with pytest.raises(LapWarpError, match="yaw-rate"):
+        check_command([0.3, 0.1, 0.5], names, "t")
+    with pytest.raises(LapWarpError, match="takes no velocity command"):
+        check_command([0.3, 0.1], [], "t")
