@@ -272,7 +272,7 @@ def test_without_gl_the_video_is_skipped_and_the_rest_written(log_root, tmp_path
     assert r.returncode == 0, r.stderr[-3000:]
     skipped = [line for line in r.stdout.splitlines() if "video skipped" in line]
     assert len(skipped) == 1 and "MUJOCO_GL=egl" in skipped[0] and "libegl1" in skipped[0], r.stdout[-2000:]
-    assert sorted(p.name for p in out.iterdir()) == ["policy.onnx", "policy.pt", "rollout.npz", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["policy.onnx", "policy.pt", "rollout.npz", "scene.xml", "summary.json"]
     assert "MUJOCO_GL=egl" in json.loads((out / "summary.json").read_text())["warp"]["video"]["skipped"]
 
 
