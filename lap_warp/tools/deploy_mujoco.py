@@ -194,7 +194,9 @@ def target_in_rod_frame(run, robot, s, **_):  # tasks/a1x2_rod.py: the target in
 
 TERMS = {f.__name__: f for f in (base_height, base_quat, joint_pos_rel, dof_vel, joint_vel, base_lin_vel,
                                  base_ang_vel, command_velocity, phase, rod_state, target_in_rod_frame)}
-NEEDS_ROOT = ("rod_state", "target_in_rod_frame")
+# A task's own terms may be named by "module:attr" (the rod's, tasks/a1x2_rod.py).
+TERMS |= {f"tasks.a1x2_rod:{f.__name__}": f for f in (rod_state, target_in_rod_frame)}
+NEEDS_ROOT = ("rod_state", "target_in_rod_frame", "tasks.a1x2_rod:rod_state", "tasks.a1x2_rod:target_in_rod_frame")
 
 
 # ------------------------------------------------------------------ the export
