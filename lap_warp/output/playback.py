@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import copy
 import math
+import shutil
 from pathlib import Path
 
 from lap_warp.cli_args import check_at_least
@@ -15,10 +16,13 @@ from lap_warp.files import atomic_path, write_json
 from lap_warp.learn.evaluation import fall_causes_text
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
+from lap_warp.output.commands import CommandSchedule
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
+from lap_warp.output.metadata import deploy_metadata, encode
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
-from lap_warp.output.rollout import (OUTPUT_FILES, Progress, check_out_dir, prepare_out_dir, run_rollout, save_record,
-                                     summarize)
+from lap_warp.output.rollout import (OUTPUT_DIRS, OUTPUT_FILES, Progress, check_out_dir, prepare_out_dir, run_rollout,
+                                     save_record, summarize)
+from lap_warp.output.scene_file import export_scene
 
 
 def check_arguments(args) -> dict:
@@ -36,9 +40,9 @@ def wrote(path: Path) -> None:
     print(f"[lap-warp] wrote {path} ({shown})", flush=True)
 
 
-def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict:
+def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice, command=None) -> dict:
     progress = Progress(f"warp rollout of {task.num_envs} worlds", args.steps)
-    record = run_rollout(task, policy, args.steps, progress=progress).arrays(meta | {"engine": "warp"})
+    record = run_rollout(task, policy, args.steps, progress=progress, command=command).arrays(meta | {"engine": "warp"})
     save_record(out / "rollout.npz", record)
     wrote(out / "rollout.npz")
     summary = summarize(record) | {"solver": solver_settings(task.sim.mjm)}
@@ -60,7 +64,7 @@ def record_warp(task, policy, args, out: Path, meta: dict, gl: GlChoice) -> dict
     return summary
 
 
-def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, meta: dict) -> dict:
+def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, meta: dict, command=None) -> dict:
     """The exported policy in classic MuJoCo, a few worlds of a fresh task, with ``solver``."""
     cfg = copy.deepcopy(cfg)
     cfg.env.num_envs = args.mujoco_envs
@@ -72,7 +76,8 @@ def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, 
         net = load_torchscript(out / "policy.pt")
         policy = lambda obs: net(obs.cpu())  # noqa: E731
     progress = Progress(f"mujoco rollout of {task.num_envs} worlds", args.steps)
-    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver, progress)
+    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver, progress,
+                                    command)
     policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
     record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
     save_record(out / "rollout_mujoco.npz", record)
@@ -99,14 +104,18 @@ def play(args, gl: GlChoice, solver: dict, task_name: str, task_class: type, cfg
           f"{checkpoint}")
     task, runner = load_runner(task_class, cfg, device, checkpoint, task_name)
     task.set_training_progress(1.0)  # the policy as deployed: any training-time guidance is over
+    command = CommandSchedule.from_args(args, task, task_name)
     made = not out.exists()
     prepare_out_dir(out, args.overwrite)  # every input is valid: the first write
     try:
-        summary = export_and_record(args, gl, solver, task_name, task_class, cfg, device, checkpoint, task, runner, out)
+        summary = export_and_record(args, gl, solver, task_name, task_class, cfg, device, checkpoint, task, runner, out,
+                                    command)
     except BaseException:
         # A half export (policy files and no summary.json) would pass for a whole one: none is left.
         for name in OUTPUT_FILES:
             (out / name).unlink(missing_ok=True)
+        for name in OUTPUT_DIRS:
+            shutil.rmtree(out / name, ignore_errors=True)
         if made and not any(out.iterdir()):
             out.rmdir()
         raise
@@ -117,20 +126,24 @@ def play(args, gl: GlChoice, solver: dict, task_name: str, task_class: type, cfg
     print(f"[lap-warp] done: {out} ({written})")
 
 
-def export_and_record(args, gl, solver, task_name, task_class, cfg, device, checkpoint, task, runner, out) -> dict:
+def export_and_record(args, gl, solver, task_name, task_class, cfg, device, checkpoint, task, runner, out,
+                      command=None) -> dict:
     """Every file of the export, summary.json last; returns the summary."""
     policy = runner.get_inference_policy(device)
-    check = export_policy(policy, task, out)
+    scene = export_scene(task, out)
+    check = export_policy(policy, task, out, encode(deploy_metadata(task, task_name, scene["sha256"])))
     worst = max(check["torchscript_max_abs_error"], check["onnx_max_abs_error"])
-    print(f"[lap-warp] wrote {out / 'policy.pt'} and policy.onnx (largest difference to the torch pipeline "
-          f"{worst:.1e})", flush=True)
+    print(f"[lap-warp] wrote {out / 'scene.xml'}, policy.pt and policy.onnx with their metadata (largest "
+          f"difference to the torch pipeline {worst:.1e})", flush=True)
 
     meta = {"task": task_name, "checkpoint": str(checkpoint)}
     summary = {"task": task_name, "checkpoint": str(checkpoint), "num_envs": cfg.env.num_envs, "steps": args.steps,
-               "engine": args.engine, "device": device, "export_check": check}
-    summary["warp"] = record_warp(task, policy, args, out, meta, gl)
+               "engine": args.engine, "device": device, "export_check": check, "scene": scene}
+    if command is not None:  # (time_s, command...) rows
+        summary["command_schedule"] = [[float(t), *map(float, v)] for t, v in zip(command.times, command.values)]
+    summary["warp"] = record_warp(task, policy, args, out, meta, gl, command)
     if args.engine == "mujoco":
-        summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta)
+        summary["mujoco"] = record_classic(task_class, cfg, device, args, solver, out, meta, command)
     write_json(out / "summary.json", summary)
     wrote(out / "summary.json")
     return summary
