@@ -45,8 +45,7 @@ def _never_falls(task: str) -> list[str]:
     """--set overrides that keep every world in its first episode: the runner has no
     terminations, so play's rollout is compared while it resets nothing."""
     cfg = get_task(task).make_cfg()
-    return [f"terminations.{name}={{func: base_below, robot: '{term.robot}', params: {{min_height: -1000.0}}}}"
-            for name, term in cfg.terminations.items()]
+    return [f"terminations.{name}=null" for name in cfg.terminations]  # null removes a term
 
 
 @pytest.fixture(scope="module", params=TASKS)
