@@ -69,6 +69,6 @@ def test_a_user_task_registered_with_objects_builds_its_own_config():
 
     register_task("a1_fast_test", A1Flat, lambda: a1_flat_cfg(speed=0.5))
     entry = get_task("a1_fast_test")
-    assert entry.task_class is A1Flat and entry.description == "Unitree A1 walking at a commanded planar velocity on flat ground."
+    assert entry.task_class is A1Flat and entry.description == A1Flat.__doc__.strip().splitlines()[0]  # its docstring
     first, second = entry.make_cfg(), entry.make_cfg()
     assert first.commands.speed == 0.5 and first is not second
