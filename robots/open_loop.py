@@ -21,9 +21,10 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from lap_warp.prior.demos import Demonstration, model_checksum
+from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.paths import resolve_path
+from robots import expert_cli
 
 Targets = Callable[[float], np.ndarray]  # time (s) -> joint targets (rad), in bench.JOINT_NAMES order
 
@@ -137,33 +138,23 @@ def make_demo(mjm, bench, targets: Targets, params, cycle: int, settle_cycles: i
     )
 
 
-def expert_main(argv, description: str, bench, module: str, default_params, episode_return, search, make_demo) -> int:
+def expert_main(argv, module: str, description: str, bench, default_params, episode_return, search,
+                make_demo) -> None:
     """The command line of a system's expert (``python -m <module> --out DEMO``): search the
     gait (or take ``default_params`` with ``--no_search``), record its demo with its return."""
-    import argparse
-    import shlex
-    import sys
-    from dataclasses import asdict
 
-    from lap_warp.errors import LapWarpError
-    from lap_warp.files import check_output_file
-    from lap_warp.prior.demos import save_demo
+    def add_flags(parser) -> None:
+        parser.add_argument("--no_search", action="store_true", help="record the default gait, without the search")
 
-    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, help="demo .npz to write")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    parser.add_argument("--no_search", action="store_true", help="record the default gait, without the search")
-    args = parser.parse_args(argv)
-    if not args.out.endswith(".npz"):
-        raise LapWarpError(f"--out {args.out}: a .npz file")
-    check_output_file(args.out, "--out", args.overwrite)  # before the search, whose result it is to hold
-    mjm = load_model(bench)
-    params = default_params
-    params, expert_return = (params, episode_return(mjm, params)) if args.no_search else search(mjm, params)
-    print(f"[expert] gait {asdict(params)}: benchmark return {expert_return:.1f} over {bench.EPISODE_LENGTH} steps")
-    command = shlex.join([sys.executable, "-m", module, *(sys.argv[1:] if argv is None else argv)])
-    demo = make_demo(mjm, params, command, expert_return)
-    save_demo(args.out, demo)
-    print(f"[expert] {demo.num_steps} transitions at {demo.rate_hz:g} Hz, {demo.metadata['speed_mps']:.2f} m/s: "
-          f"{args.out}")
-    return 0
+    def record(args, command: str) -> None:
+        mjm = load_model(bench)
+        params, expert_return = ((default_params, episode_return(mjm, default_params)) if args.no_search
+                                 else search(mjm, default_params))
+        print(f"[expert] gait {dataclasses.asdict(params)}: benchmark return {expert_return:.1f} over "
+              f"{bench.EPISODE_LENGTH} steps")
+        demo = make_demo(mjm, params, command, expert_return)
+        save_demo(args.out, demo)
+        print(f"[expert] {demo.num_steps} transitions at {demo.rate_hz:g} Hz, {demo.metadata['speed_mps']:.2f} m/s: "
+              f"{args.out}")
+
+    expert_cli.expert_main(argv, module, description, record, add_flags)

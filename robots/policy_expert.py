@@ -25,12 +25,9 @@ then the others, newest first (each evaluation has its checkpoint).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
 import math
-import shlex
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +35,6 @@ import torch
 
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
-from lap_warp.files import check_output_file
 from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.learn.evaluation import read_evals, record_falls
 from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, checkpoint_iteration, find_checkpoint,
@@ -48,6 +44,7 @@ from lap_warp.output.rollout import run_rollout, summarize
 from lap_warp.paths import resolve_path
 from lap_warp.registry import get_task
 from lap_warp.sim.core import motor_torque_limits
+from robots.expert_cli import expert_main
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,12 +56,9 @@ class ExpertSpec:
     min_speed: float | None = None  # m/s, for a task with no commanded speed
 
 
-def parse_args(argv, description: str, spec: ExpertSpec):
-    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_flags(parser, spec: ExpertSpec) -> None:
     parser.add_argument("--checkpoint", required=True, help=f"{spec.task} checkpoint file, run folder or 'latest'")
     parser.add_argument("--log_root", default="logs")
-    parser.add_argument("--out", required=True, help="demonstration .npz to write")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument("--device", default="cuda:0")
     parser.add_argument("--worlds", type=int, default=64)
     parser.add_argument("--steps", type=int, default=1000)
@@ -77,7 +71,6 @@ def parse_args(argv, description: str, spec: ExpertSpec):
     parser.add_argument("--max_fall_share", type=float, default=0.0, metavar="F",
                         help="share of the worlds that may fall (default 0: none); the demo comes from one that "
                              "does not, and the expert's return counts the falls")
-    return parser.parse_args(argv)
 
 
 def phase_index(obs_phase: np.ndarray, cycle: int) -> np.ndarray:
@@ -143,17 +136,19 @@ def candidate_checkpoints(spec: str, log_root: Path, task_name: str, count: int)
 
 
 def main(argv, description: str, spec: ExpertSpec) -> None:
-    args = parse_args(argv, description, spec)
+    """The command line of an expert trained here (``python -m <spec.module> --checkpoint ... --out DEMO``)."""
+    expert_main(argv, spec.module, description, lambda args, command: record_demo(args, command, spec),
+                lambda parser: add_flags(parser, spec))
+
+
+def record_demo(args, command: str, spec: ExpertSpec) -> None:
+    """Play the expert, check that it walks, and write one gait cycle of it to ``args.out``."""
     check_at_least(worlds=(args.worlds, 1), steps=(args.steps, 1), settle=(args.settle, 0),
                    candidates=(args.candidates, 1))
     if not args.speed_tolerance > 0:
         raise LapWarpError(f"--speed_tolerance must be > 0 m/s, got {args.speed_tolerance}")
     if not 0.0 <= args.max_fall_share < 1.0:
         raise LapWarpError(f"--max_fall_share must be in [0, 1), got {args.max_fall_share}")
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise LapWarpError(f"--out must be a .npz file, got {out}")
-    check_output_file(out, "--out", args.overwrite)  # before the rollout, whose result it is to hold
     entry = get_task(spec.task)
     cfg = entry.make_cfg()
     cfg.env.num_envs, cfg.eval.num_envs = args.worlds, 0
@@ -208,7 +203,7 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
             "robot": spec.robot,
             "kind": spec.kind,
             "speed_mps": float(record["forward_speed"][steps, world].mean()),
-            "command": " ".join(shlex.quote(a) for a in [sys.executable, "-m", spec.module, *(argv or sys.argv[1:])]),
+            "command": command,
             "checkpoint": str(checkpoint),
             "world": world, "first_step": steps.start, "gait_cycle_steps": cycle,
             "rollout": stats,
@@ -218,8 +213,8 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
             "date": datetime.datetime.now().isoformat(timespec="seconds"),
         },
     )
-    save_demo(out, demo)
+    save_demo(args.out, demo)
     print(f"[{spec.robot} expert] {stats['worlds']} worlds x {args.steps} steps, {stats['fell_worlds']} fell; speed "
           f"{stats['speed_mean_mps']:.3f} m/s (worlds {stats['speed_min_mps']:.3f} to {stats['speed_max_mps']:.3f}); "
           f"task return {stats['task_return'] or 0.0:.1f}; demo of world {world}, steps {steps.start} to "
-          f"{steps.stop - 1}, {demo.metadata['speed_mps']:.3f} m/s: {out}")
+          f"{steps.stop - 1}, {demo.metadata['speed_mps']:.3f} m/s: {args.out}")

@@ -24,12 +24,9 @@ defaults below are used. Deterministic: no random numbers anywhere.
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import itertools
 import math
-import shlex
-import sys
 import time
 from dataclasses import asdict, dataclass, replace
 
@@ -37,12 +34,13 @@ import numpy as np
 import torch
 import warp as wp
 
+from lap_warp.cli_args import run_main
 from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
-from lap_warp.files import check_output_file
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.sim import Sim, SimCfg, init_warp
 from robots import a1
+from robots.expert_cli import expert_main
 
 RECORD_RATE_HZ = 100.0
 TARGET_SPEED = 0.23  # m/s, the paper's A1 task speed (v_des = (0.23, 0))
@@ -280,42 +278,35 @@ def make_demo(robot, params: TrotParams, command: str) -> tuple[Demonstration, d
     return demo, stats
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", required=True, help="output .npz path")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    parser.add_argument("--search", action="store_true", help="tune amplitudes / asymmetry by a small grid first")
-    args = parser.parse_args(argv)
-    command = f"python -m robots.a1.expert {shlex.join(sys.argv[1:] if argv is None else argv)}"
+def record(args, command: str) -> None:
+    """Search the gait (with ``--search``) or take the defaults, and write its demo to ``args.out``."""
     wp.config.quiet = True
     init_warp()  # Warp's start-up without the CPU's no-driver line
     start = time.time()
-    try:
-        check_output_file(args.out, "--out", args.overwrite)  # before the rollouts, whose result it is to hold
-        robot = a1
-        params = TrotParams()
-        with wp.ScopedDevice("cpu"):
-            if args.search:
-                params, rows = search(robot, params)
-                print(f"{'thigh':>6} {'calf':>5} {'asym':>6} {'v_fwd':>7} {'v_lat':>7} {'yaw/s':>7} {'h':>6} score")
-                for r in rows:
-                    print(f"{r['thigh_amp']:6.2f} {r['calf_amp']:5.2f} {r['asym']:6.2f} {r['forward_speed_mps']:7.3f} "
-                          f"{r['lateral_speed_mps']:7.3f} {r['yaw_rate_rad_s']:7.3f} {r['mean_height_m']:6.3f} "
-                          f"{r['score']:.3f}")
-                print(f"chosen: {params}")
-            demo, stats = make_demo(robot, params, command)
-        save_demo(args.out, demo)
-    except LapWarpError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    params = TrotParams()
+    with wp.ScopedDevice("cpu"):
+        if args.search:
+            params, rows = search(a1, params)
+            print(f"{'thigh':>6} {'calf':>5} {'asym':>6} {'v_fwd':>7} {'v_lat':>7} {'yaw/s':>7} {'h':>6} score")
+            for r in rows:
+                print(f"{r['thigh_amp']:6.2f} {r['calf_amp']:5.2f} {r['asym']:6.2f} {r['forward_speed_mps']:7.3f} "
+                      f"{r['lateral_speed_mps']:7.3f} {r['yaw_rate_rad_s']:7.3f} {r['mean_height_m']:6.3f} "
+                      f"{r['score']:.3f}")
+            print(f"chosen: {params}")
+        demo, stats = make_demo(a1, params, command)
+    save_demo(args.out, demo)
     print(f"wrote {args.out}: {demo.num_steps} samples at {demo.rate_hz:.0f} Hz ({time.time() - start:.0f} s)")
     print(f"  forward speed {stats['forward_speed_mps']:.3f} m/s, lateral {stats['lateral_speed_mps']:+.3f} m/s, "
           f"yaw rate {stats['yaw_rate_rad_s']:+.3f} rad/s")
     print(f"  trunk height mean {stats['mean_height_m']:.3f} m (min {stats['min_height_m']:.3f}), "
           f"|roll| <= {stats['max_abs_roll']:.3f}, |pitch| <= {stats['max_abs_pitch']:.3f}")
     print(f"  actions in [{stats['action_min']:.3f}, {stats['action_max']:.3f}]")
-    return 0
+
+
+def main(argv=None) -> None:
+    expert_main(argv, "robots.a1.expert", __doc__, record, lambda parser: parser.add_argument(
+        "--search", action="store_true", help="tune amplitudes / asymmetry by a small grid first"))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main)

@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lap_warp.cli_args import run_main
 from robots import ant
 from robots import open_loop
 
@@ -85,11 +86,9 @@ def make_demo(mjm, p: GaitParams, command: str, expert_return: float):
                                {"command": command, "freq_hz": FREQ_HZ})
 
 
-def main(argv=None) -> int:
-    return open_loop.expert_main(argv, __doc__, ant, "robots.ant.expert", GaitParams(), episode_return, search, make_demo)
+def main(argv=None) -> None:
+    open_loop.expert_main(argv, "robots.ant.expert", __doc__, ant, GaitParams(), episode_return, search, make_demo)
 
 
 if __name__ == "__main__":
-    from lap_warp.cli_args import run_main
-
     run_main(main)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lap_warp.cli_args import run_main
 from robots import halfcheetah as hc
 from robots import open_loop
 
@@ -72,11 +73,9 @@ def make_demo(mjm, p: GaitParams, command: str, expert_return: float):
                                {"command": command, "freq_hz": FREQ_HZ})
 
 
-def main(argv=None) -> int:
-    return open_loop.expert_main(argv, __doc__, hc, "robots.halfcheetah.expert", GaitParams(), episode_return, search, make_demo)
+def main(argv=None) -> None:
+    open_loop.expert_main(argv, "robots.halfcheetah.expert", __doc__, hc, GaitParams(), episode_return, search, make_demo)
 
 
 if __name__ == "__main__":
-    from lap_warp.cli_args import run_main
-
     run_main(main)
