@@ -104,6 +104,17 @@ def base_state(mjm, bench, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarr
     return height, np.stack((zeros, qpos[:, 2], zeros), -1), np.stack((qvel[:, 0], zeros, qvel[:, 1]), -1)
 
 
+def classic_settings(mjm, bench) -> dict:
+    """The physics a demo was recorded with: the model file's options (its checksum is in the
+    demo too) at MuJoCo's defaults for the rest, read from the model as it ran."""
+    opt = mjm.opt
+    return {"engine": "classic MuJoCo", "mujoco": mujoco.__version__, "timestep": float(opt.timestep),
+            "frame_skip": bench.FRAME_SKIP, "integrator": mujoco.mjtIntegrator(opt.integrator).name,
+            "solver": mujoco.mjtSolver(opt.solver).name, "cone": mujoco.mjtCone(opt.cone).name,
+            "iterations": int(opt.iterations), "ls_iterations": int(opt.ls_iterations),
+            "tolerance": float(opt.tolerance)}
+
+
 def make_demo(mjm, bench, targets: Targets, params, cycle: int, settle_cycles: int, expert_return: float,
               metadata: dict) -> Demonstration:
     """One cycle of ``cycle`` control steps of the gait ``params``, recorded after ``settle_cycles``
@@ -130,7 +141,7 @@ def make_demo(mjm, bench, targets: Targets, params, cycle: int, settle_cycles: i
             "expert_return_episode": "benchmark reward summed over a 1000-step episode from the model's pose",
             "kind": "open-loop PD gait, one cycle",
             "speed_mps": float(np.mean(lin_vel[:, 0])),
-            "sim": {"engine": "classic MuJoCo", "timestep": bench.TIMESTEP, "frame_skip": bench.FRAME_SKIP},
+            "sim": classic_settings(mjm, bench),
             "sampling": "sample k: state at the start of control step k, action = mean of its physics-rate commands",
             "model_sha256": model_checksum(resolve_path(bench.MODEL_XML)),
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

@@ -1,5 +1,6 @@
-"""The demonstration format: the committed A1 demo loads and is sane, and the
-loader refuses broken files with a message that names the problem."""
+"""The demonstration format: the committed A1 demo loads and is sane, its
+documented command makes it again bit for bit, and the loader refuses broken
+files with a message that names the problem."""
 
 from __future__ import annotations
 
@@ -159,3 +160,67 @@ def test_trot_targets_diagonal_pairs_in_anti_phase():
     # PD actions are clipped to the motor range.
     q = torch.zeros(1, 12, dtype=torch.float64)
     assert torch.all(ctl.actions(1.0, q, q).abs() <= 1.0)
+
+
+ARRAYS = ("qpos", "qvel", "joint_pos", "joint_vel", "trunk_height", "trunk_rpy", "base_lin_vel", "actions")
+
+
+def test_the_documented_command_makes_the_committed_demo_bit_for_bit(tmp_path, demo, capsys):
+    """``python -m robots.a1.expert --out robots/a1/trot_demo.npz --overwrite`` (here with
+    another --out): every array as committed, to the bit, and the metadata names the command
+    and the solver settings it ran with."""
+    from robots.a1 import expert
+
+    out = tmp_path / "trot_demo.npz"
+    expert.main(["--out", str(out)])
+    again = load_demo(out, joint_names=a1.JOINT_NAMES, nq=19, nv=18)
+    for key in ARRAYS:
+        np.testing.assert_array_equal(getattr(again, key), getattr(demo, key), err_msg=key)
+    assert again.rate_hz == demo.rate_hz and again.joint_names == demo.joint_names
+    for key in ("params", "measured", "speed_mps", "record_start_s", "model_sha256"):
+        assert again.metadata[key] == demo.metadata[key], key
+    assert again.metadata["command"] == f"python -m robots.a1.expert --out {out}"
+    sim = again.metadata["sim"]
+    assert (sim["iterations"], sim["ls_iterations"], sim["timestep"]) == (10, 20, 0.002)
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_the_demo_needs_the_pinned_solver_settings():
+    """At SimCfg's training defaults (5 / 10 iterations) the same trot leaves the committed demo
+    within its first samples: the pin in ``EXPERT_SIM`` is what the test above rests on."""
+    import dataclasses
+
+    import warp as wp
+
+    from lap_warp.sim import SimCfg
+    from robots.a1 import expert
+
+    training = SimCfg()
+    assert (training.iterations, training.ls_iterations) != (10, 20)  # else this test proves nothing
+    cfg = dataclasses.replace(expert.EXPERT_SIM, iterations=training.iterations,
+                              ls_iterations=training.ls_iterations)
+    with wp.ScopedDevice("cpu"):
+        res = expert.simulate(a1, [TrotParams()], record_cycles=0.2, cfg=cfg)
+    committed = load_demo(DEMO)
+    assert not np.array_equal(res["actions"][0], committed.actions[:10])
+
+
+def test_every_expert_checks_its_out_before_it_runs(tmp_path):
+    """The shared command line: a .npz that does not exist yet (or --overwrite), checked before
+    the recorder is called; the command it records is the documented form."""
+    from robots.expert_cli import expert_main
+
+    calls = []
+    record = lambda args, command: calls.append((args.out, args.overwrite, command))  # noqa: E731
+    with pytest.raises(LapWarpError, match="--out must be a .npz file, got x.txt"):
+        expert_main(["--out", "x.txt"], "robots.toy.expert", "toy", record)
+    (tmp_path / "d.npz").write_text("earlier")
+    with pytest.raises(LapWarpError, match="exists; pass --overwrite"):
+        expert_main(["--out", str(tmp_path / "d.npz")], "robots.toy.expert", "toy", record)
+    assert calls == []
+    expert_main(["--out", str(tmp_path / "my demo.npz"), "--fast"], "robots.toy.expert", "toy", record,
+                lambda parser: parser.add_argument("--fast", action="store_true"))
+    expert_main(["--out", str(tmp_path / "d.npz"), "--overwrite"], "robots.toy.expert", "toy", record)
+    assert calls == [
+        (str(tmp_path / "my demo.npz"), False, f"python -m robots.toy.expert --out '{tmp_path}/my demo.npz' --fast"),
+        (str(tmp_path / "d.npz"), True, f"python -m robots.toy.expert --out {tmp_path}/d.npz --overwrite")]

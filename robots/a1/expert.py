@@ -17,9 +17,17 @@ have to output to reproduce the motion), i.e. state-action pairs.
 ``--search`` runs a small grid over amplitudes and a left/right amplitude
 asymmetry (yaw correction) in one batched simulation and keeps the gait
 closest to the target speed that walks straight; without it the tuned
-defaults below are used. Deterministic: no random numbers anywhere.
+defaults below are used. Deterministic: no random numbers anywhere, and the
+physics settings pinned (``EXPERT_SIM``: 10 solver and 20 line-search
+iterations, not SimCfg's defaults), so this command makes the committed demo's
+arrays again bit for bit (tests/test_demos.py):
 
     python -m robots.a1.expert --out robots/a1/trot_demo.npz --overwrite
+
+(The committed file's metadata still names the command it was made with
+before the expert moved here, ``python -m lap_warp.expert --robot a1``, and
+no solver settings: rewriting it would change its checksum, which the priors
+fitted on it record.)
 """
 
 from __future__ import annotations
@@ -43,6 +51,12 @@ from robots import a1
 from robots.expert_cli import expert_main
 
 RECORD_RATE_HZ = 100.0
+# The physics the committed demo was recorded with, every setting named rather than taken from
+# SimCfg's defaults: those changed since (5 / 10 solver iterations, for the GPU's speed), and at
+# them the trot's actions differ from the demo's by up to 0.013. The PD law runs at every physics
+# step (decimation 1, 500 Hz).
+EXPERT_SIM = SimCfg(timestep=0.002, decimation=1, cone="elliptic", impratio=100.0, iterations=10, ls_iterations=20,
+                    tolerance=1e-8)
 TARGET_SPEED = 0.23  # m/s, the paper's A1 task speed (v_des = (0.23, 0))
 MEASURE_CYCLES = 4  # speed and drift are measured over this many cycles; the demo keeps the first
 
@@ -115,9 +129,9 @@ def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0, cfg: S
     gait cycles at 100 Hz. Returns numpy arrays [N, T, ...] and fall flags.
 
     All worlds share the longest cycle's sample count, so a batch should use
-    one frequency (the search does). ``cfg``: other physics settings (its
-    decimation must stay 1)."""
-    cfg = cfg or SimCfg(decimation=1)  # the PD law runs at the physics rate, 500 Hz
+    one frequency (the search does). ``cfg``: other physics settings than
+    ``EXPERT_SIM`` (its decimation must stay 1)."""
+    cfg = cfg or EXPERT_SIM
     if cfg.decimation != 1:
         raise LapWarpError("the expert's PD law runs at every physics step: sim decimation must be 1")
     sub = round(1.0 / (RECORD_RATE_HZ * cfg.timestep))  # physics steps per 100 Hz sample
@@ -161,6 +175,15 @@ def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0, cfg: S
     res["q_ids"], res["d_ids"] = q_ids, d_ids
     res["record_start_s"] = settle_steps * cfg.timestep
     return res
+
+
+def sim_settings(cfg: SimCfg) -> dict:
+    """The physics a demo is recorded with, for its metadata: the solver's settings and the versions."""
+    from importlib.metadata import version
+
+    return {"engine": "MuJoCo Warp", "device": "cpu", "mujoco_warp": version("mujoco-warp"), "warp": wp.__version__,
+            "pd_rate_hz": 1.0 / cfg.timestep,
+            **{k: getattr(cfg, k) for k in ("timestep", "cone", "impratio", "iterations", "ls_iterations", "tolerance")}}
 
 
 def _actuator_ids(sim: Sim, joint_names) -> list[int]:
@@ -267,7 +290,7 @@ def make_demo(robot, params: TrotParams, command: str) -> tuple[Demonstration, d
             "params_from": "the defaults of TrotParams were chosen by the same command with --search",
             "params": asdict(params),
             "measured": stats,
-            "sim": {"timestep": 0.002, "pd_rate_hz": 500.0, "device": "cpu", "mujoco_warp": True},
+            "sim": sim_settings(EXPERT_SIM),
             "sampling": "sample k: state at the start of 10 ms interval k, action = mean of the "
             "500 Hz torque/gear commands applied during that interval",
             "record_start_s": res["record_start_s"],
