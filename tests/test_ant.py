@@ -64,7 +64,10 @@ def test_the_reward_is_the_benchmarks(task):
     torch.testing.assert_close(task.rewards.last_values["task"], expected)
 
 
-def test_the_committed_demo_is_the_experts_and_reproduces():
+def test_the_committed_demo_is_the_experts_and_reproduces_bit_for_bit():
+    """The committed gait gives the committed demo and return to the bit (deterministic classic
+    MuJoCo). The documented command's seeded search, which found that gait, takes about 25 s:
+    too long for the suite, it is not run here."""
     import numpy as np
 
     from lap_warp.prior.demos import load_demo, model_checksum
@@ -78,8 +81,10 @@ def test_the_committed_demo_is_the_experts_and_reproduces():
     mjm = open_loop.load_model(ant)
     params = expert.GaitParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in demo.metadata["params"].items()})
     again = expert.make_demo(mjm, params, "test", expert.episode_return(mjm, params))
-    np.testing.assert_allclose(again.actions, demo.actions, atol=1e-5)
-    assert again.metadata["expert_return"] == pytest.approx(demo.metadata["expert_return"], rel=1e-4)
+    for key in ("qpos", "qvel", "joint_pos", "joint_vel", "trunk_height", "trunk_rpy", "base_lin_vel", "actions"):
+        np.testing.assert_array_equal(getattr(again, key), getattr(demo, key), err_msg=key)
+    assert again.metadata["expert_return"] == demo.metadata["expert_return"]
+    assert again.metadata["speed_mps"] == demo.metadata["speed_mps"]
 
 
 def test_the_latent_task_and_the_style_reward_on_the_demo():

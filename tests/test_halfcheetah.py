@@ -73,17 +73,26 @@ def test_the_committed_demo_is_one_cycle_of_the_expert_and_fits_the_robot():
     assert np.abs(demo.actions).max() <= 1.0
 
 
-def test_the_expert_reproduces_its_demo_and_return():
-    """The recorder is deterministic: the committed demo's gait gives the same cycle and return."""
+def test_the_documented_command_makes_the_committed_demo_bit_for_bit(tmp_path):
+    """``python -m robots.halfcheetah.expert --out robots/halfcheetah/run_demo.npz --overwrite``
+    (here with another --out), its grid search included (about 5 s): the committed gait, return
+    and arrays, to the bit. The recorder is deterministic classic MuJoCo, its solver settings
+    the model file's (their checksum is in the demo) and recorded with it."""
     from lap_warp.prior.demos import load_demo
     from robots.halfcheetah import expert
 
     demo = load_demo(resolve_path("robots/halfcheetah/run_demo.npz"))
-    mjm = mujoco.MjModel.from_xml_path(str(resolve_path(hc.MODEL_XML)))
-    params = expert.GaitParams(**demo.metadata["params"])
-    again = expert.make_demo(mjm, params, "test", expert.episode_return(mjm, params))
-    np.testing.assert_allclose(again.actions, demo.actions, atol=1e-5)
-    assert again.metadata["expert_return"] == pytest.approx(demo.metadata["expert_return"], rel=1e-4)
+    out = tmp_path / "run_demo.npz"
+    expert.main(["--out", str(out)])
+    again = load_demo(out)
+    for key in ("qpos", "qvel", "joint_pos", "joint_vel", "trunk_height", "trunk_rpy", "base_lin_vel", "actions"):
+        np.testing.assert_array_equal(getattr(again, key), getattr(demo, key), err_msg=key)
+    for key in ("params", "expert_return", "speed_mps", "freq_hz", "model_sha256"):
+        assert again.metadata[key] == demo.metadata[key], key
+    assert again.metadata["command"] == f"python -m robots.halfcheetah.expert --out {out}"
+    sim = again.metadata["sim"]
+    assert (sim["engine"], sim["timestep"], sim["frame_skip"]) == ("classic MuJoCo", 0.01, 5)
+    assert (sim["integrator"], sim["iterations"], sim["ls_iterations"]) == ("mjINT_EULER", 100, 50)
 
 
 def test_the_style_reward_is_one_on_the_demos_states():
