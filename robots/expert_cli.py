@@ -5,8 +5,9 @@
 exist yet; both are checked before the expert runs, since the file is to hold
 its result. The demo's metadata records the command in the form the docs give
 it (``python -m <module> <arguments>``), whatever interpreter ran it.
-An expert's module calls ``expert_main`` from its ``main(argv=None)`` and, run
-as a program, ``run_main(main)`` (a bad input is one line on stderr).
+An expert's ``main(argv=None)`` calls ``expert_main`` (the A1's directly, the
+others through ``robots.open_loop`` or ``robots.policy_expert``) and, run as a
+program, ``run_main(main)``: a bad input is one line on stderr.
 """
 
 from __future__ import annotations
