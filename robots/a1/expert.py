@@ -17,19 +17,24 @@ have to output to reproduce the motion), i.e. state-action pairs.
 ``--search`` runs a small grid over amplitudes and a left/right amplitude
 asymmetry (yaw correction) in one batched simulation and keeps the gait
 closest to the target speed that walks straight; without it the tuned
-defaults below are used. Deterministic: no random numbers anywhere.
+defaults below are used. Deterministic: no random numbers anywhere, and the
+physics settings pinned (``EXPERT_SIM``: 10 solver and 20 line-search
+iterations, not SimCfg's defaults), so this command makes the committed demo's
+arrays again bit for bit (tests/test_demos.py):
 
     python -m robots.a1.expert --out robots/a1/trot_demo.npz --overwrite
+
+(The committed file's metadata still names the command it was made with
+before the expert moved here, ``python -m lap_warp.expert --robot a1``, and
+no solver settings: rewriting it would change its checksum, which the priors
+fitted on it record.)
 """
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import itertools
 import math
-import shlex
-import sys
 import time
 from dataclasses import asdict, dataclass, replace
 
@@ -37,14 +42,21 @@ import numpy as np
 import torch
 import warp as wp
 
+from lap_warp.cli_args import run_main
 from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
-from lap_warp.files import check_output_file
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.sim import Sim, SimCfg, init_warp
 from robots import a1
+from robots.expert_cli import expert_main
 
 RECORD_RATE_HZ = 100.0
+# The physics the committed demo was recorded with, every setting named rather than taken from
+# SimCfg's defaults: those changed since (5 / 10 solver iterations, for the GPU's speed), and at
+# them the trot's actions differ from the demo's by up to 0.013. The PD law runs at every physics
+# step (decimation 1, 500 Hz).
+EXPERT_SIM = SimCfg(timestep=0.002, decimation=1, cone="elliptic", impratio=100.0, iterations=10, ls_iterations=20,
+                    tolerance=1e-8)
 TARGET_SPEED = 0.23  # m/s, the paper's A1 task speed (v_des = (0.23, 0))
 MEASURE_CYCLES = 4  # speed and drift are measured over this many cycles; the demo keeps the first
 
@@ -117,9 +129,9 @@ def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0, cfg: S
     gait cycles at 100 Hz. Returns numpy arrays [N, T, ...] and fall flags.
 
     All worlds share the longest cycle's sample count, so a batch should use
-    one frequency (the search does). ``cfg``: other physics settings (its
-    decimation must stay 1)."""
-    cfg = cfg or SimCfg(decimation=1)  # the PD law runs at the physics rate, 500 Hz
+    one frequency (the search does). ``cfg``: other physics settings than
+    ``EXPERT_SIM`` (its decimation must stay 1)."""
+    cfg = cfg or EXPERT_SIM
     if cfg.decimation != 1:
         raise LapWarpError("the expert's PD law runs at every physics step: sim decimation must be 1")
     sub = round(1.0 / (RECORD_RATE_HZ * cfg.timestep))  # physics steps per 100 Hz sample
@@ -163,6 +175,15 @@ def simulate(robot, params: list[TrotParams], record_cycles: float = 1.0, cfg: S
     res["q_ids"], res["d_ids"] = q_ids, d_ids
     res["record_start_s"] = settle_steps * cfg.timestep
     return res
+
+
+def sim_settings(cfg: SimCfg) -> dict:
+    """The physics a demo is recorded with, for its metadata: the solver's settings and the versions."""
+    from importlib.metadata import version
+
+    return {"engine": "MuJoCo Warp", "device": "cpu", "mujoco_warp": version("mujoco-warp"), "warp": wp.__version__,
+            "pd_rate_hz": 1.0 / cfg.timestep,
+            **{k: getattr(cfg, k) for k in ("timestep", "cone", "impratio", "iterations", "ls_iterations", "tolerance")}}
 
 
 def _actuator_ids(sim: Sim, joint_names) -> list[int]:
@@ -269,7 +290,7 @@ def make_demo(robot, params: TrotParams, command: str) -> tuple[Demonstration, d
             "params_from": "the defaults of TrotParams were chosen by the same command with --search",
             "params": asdict(params),
             "measured": stats,
-            "sim": {"timestep": 0.002, "pd_rate_hz": 500.0, "device": "cpu", "mujoco_warp": True},
+            "sim": sim_settings(EXPERT_SIM),
             "sampling": "sample k: state at the start of 10 ms interval k, action = mean of the "
             "500 Hz torque/gear commands applied during that interval",
             "record_start_s": res["record_start_s"],
@@ -280,42 +301,35 @@ def make_demo(robot, params: TrotParams, command: str) -> tuple[Demonstration, d
     return demo, stats
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", required=True, help="output .npz path")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    parser.add_argument("--search", action="store_true", help="tune amplitudes / asymmetry by a small grid first")
-    args = parser.parse_args(argv)
-    command = f"python -m robots.a1.expert {shlex.join(sys.argv[1:] if argv is None else argv)}"
+def record(args, command: str) -> None:
+    """Search the gait (with ``--search``) or take the defaults, and write its demo to ``args.out``."""
     wp.config.quiet = True
     init_warp()  # Warp's start-up without the CPU's no-driver line
     start = time.time()
-    try:
-        check_output_file(args.out, "--out", args.overwrite)  # before the rollouts, whose result it is to hold
-        robot = a1
-        params = TrotParams()
-        with wp.ScopedDevice("cpu"):
-            if args.search:
-                params, rows = search(robot, params)
-                print(f"{'thigh':>6} {'calf':>5} {'asym':>6} {'v_fwd':>7} {'v_lat':>7} {'yaw/s':>7} {'h':>6} score")
-                for r in rows:
-                    print(f"{r['thigh_amp']:6.2f} {r['calf_amp']:5.2f} {r['asym']:6.2f} {r['forward_speed_mps']:7.3f} "
-                          f"{r['lateral_speed_mps']:7.3f} {r['yaw_rate_rad_s']:7.3f} {r['mean_height_m']:6.3f} "
-                          f"{r['score']:.3f}")
-                print(f"chosen: {params}")
-            demo, stats = make_demo(robot, params, command)
-        save_demo(args.out, demo)
-    except LapWarpError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    params = TrotParams()
+    with wp.ScopedDevice("cpu"):
+        if args.search:
+            params, rows = search(a1, params)
+            print(f"{'thigh':>6} {'calf':>5} {'asym':>6} {'v_fwd':>7} {'v_lat':>7} {'yaw/s':>7} {'h':>6} score")
+            for r in rows:
+                print(f"{r['thigh_amp']:6.2f} {r['calf_amp']:5.2f} {r['asym']:6.2f} {r['forward_speed_mps']:7.3f} "
+                      f"{r['lateral_speed_mps']:7.3f} {r['yaw_rate_rad_s']:7.3f} {r['mean_height_m']:6.3f} "
+                      f"{r['score']:.3f}")
+            print(f"chosen: {params}")
+        demo, stats = make_demo(a1, params, command)
+    save_demo(args.out, demo)
     print(f"wrote {args.out}: {demo.num_steps} samples at {demo.rate_hz:.0f} Hz ({time.time() - start:.0f} s)")
     print(f"  forward speed {stats['forward_speed_mps']:.3f} m/s, lateral {stats['lateral_speed_mps']:+.3f} m/s, "
           f"yaw rate {stats['yaw_rate_rad_s']:+.3f} rad/s")
     print(f"  trunk height mean {stats['mean_height_m']:.3f} m (min {stats['min_height_m']:.3f}), "
           f"|roll| <= {stats['max_abs_roll']:.3f}, |pitch| <= {stats['max_abs_pitch']:.3f}")
     print(f"  actions in [{stats['action_min']:.3f}, {stats['action_max']:.3f}]")
-    return 0
+
+
+def main(argv=None) -> None:
+    expert_main(argv, "robots.a1.expert", __doc__, record, lambda parser: parser.add_argument(
+        "--search", action="store_true", help="tune amplitudes / asymmetry by a small grid first"))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main)
