@@ -78,7 +78,7 @@ def test_an_existing_output_is_replaced_only_with_overwrite(tmp_path, capsys, to
     writer = _writers(out)[tool]
 
     def command():
-        code = writer()  # the prior and the A1 expert print their error and return 2
+        code = writer()  # the prior prints its error and returns 2; the others raise it
         if code:
             raise SystemExit(code)
 
