@@ -11,8 +11,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lap_warp.config import (Rule, at_least, between, check_no_nan, check_values, each, load_yaml, merge,
-                             parse_overrides, positive)
+from lap_warp.config import (
+    Rule,
+    at_least,
+    between,
+    check_no_nan,
+    check_values,
+    each,
+    load_yaml,
+    merge,
+    parse_overrides,
+    positive,
+)
 from lap_warp.errors import LapWarpError
 from lap_warp.registry import get_task, import_user_module, task_names
 

@@ -21,17 +21,16 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
-from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms, progress_terms
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms, progress_terms
 from lap_warp.mdp.managers import ObservationGroup, Terminations
-from lap_warp.paths import resolve_path
 from lap_warp.mdp.reward_manager import RewardManager
-from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height, sample_root_start
+from lap_warp.paths import resolve_path
 from lap_warp.sim import Sim
+from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height, sample_root_start
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 from lap_warp.sim.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
-
 
 # Episode statistics logged as totals (the others as means per ended episode).
 _COUNT_KEYS = ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_reset")

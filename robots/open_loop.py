@@ -21,9 +21,9 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.paths import resolve_path
+from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from robots import expert_cli
 
 Targets = Callable[[float], np.ndarray]  # time (s) -> joint targets (rad), in bench.JOINT_NAMES order

@@ -35,13 +35,19 @@ import torch
 
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
-from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.learn.evaluation import read_evals, record_falls
-from lap_warp.learn.rl import (apply_run_networks, check_checkpoint_task, checkpoint_iteration, find_checkpoint,
-                              load_runner, run_checkpoints)
+from lap_warp.learn.rl import (
+    apply_run_networks,
+    check_checkpoint_task,
+    checkpoint_iteration,
+    find_checkpoint,
+    load_runner,
+    run_checkpoints,
+)
 from lap_warp.math_utils import quat_to_rpy
 from lap_warp.output.rollout import run_rollout, summarize
 from lap_warp.paths import resolve_path
+from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.registry import get_task
 from lap_warp.sim.core import motor_torque_limits
 from robots.expert_cli import expert_main

@@ -17,10 +17,17 @@ Variants are configurations of the one task class (registered in ``tasks/__init_
 from __future__ import annotations
 
 import robots.a1 as a1
-from lap_warp.task import LeggedTask
 from lap_warp.mdp.actions import ActionsCfg
+from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    CommandsCfg, ObservationsCfg, ObsTermCfg, RewardTermCfg, StyleCfg, TaskCfg, TermCfg, legged_policy_terms,
+    CommandsCfg,
+    ObservationsCfg,
+    ObsTermCfg,
+    RewardTermCfg,
+    StyleCfg,
+    TaskCfg,
+    TermCfg,
+    legged_policy_terms,
 )
 
 

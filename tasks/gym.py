@@ -25,8 +25,18 @@ from __future__ import annotations
 
 from lap_warp.sim import SimCfg
 from lap_warp.task import LeggedTask
-from lap_warp.task_cfg import (ActionsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RewardTermCfg,
-                               RunnerCfg, StyleCfg, TaskCfg, TermCfg)
+from lap_warp.task_cfg import (
+    ActionsCfg,
+    EnvCfg,
+    InitStateCfg,
+    ObservationsCfg,
+    ObsTermCfg,
+    RewardTermCfg,
+    RunnerCfg,
+    StyleCfg,
+    TaskCfg,
+    TermCfg,
+)
 from robots import ant as ant_
 from robots import halfcheetah as hc
 from robots import humanoid as humanoid_

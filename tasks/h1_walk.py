@@ -20,7 +20,16 @@ import robots.h1 as h1
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    CommandsCfg, EnvCfg, InitStateCfg, ObservationsCfg, ObsTermCfg, RewardTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg,
+    CommandsCfg,
+    EnvCfg,
+    InitStateCfg,
+    ObservationsCfg,
+    ObsTermCfg,
+    RewardTermCfg,
+    RunnerCfg,
+    StyleCfg,
+    TaskCfg,
+    TermCfg,
     legged_policy_terms,
 )
 

@@ -6,12 +6,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
-
 from conftest import actor_network
 from tensordict import TensorDict
 
-from lap_warp.mdp.actions import ActionGroup, LatentPriorAction, TorqueAction
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.actions import ActionGroup, LatentPriorAction, TorqueAction
 from lap_warp.prior.autoencoder import ActionAutoencoder
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 
@@ -98,6 +97,7 @@ def test_the_standing_torques_file_is_reproduced_and_biases_the_baseline(tmp_pat
     import json
 
     from conftest import make_task
+
     from lap_warp.output.export import export_policy
     from lap_warp.tools import standing_torques
     saved = json.loads((ROOT / "robots/a1/standing_torques.json").read_text())
@@ -129,6 +129,7 @@ def test_the_standing_torques_tool_writes_nothing_for_a_robot_that_falls(tmp_pat
 
 def test_the_resrl_term_adds_a_decaying_pd_pull_toward_the_demo(tmp_path):
     from conftest import make_task
+
     from lap_warp.output.export import export_policy
     from robots import a1
 

@@ -5,8 +5,8 @@ import math
 import mujoco
 import pytest
 import torch
-
 from conftest import make_task
+
 from lap_warp.math_utils import rpy_to_quat
 from lap_warp.mdp.rewards import healthy
 from lap_warp.paths import resolve_path

@@ -2,10 +2,10 @@
 
 import mujoco
 import pytest
-
 from conftest import make_task
-from lap_warp.output.classic import ClassicPhysics, reference_solver, solver_settings
+
 from lap_warp.errors import LapWarpError
+from lap_warp.output.classic import ClassicPhysics, reference_solver, solver_settings
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.prior.demos import Demonstration, load_demo, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
-from robots.a1.expert import TrotController, TrotParams
+from lap_warp.prior.demos import Demonstration, load_demo, model_checksum, save_demo
 from robots import a1
+from robots.a1.expert import TrotController, TrotParams
 
 DEMO = a1.MODEL_XML.parent / "trot_demo.npz"
 

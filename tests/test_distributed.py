@@ -2,8 +2,8 @@
 
 import pytest
 
-from lap_warp.learn.distributed import rank_setup
 from lap_warp.errors import LapWarpError
+from lap_warp.learn.distributed import rank_setup
 
 
 def env(rank, local_rank, world):

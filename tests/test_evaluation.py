@@ -8,8 +8,16 @@ import pytest
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.learn.evaluation import (ENDED_CHECK_EVERY, EVAL_FILE, EpisodeScores, Evaluator, eval_iterations,
-                                      eval_line, evaluate, read_evals)
+from lap_warp.learn.evaluation import (
+    ENDED_CHECK_EVERY,
+    EVAL_FILE,
+    EpisodeScores,
+    Evaluator,
+    eval_iterations,
+    eval_line,
+    evaluate,
+    read_evals,
+)
 from lap_warp.registry import get_task
 
 F, T = False, True

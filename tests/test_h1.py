@@ -13,9 +13,11 @@ import torch
 import robots.h1 as h1
 from lap_warp.math_utils import rpy_to_quat
 from lap_warp.mdp import rewards as mdp_rewards
-from lap_warp.registry import get_task
 from lap_warp.paths import resolve_path
-from tasks.h1_walk import CONTACT_FORCE, DEMO as DEMO_PATH, GAIT_CYCLE, PRIOR as PRIOR_PATH, STANCE_SHARE
+from lap_warp.registry import get_task
+from tasks.h1_walk import CONTACT_FORCE, GAIT_CYCLE, STANCE_SHARE
+from tasks.h1_walk import DEMO as DEMO_PATH
+from tasks.h1_walk import PRIOR as PRIOR_PATH
 
 DEMO, PRIOR = resolve_path(DEMO_PATH), resolve_path(PRIOR_PATH)
 
@@ -148,8 +150,8 @@ def test_the_recorder_refuses_an_expert_that_does_not_walk(tmp_path):
 
 
 def test_the_recorder_tries_the_newest_checkpoints_in_turn(tmp_path, capsys):
-    from lap_warp.errors import LapWarpError
     from lap_warp.cli import run_training
+    from lap_warp.errors import LapWarpError
     from robots.h1 import expert
     from robots.policy_expert import candidate_checkpoints
 
@@ -246,8 +248,8 @@ def test_the_committed_demo_is_a_stable_walk_of_the_expert_that_fits_the_robot()
 
 
 def test_the_committed_prior_fits_the_demo_and_its_pca_report_holds():
-    from lap_warp.prior.demos import load_demo
     from lap_warp.prior.autoencoder import load_decoder, pca_report
+    from lap_warp.prior.demos import load_demo
 
     demo = load_demo(DEMO, joint_names=h1.JOINT_NAMES)
     decoder, meta = load_decoder(PRIOR, action_dim=11, joint_names=h1.JOINT_NAMES)

@@ -4,10 +4,10 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-
 from conftest import make_task
-from robots import halfcheetah as hc
+
 from lap_warp.paths import resolve_path
+from robots import halfcheetah as hc
 
 WORLDS = 4
 

@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-
 from conftest import make_task
+
 from lap_warp.math_utils import rpy_to_quat
 from lap_warp.mdp.rewards import healthy
 from lap_warp.paths import resolve_path
@@ -171,8 +171,8 @@ def test_the_committed_demo_is_one_cycle_of_a_running_expert_that_fits_the_robot
 
 
 def test_the_committed_prior_is_fitted_on_the_demo_and_the_style_reward_is_one_on_it():
-    from lap_warp.prior.demos import file_checksum
     from lap_warp.prior.autoencoder import load_decoder
+    from lap_warp.prior.demos import file_checksum
 
     _, meta = load_decoder(resolve_path("robots/humanoid/prior_decoder.pt"), action_dim=17, joint_names=humanoid.JOINT_NAMES)
     assert meta["latent_dim"] == 8 and meta["final_mse"] < 1e-4

@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from lap_warp.mdp.reward_manager import RewardManager
-from lap_warp.sim.scene import attach, floor_scene, load_spec
 from lap_warp.paths import resolve_path
+from lap_warp.sim.scene import attach, floor_scene, load_spec
 from tasks.a1_flat import A1Flat, a1_flat_cfg, a1_robot_cfg
 
 HINGE_ABOVE_TRUNK = 0.1

@@ -6,10 +6,10 @@ import math
 
 import pytest
 import torch
-
 from conftest import make_task
-from lap_warp.mdp.actions import LatentPriorAction
+
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.actions import LatentPriorAction
 from lap_warp.prior.autoencoder import ActionAutoencoder, save_prior
 from lap_warp.registry import get_task, task_names
 
@@ -57,8 +57,8 @@ def test_latent_task_applies_the_formula(latent_style_task):
 
 
 def test_ppo_update_leaves_decoder_unchanged(latent_style_task):
-    from lap_warp.learn.rl import Runner, RslRlVecEnv, runner_dict
     from lap_warp.config import to_dict
+    from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
 
     task = latent_style_task
     task.cfg.runner.num_steps_per_env = 4

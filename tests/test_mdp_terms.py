@@ -2,8 +2,8 @@
 
 import pytest
 import torch
-
 from conftest import make_task
+
 from lap_warp.errors import LapWarpError
 
 

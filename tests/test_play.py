@@ -11,11 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-
 from conftest import actor_network
 
-from lap_warp.prior.demos import model_checksum
 from lap_warp.errors import LapWarpError
+from lap_warp.prior.demos import model_checksum
 
 ROOT = Path(__file__).resolve().parent.parent
 TASK = "a1_flat_latent"

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-
 from conftest import actor_network, make_task
+
 from lap_warp.mdp.actions import pd_servos
 from lap_warp.output.rollout import ctrl_limits, run_rollout
 from lap_warp.sim import Sim, SimCfg
@@ -97,8 +97,8 @@ def test_the_position_baseline_with_a_joint_position_prior(tmp_path):
     fitted on the demo's positions normalised with the task's own pose and scale;
     the export matches the pipeline; a torque prior or another scale is refused."""
     from lap_warp.errors import LapWarpError
-    from lap_warp.prior.autoencoder import load_decoder
     from lap_warp.output.export import export_policy
+    from lap_warp.prior.autoencoder import load_decoder
     from robots import a1
 
     task = make_task("a1_flat_position_latent", num_envs=3)

@@ -10,8 +10,8 @@ from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
 from lap_warp.config import to_dict
-from lap_warp.learn import ppo as ppo_module
 from lap_warp.errors import LapWarpError
+from lap_warp.learn import ppo as ppo_module
 from lap_warp.learn.ppo import GraphedPPO, SyncFreePPO
 from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
 from lap_warp.task_cfg import RunnerCfg

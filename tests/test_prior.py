@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.prior.demos import load_demo
 from lap_warp.errors import LapWarpError
 from lap_warp.prior.autoencoder import (
     ActionAutoencoder,
@@ -18,6 +17,7 @@ from lap_warp.prior.autoencoder import (
     prior_loss,
     save_prior,
 )
+from lap_warp.prior.demos import load_demo
 from robots import a1
 
 DEMO = a1.MODEL_XML.parent / "trot_demo.npz"

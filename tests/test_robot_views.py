@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from lap_warp.sim import Sim, SimCfg
 from lap_warp.sim.robot import BodyView, Robot
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
-from lap_warp.sim import Sim, SimCfg
 from tasks.a1_flat import a1_robot_cfg
 
 A1 = "robots/a1/a1.xml"

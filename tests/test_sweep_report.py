@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from lap_warp.tools import report
 from lap_warp.errors import LapWarpError
 from lap_warp.paths import source_commit
+from lap_warp.tools import report
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -259,7 +259,7 @@ def test_report_draws_a_reference_line_and_refuses_a_bad_one_before_writing(tmp_
     for bad, message in (("expert", "expected LABEL=VALUE"), ("expert=fast", "expected LABEL=VALUE"),
                          ("=8996", "expected LABEL=VALUE")):
         with pytest.raises(SystemExit) as e:
-            run_main(lambda: report.main([str(path), "--plot", str(tmp_path / "bad.png"), "--reference", bad]))
+            run_main(lambda bad=bad: report.main([str(path), "--plot", str(tmp_path / "bad.png"), "--reference", bad]))
         err = capsys.readouterr().err
         assert e.value.code == 2 and message in err and err.count("\n") == 1
     with pytest.raises(SystemExit):

@@ -5,7 +5,6 @@ import dataclasses
 
 import pytest
 import torch
-
 from conftest import actor_network
 
 from lap_warp.output.rollout import run_rollout

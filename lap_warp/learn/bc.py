@@ -24,7 +24,7 @@ from lap_warp.config import to_dict
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_writable
 from lap_warp.learn.evaluation import Evaluator
-from lap_warp.learn.rl import Runner, RslRlVecEnv, new_run_dir, runner_dict
+from lap_warp.learn.rl import RslRlVecEnv, Runner, new_run_dir, runner_dict
 from lap_warp.learn.training import write_config
 from lap_warp.paths import resolve_path
 from lap_warp.prior.demos import load_demo

@@ -138,7 +138,7 @@ def scores_of_record(record: dict) -> dict:
     falls = torch.as_tensor(record_falls(record))
     cause_names = [str(n) for n in record["fall_term_names"]] if "fall_term_names" in record else []
     for t in range(done.shape[0]):
-        at = lambda key: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
+        at = lambda key, t=t: torch.as_tensor(record[key][t]) if key in record else None  # noqa: E731
         scores.add(done=done[t], fell=falls[t],
                    time_out=at("time_out"), diverged=diverged[t], reward=at("reward"),
                    task=at("reward_task"), style=at("reward_style"), success=at("success"), reached=at("reached"),

@@ -20,12 +20,21 @@ import torch
 import yaml
 
 from lap_warp.config import to_dict
-from lap_warp.learn.distributed import rank_setup, single_process
-from lap_warp.learn.evaluation import Evaluator
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
-from lap_warp.learn.rl import (FINISHED_MARK, Runner, RslRlVecEnv, check_checkpoint_task, find_checkpoint,
-                               latest_checkpoint, mark_finished, new_run_dir, runner_dict)
+from lap_warp.learn.distributed import rank_setup, single_process
+from lap_warp.learn.evaluation import Evaluator
+from lap_warp.learn.rl import (
+    FINISHED_MARK,
+    RslRlVecEnv,
+    Runner,
+    check_checkpoint_task,
+    find_checkpoint,
+    latest_checkpoint,
+    mark_finished,
+    new_run_dir,
+    runner_dict,
+)
 from lap_warp.learn.stopping import GracefulStop
 
 

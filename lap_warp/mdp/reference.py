@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lap_warp.prior.demos import load_demo
 from lap_warp.errors import LapWarpError
+from lap_warp.prior.demos import load_demo
 
 # Relative slack on the demo rate against the control rate (float round-off).
 _RATE_TOL = 1e-6

@@ -32,8 +32,8 @@ import mujoco
 import numpy as np
 import torch
 
-from lap_warp.mdp.actions import CommandAction
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.actions import CommandAction
 from lap_warp.output.rollout import OBS_GROUP, run_rollout
 
 # Task state views that mirror classic MjData fields of the same meaning.

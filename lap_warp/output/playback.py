@@ -20,8 +20,16 @@ from lap_warp.output.commands import CommandSchedule
 from lap_warp.output.export import export_policy, load_onnx, load_torchscript
 from lap_warp.output.metadata import deploy_metadata, encode
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
-from lap_warp.output.rollout import (OUTPUT_DIRS, OUTPUT_FILES, Progress, check_out_dir, prepare_out_dir, run_rollout,
-                                     save_record, summarize)
+from lap_warp.output.rollout import (
+    OUTPUT_DIRS,
+    OUTPUT_FILES,
+    Progress,
+    check_out_dir,
+    prepare_out_dir,
+    run_rollout,
+    save_record,
+    summarize,
+)
 from lap_warp.output.scene_file import export_scene
 
 

@@ -42,11 +42,11 @@ import mujoco
 import numpy as np
 import torch
 
-from lap_warp.prior.demos import model_checksum
-from lap_warp.learn.evaluation import record_falls, scores_of_record
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
+from lap_warp.learn.evaluation import record_falls, scores_of_record
 from lap_warp.paths import resolve_path
+from lap_warp.prior.demos import model_checksum
 from lap_warp.sim.core import free_memory
 
 OBS_GROUP = "policy"

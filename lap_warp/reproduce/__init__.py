@@ -74,8 +74,8 @@ def main(argv=None) -> Path:
                              "(same task, seed, worlds, iterations and training overrides)")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
     from lap_warp.files import check_writable
-    from lap_warp.prior import fit as prior
     from lap_warp.paths import resolve_path, source_commit
+    from lap_warp.prior import fit as prior
     from lap_warp.reproduce import summary
     from lap_warp.reproduce.scheduler import adopt, result_path
     from lap_warp.tools.report import load as load_sweep
@@ -157,8 +157,8 @@ def _stale_prior(path: Path, latent_dim: int) -> str:
     a prior made elsewhere (or before the demo was re-recorded) is used only if it was fitted on this demo."""
     import torch
 
-    from lap_warp.prior.demos import file_checksum
     from lap_warp.paths import resolve_path
+    from lap_warp.prior.demos import file_checksum
     from lap_warp.reproduce import groups
 
     if not path.exists():

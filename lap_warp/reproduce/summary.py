@@ -23,9 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from lap_warp.errors import LapWarpError
-from lap_warp.reproduce import claims
+from lap_warp.reproduce import claims, stats
 from lap_warp.reproduce import groups as g
-from lap_warp.reproduce import stats
 from lap_warp.reproduce.claims import expert_return, final_eval
 from lap_warp.tools import report
 

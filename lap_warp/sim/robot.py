@@ -26,8 +26,8 @@ import mujoco
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.sim.core import motor_torque_limits
 from lap_warp.math_utils import quat_mul, quat_rotate, quat_rotate_inverse, rpy_to_quat
+from lap_warp.sim.core import motor_torque_limits
 
 _FREE, _SLIDE, _HINGE = mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
 

@@ -8,7 +8,7 @@ import time
 import torch
 
 from lap_warp.config import to_dict
-from lap_warp.learn.rl import Runner, RslRlVecEnv, runner_dict
+from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
 
 
 class Clock:

@@ -43,9 +43,9 @@ import torch
 import warp as wp
 
 from lap_warp.cli_args import run_main
-from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy
+from lap_warp.prior.demos import Demonstration, model_checksum, save_demo
 from lap_warp.sim import Sim, SimCfg, init_warp
 from robots import a1
 from robots.expert_cli import expert_main

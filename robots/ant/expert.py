@@ -21,8 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lap_warp.cli_args import run_main
-from robots import ant
-from robots import open_loop
+from robots import ant, open_loop
 
 CYCLE_STEPS = 11
 FREQ_HZ = 1.0 / (CYCLE_STEPS * ant.TIMESTEP * ant.FRAME_SKIP)
