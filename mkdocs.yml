@@ -22,6 +22,7 @@ nav:
   - Getting started: getting-started.md
   - Training and configuration: training.md
   - Tasks: tasks.md
+  - The tasks' MDPs: task-mdps.md
   - A task of your own: task-of-your-own.md
   - A robot of your own: robot-of-your-own.md
   - The latent action prior and the style reward: latent-prior.md
