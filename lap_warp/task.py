@@ -22,7 +22,7 @@ import torch
 from tensordict import TensorDict
 
 from lap_warp.errors import LapWarpError
-from lap_warp.mdp.actions import ActionGroup, make_action_term, pd_servos, phase_terms, progress_terms
+from lap_warp.mdp.actions import ActionGroup, input_terms, make_action_term, pd_servos, progress_terms
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.mdp.reward_manager import RewardManager
 from lap_warp.paths import resolve_path
@@ -73,9 +73,8 @@ class LeggedTask:
         self.action_term = terms[0] if len(terms) == 1 else ActionGroup(
             terms, [r.actuator_ids.tolist() for r in self.robots.values()]).to(self.device)
         self.num_actions = self.action_term.raw_dim
-        self._phase_terms = phase_terms(self.action_term)
-        # Terms that read their robot's joints (one term per robot, in the robots' order).
-        self._joint_terms = [(t, r) for t, r in zip(terms, self.robots.values()) if getattr(t, "needs_joints", False)]
+        # The action terms that read the task's state (ActionTerm.inputs), each with its robot.
+        self._input_terms = [(m, r) for t, r in zip(terms, self.robots.values()) for m in input_terms(t)]
 
         n, dev = self.num_envs, self.device
         # episode_length_buf drives time-outs (rsl-rl may randomise it at the start);
@@ -197,10 +196,9 @@ class LeggedTask:
         """Advance every world by one control step; returns (obs, reward, done, extras)."""
         self.raw_action = raw_action
         self.rewards.before_step()  # the terms that read the state the step starts from
-        for term in self._phase_terms:
-            term.phase = self.phase  # the phase of the state acted on
-        for term, robot in self._joint_terms:
-            term.joint_pos, term.joint_vel = robot.joint_pos, robot.joint_vel
+        for term, robot in self._input_terms:  # the state acted on
+            inputs = {"phase": self.phase, "joint_pos": robot.joint_pos, "joint_vel": robot.joint_vel}
+            term.set_inputs(**{name: inputs[name] for name in term.inputs})
         self.applied_action = self.action_term(raw_action)
         self.sim.ctrl.copy_(self.applied_action)
         self.sim.step()

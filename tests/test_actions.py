@@ -167,3 +167,21 @@ def test_training_decays_the_guidance_and_evaluates_with_it(tmp_path):
     evals = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
     # After iteration k, (k + 1) / 4 of the budget is done: guidance 1 - that / 0.5.
     assert [e["guidance"] for e in evals] == [0.5, 0.0, 0.0, 0.0]
+
+
+def test_an_action_term_gets_what_it_declares_and_an_unknown_input_is_refused():
+    from lap_warp.mdp.actions import ActionGroup, ActionTerm, TorqueAction, input_terms
+
+    class Phased(TorqueAction):
+        inputs = ("phase",)
+
+    class Odd(TorqueAction):
+        inputs = ("wind",)
+
+    phased = Phased(2)
+    group = ActionGroup([TorqueAction(2), phased], [[0, 1], [2, 3]])
+    assert input_terms(group) == [phased] and ActionTerm.inputs == ()
+    phased.set_inputs(phase=torch.tensor([3]))
+    assert phased.phase.tolist() == [3]
+    with pytest.raises(LapWarpError, match=r"Odd declares unknown inputs \['wind'\]; the task provides"):
+        input_terms(Odd(2))

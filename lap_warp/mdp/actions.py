@@ -48,22 +48,41 @@ class ActionsCfg:
     guidance_decay: float = 0.5
 
 
+# What an action term may read from the task before each step, by name (``ActionTerm.inputs``).
+ACTION_INPUTS = {
+    "phase": "the gait phase [N] (long), of the state acted on",
+    "joint_pos": "its robot's joint angles [N, J] (rad)",
+    "joint_vel": "its robot's joint velocities [N, J] (rad/s)",
+}
+
+
 class ActionTerm(nn.Module):
     """The protocol: the ints ``raw_dim`` and ``action_dim``, set by each term,
     and ``forward(raw [N, raw_dim]) -> [N, action_dim]`` (scriptable). A term
-    that reads the task's phase sets ``needs_phase``: the task hands it
-    ``phase`` before each step (inside a group too, see ``phase_terms``)."""
+    that reads the task's state declares it in ``inputs`` (names of
+    ``ACTION_INPUTS``): before each step the task hands it those values
+    through ``set_inputs`` (inside a group or a position term too)."""
 
-    needs_phase = False
+    inputs: tuple[str, ...] = ()
+
+    def set_inputs(self, **values: torch.Tensor) -> None:
+        for name, value in values.items():
+            setattr(self, name, value)
 
     def export_problem(self) -> str | None:
         """Why this term cannot be exported as it is, or None."""
         return None
 
 
-def phase_terms(term: nn.Module) -> list[ActionTerm]:
-    """The terms in ``term`` (itself or the members of a group) that read the phase."""
-    return [m for m in term.modules() if getattr(m, "needs_phase", False)]
+def input_terms(term: nn.Module) -> list[ActionTerm]:
+    """The terms in ``term`` (itself, the members of a group, a position term's inner one)
+    that declare inputs."""
+    for m in term.modules():
+        unknown = set(getattr(m, "inputs", ())) - set(ACTION_INPUTS)
+        if unknown:
+            raise LapWarpError(f"action term {type(m).__name__} declares unknown inputs {sorted(unknown)}; "
+                               f"the task provides {sorted(ACTION_INPUTS)}")
+    return [m for m in term.modules() if getattr(m, "inputs", ())]
 
 
 class TorqueAction(ActionTerm):
@@ -183,10 +202,10 @@ class ReferenceTorqueAction(ActionTerm):
     """Torque control biased by a reference: ``clip(clip(raw) + table[phase])``,
     with ``table`` [L, J] the demonstration's torque commands over its cycle
     (or one row: a constant bias). The task hands the term its phase before
-    each step (``needs_phase``); a table of several rows cannot be exported,
+    each step (its ``inputs``); a table of several rows cannot be exported,
     since the deployed network would need the phase as an input."""
 
-    needs_phase = True
+    inputs = ("phase",)
 
     def __init__(self, table: torch.Tensor):
         super().__init__()
@@ -215,8 +234,7 @@ class ResidualPDAction(ActionTerm):
     its robot's joints before each step. With ``g = 0`` it is plain torque
     control, and only then exportable."""
 
-    needs_phase = True
-    needs_joints = True
+    inputs = ("phase", "joint_pos", "joint_vel")
 
     def __init__(self, joint_targets: torch.Tensor, kp, kd, torque_limit: torch.Tensor, decay: float):
         super().__init__()
