@@ -110,15 +110,28 @@ def readme_task_module() -> str:
     return readme[start : readme.index("```", start)]
 
 
-def test_the_readme_task_of_your_own_trains(tmp_path):
+def test_the_readme_tasks_of_your_own_train_and_export(tmp_path):
+    """Both of the README's ways: a subclass with a reward term of its own, and a config-only variant."""
     module = tmp_path / "my_tasks.py"
     module.write_text(readme_task_module())
-    r = train("--import", str(module), "--task", "a1_tall", "--max_iterations", "1", "--verbose", *FAST,
+    r = train("--import", str(module), "--task", "a1_tall", "--max_iterations", "2", "--verbose", *FAST,
               log_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "height" in r.stdout and "joint_vel_l2" in r.stdout  # the reward table lists both terms
-    assert "Learning iteration 0/1" in r.stdout and "Mean episode length" in r.stdout  # rsl-rl's block
+    assert "method A1Tall.height" in r.stdout and "joint_vel_l2" in r.stdout  # the reward table lists both terms
+    assert "Learning iteration 1/2" in r.stdout and "Mean episode length" in r.stdout  # rsl-rl's block
     assert "Actor Model" in r.stdout  # and its networks
+    r = train("--import", str(module), "--task", "a1_sharp", "--max_iterations", "2", *FAST, log_root=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "planar_velocity_tracking(sharpness=8.0)" in r.stdout
+    for task in ("a1_tall", "a1_sharp"):
+        out = tmp_path / "exports" / task
+        played = subprocess.run([sys.executable, str(ROOT / "play.py"), "--import", str(module), "--task", task,
+                                 "--device", "cpu", "--num_envs", "2", "--steps", "20", "--no_video",
+                                 "--log_root", str(tmp_path), "--out", str(out),
+                                 "--set", "runner.hidden_dims=[32, 32]"],
+                                capture_output=True, text=True, cwd=ROOT, timeout=600)
+        assert played.returncode == 0, played.stderr[-3000:]
+        assert (out / "policy.onnx").is_file() and (out / "summary.json").is_file()
 
 
 def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):
