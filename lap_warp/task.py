@@ -1,16 +1,20 @@
 """The base task: one floating-base robot in N batched worlds.
 
 One control step, in order (``LeggedTask.step``):
-  1. action term: raw policy output -> normalised torque command -> ``ctrl``
-  2. ``Sim.step``: ``decimation`` physics sub-steps (one replayed graph)
-  3. state read from the zero-copy views (trunk pose, joint angles, ...)
-  4. terminations (falls, diverged worlds) and time-outs
-  5. reward terms: sum of weight x term, per-term episode sums
-  6. reset of finished worlds (masked, on the device), their phase and command
-  7. observations -> TensorDict {"policy", "critic"}
+  1. stateful reward terms read the state the step starts from (``before_step``)
+  2. action term: its declared inputs, then raw policy output -> normalised command -> ``ctrl``
+  3. ``Sim.step``: ``decimation`` physics sub-steps (one replayed graph)
+  4. state read from the zero-copy views (trunk pose, joint angles, ...)
+  5. terminations (falls, diverged worlds) and time-outs
+  6. reward terms: sum of weight x term, per-term episode sums
+  7. reset of finished worlds (masked, on the device), their phase and command
+  8. observations -> TensorDict {"policy", "critic"}
 All of it is torch on the task's device; nothing waits on the host except a
 capacity check every ``env.capacity_check_interval`` steps.
-A concrete task sets the robot and its reward terms; see tasks/a1_flat.py.
+A concrete task is a config (tasks/a1_flat.py). A subclass may override the
+public hooks: ``build_scene``, ``sample_start_states``, ``reset_worlds``,
+``check_terminations``, ``episode_outcomes`` and ``recorded_state``, and add
+``@reward_term`` methods.
 """
 
 from __future__ import annotations
@@ -39,6 +43,12 @@ _COUNT_KEYS = ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_res
 class LeggedTask:
     """Batched episodes of legged robots on flat ground: one (``cfg.robot``), or
     several in one world (``cfg.robots``), acting through one policy."""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "_reset" in vars(cls):  # the hook's name before 0.2.0: it would never be called
+            raise LapWarpError(f"{cls.__name__} overrides _reset, which is now the public hook reset_worlds "
+                               "(same arguments): rename it")
 
     def __init__(self, cfg: TaskCfg, device: str = "cpu"):
         self.cfg = cfg
@@ -217,7 +227,7 @@ class LeggedTask:
         reward = self.rewards.compute(valid=~invalid)
         done = self.terminated | self.time_out
         self._record_episodes(done)
-        self._reset(done)
+        self.reset_worlds(done)
         self._refresh_bodies()
         obs = self.compute_observations()
 
@@ -275,7 +285,7 @@ class LeggedTask:
     def reset_all(self, keep_place: bool = True) -> TensorDict:
         """Reset every world; ``keep_place=False`` also puts each back at the
         model's origin (evaluations start from states that depend on the seed alone)."""
-        self._reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), keep_place)
+        self.reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), keep_place)
         self._refresh_bodies()
         return self.compute_observations()
 
@@ -307,7 +317,7 @@ class LeggedTask:
                 qvel = torch.where(use_demo[:, None], demo_qvel, qvel)
         return qpos, qvel, phase
 
-    def _reset(self, mask: torch.Tensor, keep_place: bool = True) -> None:
+    def reset_worlds(self, mask: torch.Tensor, keep_place: bool = True) -> None:
         """Reset the worlds where ``mask`` is true; the others are untouched."""
         qpos, qvel, phase = self.sample_start_states()
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up

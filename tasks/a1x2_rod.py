@@ -76,8 +76,8 @@ class A1x2Rod(LeggedTask):
         """exp(-|| rod_xy - target ||)."""
         return torch.exp(-torch.linalg.norm(self.rod_to_target(), dim=-1))
 
-    def _reset(self, mask: torch.Tensor, keep_place: bool = True) -> None:
-        super()._reset(mask, keep_place)
+    def reset_worlds(self, mask: torch.Tensor, keep_place: bool = True) -> None:
+        super().reset_worlds(mask, keep_place)
         theta = self._uniform(self.num_envs, TARGET_ANGLE)
         offset = TARGET_DISTANCE * torch.stack((torch.cos(theta), torch.sin(theta)), -1)
         target = self.rod_view.pos_w[:, :2] + offset  # the rod's start, just written

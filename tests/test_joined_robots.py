@@ -74,7 +74,7 @@ def test_a_reset_keeps_the_carriers_place_and_moves_only_its_world(task):
     before = task.sim.qpos.clone()
     here = task.joined_root.pos_w[:, :2].clone()
     mask = torch.tensor([False, True, False])
-    task._reset(mask)
+    task.reset_worlds(mask)
     np.testing.assert_array_equal(task.sim.qpos[~mask], before[~mask])
     torch.testing.assert_close(task.joined_root.pos_w[1, :2], here[1])
     robot = task.robots["a1"]

@@ -51,7 +51,7 @@ def test_targets_are_a_metre_away_within_45_degrees(task):
     before = task.target_xy.clone()
     mask = torch.zeros(WORLDS, dtype=torch.bool)
     mask[2] = True
-    task._reset(mask)
+    task.reset_worlds(mask)
     assert torch.equal(task.target_xy[~mask], before[~mask]) and not torch.equal(task.target_xy[2], before[2])
 
 

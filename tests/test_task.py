@@ -230,3 +230,10 @@ def test_a_time_out_term_ends_episodes_as_time_outs_not_falls():
     task = A1Flat(cfg, "cpu")
     _, _, done, extras = task.step(torch.zeros(2, task.num_actions))
     assert done.all() and task.terminated.all() and not extras["time_outs"].any()
+
+
+def test_a_subclass_overriding_the_old_private_reset_is_told_its_new_name():
+    with pytest.raises(LapWarpError, match="overrides _reset, which is now the public hook reset_worlds"):
+        class Old(A1Flat):  # noqa: F841
+            def _reset(self, mask, keep_place=True):
+                pass
