@@ -7,8 +7,9 @@ One control step, in order (``LeggedTask.step``):
   4. state read from the zero-copy views (trunk pose, joint angles, ...)
   5. terminations (falls, diverged worlds) and time-outs
   6. reward terms: sum of weight x term, per-term episode sums
-  7. reset of finished worlds (masked, on the device), their phase and command
-  8. observations -> TensorDict {"policy", "critic"}
+  7. command terms whose resampling time is up draw anew
+  8. reset of finished worlds (masked, on the device), their phase and commands
+  9. observations -> TensorDict {"policy", "critic"}
 All of it is torch on the task's device; nothing waits on the host except a
 capacity check every ``env.capacity_check_interval`` steps.
 A concrete task is a config (tasks/a1_flat.py). A subclass may override the
@@ -27,6 +28,7 @@ from tensordict import TensorDict
 
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionGroup, input_terms, make_action_term, pd_servos, progress_terms
+from lap_warp.mdp.commands import CommandManager
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.mdp.reward_manager import RewardManager
 from lap_warp.paths import resolve_path
@@ -92,8 +94,7 @@ class LeggedTask:
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=dev)
         self.phase = torch.zeros(n, dtype=torch.long, device=dev)
-        self.command_dir = torch.full((n,), cfg.commands.direction, device=dev)
-        self.command_vel_w = torch.zeros(n, 2, device=dev)
+        self.commands = CommandManager(self, cfg.commands)
         self.raw_action = torch.zeros(n, self.num_actions, device=dev)
         self.applied_action = torch.zeros(n, self.num_joints, device=dev)
         self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
@@ -198,6 +199,27 @@ class LeggedTask:
         return self.robot.joint_vel
 
     @property
+    def command_vel_w(self) -> torch.Tensor:  # [N, 2] the commanded planar velocity (m/s, world frame)
+        return self._velocity_command().vel_w
+
+    @command_vel_w.setter
+    def command_vel_w(self, value: torch.Tensor) -> None:
+        self._velocity_command().vel_w = value
+
+    @property
+    def command_dir(self) -> torch.Tensor:  # [N] its direction (rad)
+        return self._velocity_command().dir
+
+    @command_dir.setter
+    def command_dir(self, value: torch.Tensor) -> None:
+        self._velocity_command().dir = value
+
+    def _velocity_command(self):
+        if self.commands.velocity is None:
+            raise LapWarpError("the task has no planar velocity command (commands: a planar_velocity term)")
+        return self.commands.velocity
+
+    @property
     def foot_forces(self) -> torch.Tensor:  # [N, feet]: normal contact force of each foot (N)
         return self.robot.foot_forces
 
@@ -227,6 +249,7 @@ class LeggedTask:
         reward = self.rewards.compute(valid=~invalid)
         done = self.terminated | self.time_out
         self._record_episodes(done)
+        self.commands.step()  # after the rewards, which judge the command the policy acted on
         self.reset_worlds(done)
         self._refresh_bodies()
         obs = self.compute_observations()
@@ -335,17 +358,10 @@ class LeggedTask:
         self.episode_length_buf.masked_fill_(mask, 0)
         self.episode_steps.masked_fill_(mask, 0)
         self.phase = torch.where(mask, phase, self.phase)
-        self._resample_commands(mask)
+        self.commands.reset(mask)
         if rz.friction_range is not None:
             self._randomize_friction(mask)
         self.rewards.reset(mask)
-
-    def _resample_commands(self, mask: torch.Tensor) -> None:
-        c = self.cfg.commands
-        if c.any_direction:
-            drawn = self._uniform(self.num_envs, math.pi)
-            self.command_dir = torch.where(mask, drawn, self.command_dir)
-        self.command_vel_w = c.speed * torch.stack((torch.cos(self.command_dir), torch.sin(self.command_dir)), -1)
 
     def _randomize_friction(self, mask: torch.Tensor) -> None:
         lo, hi = self.cfg.randomization.friction_range

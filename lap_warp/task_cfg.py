@@ -42,12 +42,21 @@ class InitStateCfg:
 
 
 @dataclass
-class CommandsCfg:
-    """The desired planar velocity of the torso (world frame)."""
+class CommandTermCfg:
+    """A command term: a class of ``lap_warp.mdp.commands`` by name, or ``module:attr``, and
+    its parameters; drawn at every reset and, with ``resampling_s`` (low, high), again after a
+    time drawn from it (s), per world."""
 
-    speed: float = 0.0  # m/s (set by the task)
-    direction: float = 0.0  # rad; heading of the desired velocity
-    any_direction: bool = False  # draw the direction from the whole circle at each reset
+    func: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
+    resampling_s: tuple[float, float] | None = None
+
+
+def velocity_command(speed: float = 0.0, direction: float = 0.0, any_direction: bool = False) -> dict:
+    """The commands of a task that walks at one planar velocity: ``speed`` (m/s) along
+    ``direction`` (rad), or in a direction drawn from the whole circle at each reset."""
+    return {"velocity": CommandTermCfg("planar_velocity", {"speed": speed, "direction": direction,
+                                                           "any_direction": any_direction})}
 
 
 @dataclass
@@ -187,7 +196,7 @@ class TaskCfg:
     # the task's robots by name; ``robot`` is then unused.
     robots: dict[str, RobotCfg] = field(default_factory=dict)
     init_state: InitStateCfg = field(default_factory=InitStateCfg)
-    commands: CommandsCfg = field(default_factory=CommandsCfg)
+    commands: dict[str, CommandTermCfg] = field(default_factory=velocity_command)
     actions: ActionsCfg = field(default_factory=ActionsCfg)
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
     rewards: dict[str, RewardTermCfg] = field(default_factory=dict)  # term name -> term (a bare number: its weight)

@@ -168,7 +168,7 @@ def record_demo(args, command: str, spec: ExpertSpec) -> None:
     cycle = cfg.env.phase_cycle
     if args.settle + cycle > args.steps:
         raise LapWarpError(f"--steps {args.steps} leave no whole cycle of {cycle} steps after --settle {args.settle}")
-    target = cfg.commands.speed if spec.min_speed is None else None
+    target = cfg.commands["velocity"].params["speed"] if spec.min_speed is None else None
     task = runner = None
     for i, checkpoint in enumerate(candidates):
         if task is None:

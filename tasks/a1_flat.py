@@ -20,7 +20,6 @@ import robots.a1 as a1
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    CommandsCfg,
     ObservationsCfg,
     ObsTermCfg,
     RewardTermCfg,
@@ -28,6 +27,7 @@ from lap_warp.task_cfg import (
     TaskCfg,
     TermCfg,
     legged_policy_terms,
+    velocity_command,
 )
 
 
@@ -79,7 +79,7 @@ def a1_flat_cfg(
         actions = ActionsCfg()
     return TaskCfg(
         robot=a1.robot_cfg(),
-        commands=CommandsCfg(speed=speed, any_direction=any_direction),
+        commands=velocity_command(speed, any_direction=any_direction),
         actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
         rewards={

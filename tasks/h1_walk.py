@@ -20,7 +20,6 @@ import robots.h1 as h1
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    CommandsCfg,
     EnvCfg,
     InitStateCfg,
     ObservationsCfg,
@@ -31,6 +30,7 @@ from lap_warp.task_cfg import (
     TaskCfg,
     TermCfg,
     legged_policy_terms,
+    velocity_command,
 )
 
 DEMO = "robots/h1/walk_demo.npz"
@@ -81,7 +81,7 @@ def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
     return TaskCfg(
         robot=h1.robot_cfg(),
         init_state=h1_init_state(),
-        commands=CommandsCfg(speed=h1.TARGET_SPEED),
+        commands=velocity_command(h1.TARGET_SPEED),
         actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
         rewards={
@@ -123,7 +123,7 @@ def h1_expert_cfg() -> TaskCfg:
         env=EnvCfg(phase_cycle=GAIT_CYCLE),
         robot=h1.robot_cfg(),
         init_state=h1_init_state(),
-        commands=CommandsCfg(speed=h1.TARGET_SPEED),
+        commands=velocity_command(h1.TARGET_SPEED),
         actions=ActionsCfg(type="position", kp=h1.WALK_KP, kd=h1.WALK_KD, position_scale=0.5),
         observations=ObservationsCfg(policy=legged_policy_terms() | {"phase": ObsTermCfg("phase")}),
         rewards=h1_expert_rewards(),

@@ -186,10 +186,10 @@ def test_variants_are_registered_with_the_papers_settings():
         assert cfg.rewards["task"].params == {"sharpness": 5.0} and cfg.rewards["style"].params == {"scale": 1.0}
     speeds = {"a1_flat": 0.23, "a1_flat_x2": 0.46, "a1_flat_x3": 0.69, "a1_flat_x4": 0.92}
     for base, speed in speeds.items():
-        assert get_task(f"{base}_latent").make_cfg().commands.speed == pytest.approx(speed)
+        assert get_task(f"{base}_latent").make_cfg().commands["velocity"].params["speed"] == pytest.approx(speed)
     plain = get_task("a1_flat").make_cfg()
     assert plain.actions.type == "torque" and weights(plain) == {"task": 1.0, "style": 0.0} and "style" in plain.monitor
-    assert get_task("a1_anydir").make_cfg().commands.any_direction
+    assert get_task("a1_anydir").make_cfg().commands["velocity"].params["any_direction"]
 
 
 def test_any_direction_draws_the_whole_circle():

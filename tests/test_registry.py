@@ -64,11 +64,22 @@ def test_a_name_is_registered_once():
         get_task("a1_nameless")
 
 
-def test_a_user_task_registered_with_objects_builds_its_own_config():
+@pytest.fixture()
+def registry_restored():
+    """A test's registrations leave the registry as it was (other tests list its tasks)."""
+    from lap_warp import registry
+
+    before = dict(registry._TASKS)
+    yield
+    registry._TASKS.clear()
+    registry._TASKS.update(before)
+
+
+def test_a_user_task_registered_with_objects_builds_its_own_config(registry_restored):
     from tasks.a1_flat import A1Flat, a1_flat_cfg
 
     register_task("a1_fast_test", A1Flat, lambda: a1_flat_cfg(speed=0.5))
     entry = get_task("a1_fast_test")
     assert entry.task_class is A1Flat and entry.description == A1Flat.__doc__.strip().splitlines()[0]  # its docstring
     first, second = entry.make_cfg(), entry.make_cfg()
-    assert first.commands.speed == 0.5 and first is not second
+    assert first.commands["velocity"].params["speed"] == 0.5 and first is not second

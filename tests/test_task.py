@@ -237,3 +237,23 @@ def test_a_subclass_overriding_the_old_private_reset_is_told_its_new_name():
         class Old(A1Flat):  # noqa: F841
             def _reset(self, mask, keep_place=True):
                 pass
+
+
+def test_a_command_term_resamples_on_its_interval_and_its_parameters_are_checked():
+    from lap_warp.task_cfg import CommandTermCfg
+
+    cfg = get_task("a1_flat").make_cfg()
+    cfg.env.num_envs = 4
+    cfg.commands["velocity"] = CommandTermCfg("planar_velocity", {"speed": 0.5, "any_direction": True},
+                                              resampling_s=(0.02, 0.02))  # every second control step
+    task = A1Flat(cfg, "cpu")
+    seen = [task.command_dir.clone()]
+    for _ in range(4):
+        task.step(torch.zeros(4, task.num_actions))
+        seen.append(task.command_dir.clone())
+    changed = [not torch.equal(a, b) for a, b in zip(seen, seen[1:])]
+    assert changed == [False, True, False, True]  # drawn anew at steps 2 and 4, between resets
+    torch.testing.assert_close(task.command_vel_w.norm(dim=-1), torch.full((4,), 0.5))
+    cfg.commands["velocity"] = CommandTermCfg("planar_velocity", {"sped": 0.5})
+    with pytest.raises(LapWarpError, match=r"commands.velocity: bad parameters \{'sped': 0.5\}"):
+        A1Flat(cfg, "cpu")

@@ -80,7 +80,7 @@ def forward_speed(task, robot) -> torch.Tensor:
 @term
 def forward_speed_tracking(task, robot, sharpness: float = 1.0) -> torch.Tensor:
     """exp(-sharpness * (v_forward - v_des)^2), v_forward along the commanded direction."""
-    return torch.exp(-sharpness * (forward_speed(task, robot) - task.cfg.commands.speed).square())
+    return torch.exp(-sharpness * (forward_speed(task, robot) - task.commands.velocity.speed).square())
 
 
 @term

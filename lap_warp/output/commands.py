@@ -29,7 +29,9 @@ def command_spec(task) -> tuple[list[str], list[list[float]]]:
     ([], []) where the policy observes none."""
     if not task.obs_policy.uses(VELOCITY_TERM):
         return [], []
-    c = task.cfg.commands
+    c = task.commands.velocity
+    if c is None:
+        return [], []
     if c.any_direction:  # a speed in a direction drawn from the whole circle
         return list(VELOCITY_NAMES), [[-c.speed, c.speed], [-c.speed, c.speed]]
     vx, vy = c.speed * math.cos(c.direction), c.speed * math.sin(c.direction)

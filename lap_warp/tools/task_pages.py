@@ -4,8 +4,8 @@ so that it cannot drift from them (``tests/test_task_pages.py`` compares).
     python -m lap_warp.tools.task_pages --out docs/task-mdps.md --overwrite
 
 Per task: its class, robot, rates and episode, then every term of its MDP with
-its function and parameters: actions, observations, rewards, terminations,
-commands, start states and randomisation; and the learner's network.
+its function and parameters: actions, observations, rewards, commands,
+terminations, start states and randomisation; and the learner's network.
 """
 
 from __future__ import annotations
@@ -56,7 +56,6 @@ def task_section(name: str) -> list[str]:
              f"episodes of {cfg.env.episode_length} control steps",
              f"- actions: `{cfg.actions.type}`" + (f", prior `{cfg.actions.prior}`, w = {cfg.actions.full_action_weight:g}"
                                                    if cfg.actions.prior else ""),
-             f"- commands: {_params(vars(cfg.commands))}",
              f"- start states: {_params(vars(cfg.init_state))}",
              f"- randomisation: {_params(vars(cfg.randomization))}",
              f"- style demo: {cfg.style.demo or '-'}; monitored: {', '.join(cfg.monitor) or '-'}",
@@ -72,6 +71,10 @@ def task_section(name: str) -> list[str]:
                     [(k, f"`{t.func or k}`", _value(t.weight), _params(t.params), t.robot or "-")
                      if not isinstance(t, (int, float)) else (k, f"`{k}`", _value(float(t)), "-", "-")
                      for k, t in cfg.rewards.items()])
+    lines += ["**Commands** (drawn at every reset)", ""]
+    lines += _table(("term", "function", "params", "resampled every (s)"),
+                    [(k, f"`{t.func}`", _params(t.params), _value(t.resampling_s) if t.resampling_s else "-")
+                     for k, t in cfg.commands.items()])
     lines += ["**Terminations**", ""]
     lines += _table(("term", "function", "params", "robot", "ends as"),
                     [(k, f"`{t.func}`", _params(t.params), t.robot or "-", "time-out" if t.time_out else "fall")
