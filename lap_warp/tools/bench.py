@@ -1,6 +1,8 @@
 """Throughput benchmark: the physics ceiling, the task's env step, and training.
 
     python -m lap_warp.tools.bench --task a1_flat_latent --num_envs 4096 8192 16384 --json bench.json
+    python -m lap_warp.tools.bench --cold --task a1_flat_latent --empty_cache   (lap_warp.tools.coldstart)
+    python -m lap_warp.tools.bench --all --num_envs 4096 --json all.json --resume   (lap_warp.tools.bench_all)
 
 For each size, after warm-up (compilation and graph capture excluded):
   1. physics: device time of the physics sub-steps inside the real env step
@@ -86,6 +88,14 @@ def print_spread(rows: list[dict]) -> None:
 
 
 def main(argv=None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # --cold and --all are benchmarks of their own, with their own flags.
+    for flag, module in (("--cold", "coldstart"), ("--all", "bench_all")):
+        if flag in argv:
+            import importlib
+
+            importlib.import_module(f"lap_warp.tools.{module}").main([a for a in argv if a != flag])
+            return
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_task_args(parser, several_sizes=True)
     parser.add_argument("--steps", type=int, default=300, help="env steps timed per size")
@@ -93,6 +103,10 @@ def main(argv=None) -> None:
     parser.add_argument("--warmup_steps", type=int, default=50, help="untimed env steps after start-up, per size")
     parser.add_argument("--repeats", type=int, default=1,
                         help="measure each size this many times (a fresh task each time): the run-to-run spread")
+    parser.add_argument("--cold", action="store_true",
+                        help="instead: the start-up's breakdown by phase (python -m lap_warp.tools.coldstart --help)")
+    parser.add_argument("--all", action="store_true",
+                        help="instead: one task per robot and action kind (python -m lap_warp.tools.bench_all --help)")
     parser.add_argument("--json", help="write the results to this file")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --json")
     args = parser.parse_args(argv)
@@ -121,7 +135,7 @@ def main(argv=None) -> None:
         print_spread(rows)
     if args.json:
         meta = {"task": task_name, "device": device, "gpu": torch.cuda.get_device_name() if device != "cpu" else "cpu",
-                "commit": source_commit(), "argv": sys.argv[1:] if argv is None else list(argv),
+                "commit": source_commit(), "argv": argv,
                 "steps": args.steps, "train_iterations": args.train_iterations, "date": time.strftime("%Y-%m-%d %H:%M")}
         write_json(args.json, {"meta": meta, "results": rows}, indent=2)
 
