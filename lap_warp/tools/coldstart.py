@@ -125,10 +125,13 @@ def print_breakdown(run: dict, label: str) -> None:
     for p in run["phases"]:
         compiled = f"{p.get('compiled', 0):>3} / {p.get('compiled_s', 0.0):6.2f}" if p.get("compiled") else "-"
         cached = f"{p.get('cached', 0):>3} / {p.get('cached_s', 0.0):6.2f}" if p.get("cached") else "-"
-        print(f"{p['phase']:<58} {p['wall_s']:>8.2f} {compiled:>13} {cached:>13} {p.get('rest_s', p['wall_s']):>8.2f}")
+        rest = p.get("rest_s", p["wall_s"])
+        rest = "overlap" if rest is None else f"{rest:.2f}"
+        print(f"{p['phase']:<58} {p['wall_s']:>8.2f} {compiled:>13} {cached:>13} {rest:>8}")
     print(f"{'total':<58} {run['total_s']:>8.2f} {run['modules_compiled']:>3} / {run['compile_s']:6.2f} "
           f"{run['modules_cached']:>3} / {run['cached_s']:6.2f}")
-    print("(compiled, from cache: Warp modules, count / seconds)")
+    print("(compiled, from cache: Warp modules, count / seconds; overlap: loads on several threads, "
+          "their seconds add up to more than the phase's)")
 
 
 def print_modules(run: dict) -> None:

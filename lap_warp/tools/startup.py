@@ -122,8 +122,12 @@ class StartupLog:
             mine = [m for m in self.modules if m["phase"] == p["phase"]]
             compiled = [m["seconds"] for m in mine if m["compiled"]]
             cached = [m["seconds"] for m in mine if not m["compiled"]]
+            loads_s = sum(compiled) + sum(cached)
+            # Loads on several threads overlap: their seconds add up to more than the wall time.
+            overlap = loads_s > p["wall_s"]
             out.append(p | {"compiled": len(compiled), "compiled_s": sum(compiled), "cached": len(cached),
-                            "cached_s": sum(cached), "rest_s": p["wall_s"] - sum(compiled) - sum(cached)})
+                            "cached_s": sum(cached), "rest_s": None if overlap else p["wall_s"] - loads_s,
+                            "loads_overlap": overlap})
         return out
 
     def summary(self) -> dict:
