@@ -185,7 +185,7 @@ def first_iterations(task, cfg, device: str, log: StartupLog, iterations: int = 
     import torch
 
     from lap_warp.config import to_dict
-    from lap_warp.learn.rl import Runner, RslRlVecEnv, runner_dict
+    from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
 
     names = ["first", "second", "third"]
     with log.phase("learner set-up (networks, rsl-rl runner)"):
