@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import importlib
 import re
 import types
 import typing
@@ -23,6 +24,18 @@ def did_you_mean(name: str, options) -> str:
     """``" (did you mean 'a1_flat'?)"`` for the options nearest ``name``, or "" where none is near."""
     close = difflib.get_close_matches(name, [str(o) for o in options], n=3, cutoff=0.6)
     return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+
+
+def import_reference(ref: str, where: str):
+    """The object ``"module:attr"`` names, or a one-line error."""
+    module, _, attr = ref.partition(":")
+    try:
+        obj = importlib.import_module(module)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as e:
+        raise LapWarpError(f"{where}: cannot import '{ref}': {e}") from None
+    return obj
 
 
 def to_dict(cfg: Any) -> dict:

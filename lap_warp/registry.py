@@ -28,23 +28,15 @@ import importlib.util
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Callable
 
-from lap_warp.config import did_you_mean
+from lap_warp.config import did_you_mean, import_reference
 from lap_warp.errors import LapWarpError
 
 if TYPE_CHECKING:
     from lap_warp.task_cfg import TaskCfg
 
 ENTRY_POINT_GROUP = "lap_warp.tasks"
-
-
-def _resolve(ref: str) -> Any:
-    module, _, attr = ref.partition(":")
-    obj = importlib.import_module(module)
-    for part in attr.split("."):
-        obj = getattr(obj, part)
-    return obj
 
 
 def _ref_name(obj) -> str:
@@ -65,11 +57,11 @@ class TaskEntry:
     @property
     def task_class(self) -> type:
         """The task's class (imported now if registered by reference)."""
-        return _resolve(self.task_ref) if isinstance(self.task_ref, str) else self.task_ref
+        return import_reference(self.task_ref, f"task '{self.name}'") if isinstance(self.task_ref, str) else self.task_ref
 
     def make_cfg(self) -> TaskCfg:
         """A new config of the task's defaults."""
-        cfg = _resolve(self.cfg_ref) if isinstance(self.cfg_ref, str) else self.cfg_ref
+        cfg = import_reference(self.cfg_ref, f"task '{self.name}'") if isinstance(self.cfg_ref, str) else self.cfg_ref
         if callable(cfg):
             return cfg(**self.cfg_kwargs)
         return copy.deepcopy(cfg)  # a config instance: copied on every use

@@ -12,24 +12,11 @@ have ``reset(mask)`` (called for the worlds that start again) and
 
 from __future__ import annotations
 
-import importlib
 import inspect
 from typing import Callable
 
-from lap_warp.config import did_you_mean
+from lap_warp.config import did_you_mean, import_reference
 from lap_warp.errors import LapWarpError
-
-
-def import_reference(ref: str, where: str):
-    """The object ``"module:attr"`` names, or a one-line error."""
-    module, _, attr = ref.partition(":")
-    try:
-        obj = importlib.import_module(module)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except (ImportError, AttributeError) as e:
-        raise LapWarpError(f"{where}: cannot import '{ref}': {e}") from None
-    return obj
 
 
 class TermTable:

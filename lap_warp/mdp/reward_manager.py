@@ -85,38 +85,38 @@ class RewardManager:
         self.rollout_sums = {name: torch.zeros((), device=dev) for name in evaluated}
         self.rollout_steps = 0
 
-    def _check(self, name: str, spec, methods: dict) -> None:
-        func, params, robot_name = spec.func, spec.params, spec.robot
-        if name in methods:
-            return
+    def _function(self, name: str, spec, methods: dict) -> tuple[Callable, str, str]:
+        """The function (or class) of the term ``name`` that is no method, its name and its
+        robot's ("<robot>/<term>" names one robot's term); checked against its parameters."""
+        func, robot_name = spec.func, spec.robot
         if not func and "/" in name and not robot_name:
             robot_name, func = name.split("/", 1)
+        func = func or name
         where = f"rewards.{name}"
-        fn = self._lookup(name, func or name, methods)
-        REWARDS.check_params(fn, func or name, params, where)
-        if robot_name:
-            robot_of(self.task, robot_name, where)
-
-    def _lookup(self, name: str, func: str, methods: dict):
         if ":" not in func and func not in REWARDS.functions:
             options = set(REWARDS.functions) | set(methods)
             raise LapWarpError(f"unknown reward term '{name}'{did_you_mean(func, options)} for task "
-                               f"{type(self.task).__name__}; available: "
-                               f"{sorted(set(REWARDS.functions) | set(methods))} (or a function by module:attr)")
-        return REWARDS.lookup(func, f"rewards.{name}")
+                               f"{type(self.task).__name__}; available: {sorted(options)} (or a function by "
+                               "module:attr)")
+        fn = REWARDS.lookup(func, where)
+        REWARDS.check_params(fn, func, spec.params, where)
+        if robot_name:
+            robot_of(self.task, robot_name, where)
+        return fn, func, robot_name
+
+    def _check(self, name: str, spec, methods: dict) -> None:
+        if name not in methods:
+            self._function(name, spec, methods)
 
     def _make(self, name: str, spec, methods: dict) -> tuple[Callable[[], torch.Tensor], str]:
         """The term ``name`` as ``fn() -> [N]`` on the task, and where it comes from."""
-        func, params, robot_name = spec.func, spec.params, spec.robot
+        func, params = spec.func, spec.params
         task, where = self.task, f"rewards.{name}"
         if name in methods:
             replaced = func or (name if name in REWARDS.functions else "")
             source = f"method {type(task).__name__}.{name}" + (f" (replaces {replaced})" if replaced else "")
             return methods[name].__get__(task), source
-        if not func and "/" in name and not robot_name:  # "<robot>/<term>": one robot's term
-            robot_name, func = name.split("/", 1)
-        func = func or name
-        self._lookup(name, func, methods)
+        _, func, robot_name = self._function(name, spec, methods)
         robots = getattr(task, "robots", {})
         if robot_name or len(robots) == 1:
             robot = robot_of(task, robot_name, where)
