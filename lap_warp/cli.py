@@ -138,8 +138,6 @@ TASK_RULES = {
                                                          "rpy_noise", "yaw_range", "lin_vel_noise", "ang_vel_noise")},
     "init_state.from_demo_prob": between(0.0, 1.0),
     "observations.clip": positive(),
-    "randomization.friction_range": Rule(lambda v: 0 < v[0] <= v[1] < float("inf"), "[low, high] with 0 < low <= high"),
-    "randomization.push_vel": at_least(0.0),
     "eval.num_envs": at_least(0),
     "eval.at": each(Rule(lambda v: 0 < v <= 1, "in (0, 1]")),
     "eval.every": at_least(0),

@@ -7,8 +7,8 @@ One control step, in order (``LeggedTask.step``):
   4. state read from the zero-copy views (trunk pose, joint angles, ...)
   5. terminations (falls, diverged worlds) and time-outs
   6. reward terms: sum of weight x term, per-term episode sums
-  7. command terms whose resampling time is up draw anew
-  8. reset of finished worlds (masked, on the device), their phase and commands
+  7. command terms whose resampling time is up draw anew; interval events whose time is up
+  8. reset of finished worlds (masked, on the device): start state, phase, commands, reset events
   9. observations -> TensorDict {"policy", "critic"}
 All of it is torch on the task's device; nothing waits on the host except a
 capacity check every ``env.capacity_check_interval`` steps.
@@ -29,6 +29,7 @@ from tensordict import TensorDict
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionGroup, input_terms, make_action_term, pd_servos, progress_terms
 from lap_warp.mdp.commands import CommandManager
+from lap_warp.mdp.events import EventManager, uses_friction
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.mdp.reward_manager import RewardManager
 from lap_warp.paths import resolve_path
@@ -70,7 +71,7 @@ class LeggedTask:
             self.num_envs,
             device,
             cfg.sim,
-            per_world_friction=cfg.randomization.friction_range is not None,
+            per_world_friction=uses_friction(cfg.events),
             track_force=position,
         )
         self.control_dt = cfg.sim.timestep * cfg.sim.decimation
@@ -95,13 +96,13 @@ class LeggedTask:
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=dev)
         self.phase = torch.zeros(n, dtype=torch.long, device=dev)
         self.commands = CommandManager(self, cfg.commands)
+        self.events = EventManager(self, cfg.events)
         self.raw_action = torch.zeros(n, self.num_actions, device=dev)
         self.applied_action = torch.zeros(n, self.num_joints, device=dev)
         self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
         self.time_out = torch.zeros(n, dtype=torch.bool, device=dev)
         self.nonfinite = torch.zeros(n, dtype=torch.bool, device=dev)
         self.capacity_overflow = torch.zeros(n, dtype=torch.bool, device=dev)
-        self._friction_scale = torch.ones(n, device=dev)
 
         self.rewards = RewardManager(self, cfg.rewards, cfg.monitor)
         self.obs_policy = ObservationGroup(self, "policy", cfg.observations.policy)
@@ -250,6 +251,7 @@ class LeggedTask:
         done = self.terminated | self.time_out
         self._record_episodes(done)
         self.commands.step()  # after the rewards, which judge the command the policy acted on
+        self.events.step()
         self.reset_worlds(done)
         self._refresh_bodies()
         obs = self.compute_observations()
@@ -345,30 +347,18 @@ class LeggedTask:
         qpos, qvel, phase = self.sample_start_states()
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up
         # in one place, unless the state is not finite.
-        rz = self.cfg.randomization
-        for base in self.start_bases:
-            here = base.pos_w[:, :2]
-            r = base.qpos_adr
-            if keep_place:
+        if keep_place:
+            for base in self.start_bases:
+                here = base.pos_w[:, :2]
+                r = base.qpos_adr
                 qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
-            if rz.push_vel > 0:
-                d = base.dof_adr
-                qvel[:, d : d + 2] += self._uniform((self.num_envs, 2), rz.push_vel)
         self.sim.reset(mask, qpos, qvel)
         self.episode_length_buf.masked_fill_(mask, 0)
         self.episode_steps.masked_fill_(mask, 0)
         self.phase = torch.where(mask, phase, self.phase)
         self.commands.reset(mask)
-        if rz.friction_range is not None:
-            self._randomize_friction(mask)
+        self.events.reset(mask)
         self.rewards.reset(mask)
-
-    def _randomize_friction(self, mask: torch.Tensor) -> None:
-        lo, hi = self.cfg.randomization.friction_range
-        scale = lo + (hi - lo) * torch.rand(self.num_envs, generator=self.generator, device=self.device)
-        self._friction_scale = torch.where(mask, scale, self._friction_scale)
-        feet = self._foot_geom_index  # on the device: a list index would wait for the physics
-        self.sim.set_geom_friction(feet, self._base_friction[feet] * self._friction_scale[:, None])
 
     # ---------------------------------------------------------------- logging
     def _record_episodes(self, done: torch.Tensor) -> None:

@@ -132,11 +132,15 @@ class StyleCfg:
 
 
 @dataclass
-class RandomizationCfg:
-    """Domain randomisation hooks, applied per world at every reset."""
+class EventTermCfg:
+    """An event term: a class of ``lap_warp.mdp.events`` by name, or ``module:attr``, and its
+    parameters; applied at every reset (``mode`` "reset") or after a time drawn from
+    ``interval_s`` (s), per world (``mode`` "interval")."""
 
-    friction_range: tuple[float, float] | None = None  # scale of the foot friction, e.g. [0.7, 1.3]
-    push_vel: float = 0.0  # m/s: random planar kick of the torso at reset (0: off)
+    func: str = ""
+    mode: str = "reset"
+    interval_s: tuple[float, float] | None = None
+    params: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -203,6 +207,8 @@ class TaskCfg:
     monitor: tuple[str, ...] = ()  # reward terms evaluated and logged for every episode, their weight 0 or not
     terminations: dict[str, TermCfg] = field(default_factory=dict)  # falls: any term true ends the episode
     style: StyleCfg = field(default_factory=StyleCfg)
-    randomization: RandomizationCfg = field(default_factory=RandomizationCfg)
+    # Randomisation and the like, e.g. {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),
+    # "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 0.5})}.
+    events: dict[str, EventTermCfg] = field(default_factory=dict)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
     eval: EvalCfg = field(default_factory=EvalCfg)

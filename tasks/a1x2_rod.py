@@ -30,7 +30,17 @@ from lap_warp.math_utils import quat_rotate_inverse, quat_to_rpy
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.mdp.reward_manager import reward_term
 from lap_warp.task import LeggedTask
-from lap_warp.task_cfg import ObservationsCfg, ObsTermCfg, RewardTermCfg, RunnerCfg, StyleCfg, TaskCfg, TermCfg
+from lap_warp.task_cfg import (
+    CommandTermCfg,
+    ObservationsCfg,
+    ObsTermCfg,
+    RewardTermCfg,
+    RunnerCfg,
+    StyleCfg,
+    TaskCfg,
+    TermCfg,
+    velocity_command,
+)
 from tasks.a1_flat import DEMO, PRIOR, STYLE_WEIGHT, TASK_WEIGHT
 
 TARGET_DISTANCE = 1.0  # m from the rod's start
@@ -42,14 +52,6 @@ FULL_ACTION_WEIGHT = 0.1
 
 class A1x2Rod(LeggedTask):
     """Two A1s under one rod, carrying it to a target on the floor."""
-
-    def __init__(self, cfg: TaskCfg, device: str = "cpu"):
-        n = cfg.env.num_envs
-        self.target_xy = torch.zeros(n, 2, device=device)  # set at each reset (the base class resets at once)
-        self.reached = torch.zeros(n, dtype=torch.bool, device=device)
-        self.last_success = torch.zeros(n, dtype=torch.bool, device=device)
-        self.last_reached = torch.zeros(n, dtype=torch.bool, device=device)
-        super().__init__(cfg, device)
 
     def build_scene(self) -> mujoco.MjSpec:
         return rod.build_scene(self.robot_cfgs["a"][0].model)
@@ -76,24 +78,59 @@ class A1x2Rod(LeggedTask):
         """exp(-|| rod_xy - target ||)."""
         return torch.exp(-torch.linalg.norm(self.rod_to_target(), dim=-1))
 
-    def reset_worlds(self, mask: torch.Tensor, keep_place: bool = True) -> None:
-        super().reset_worlds(mask, keep_place)
-        theta = self._uniform(self.num_envs, TARGET_ANGLE)
-        offset = TARGET_DISTANCE * torch.stack((torch.cos(theta), torch.sin(theta)), -1)
-        target = self.rod_view.pos_w[:, :2] + offset  # the rod's start, just written
-        self.target_xy = torch.where(mask[:, None], target, self.target_xy)
-        self.reached = self.reached & ~mask
-
     def recorded_state(self) -> dict[str, torch.Tensor]:
         return {"target_xy": self.target_xy}
 
+    # The target command's state, under the names the evaluation and the rollouts read.
+    @property
+    def target_xy(self) -> torch.Tensor:  # [N, 2] m, world frame
+        return self.commands.terms["target"].target_xy
+
+    @target_xy.setter
+    def target_xy(self, value: torch.Tensor) -> None:
+        self.commands.terms["target"].target_xy = value
+
+    @property
+    def reached(self) -> torch.Tensor:  # [N] the episode has reached its target
+        return self.commands.terms["target"].reached
+
+    @property
+    def last_success(self) -> torch.Tensor:  # [N] the episodes that ended now ended at the target
+        return self.commands.terms["target"].last_success
+
+    @property
+    def last_reached(self) -> torch.Tensor:  # [N] the episodes that ended now reached it on the way
+        return self.commands.terms["target"].last_reached
+
     def episode_outcomes(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
+        target = self.commands.terms["target"]
         near = torch.linalg.norm(self.rod_to_target(), dim=-1) < SUCCESS_RADIUS
-        self.reached = self.reached | near
+        target.reached = target.reached | near
         # A time-out is no fall by definition; a fall never succeeds.
-        self.last_success = done & self.time_out & near
-        self.last_reached = done & self.reached  # read by the evaluation before the reset clears it
-        return {"success": self.last_success, "reached": self.reached}
+        target.last_success = done & self.time_out & near
+        target.last_reached = done & target.reached  # read by the evaluation before the reset clears it
+        return {"success": target.last_success, "reached": target.reached}
+
+
+class rod_target:  # noqa: N801  (a command term: named like the functions)
+    """A point on the floor for the rod's centre, drawn at each reset ``distance`` (m) from
+    the rod's start, within +- ``angle`` (rad) of the robots' heading; it keeps whether the
+    episode has reached it."""
+
+    def __init__(self, cfg, task, distance: float = TARGET_DISTANCE, angle: float = TARGET_ANGLE):
+        n = task.num_envs
+        self.task, self.distance, self.angle = task, float(distance), float(angle)
+        self.target_xy = torch.zeros(n, 2, device=task.device)  # [N, 2] m, world frame
+        self.reached = torch.zeros(n, dtype=torch.bool, device=task.device)
+        self.last_success = torch.zeros(n, dtype=torch.bool, device=task.device)
+        self.last_reached = torch.zeros(n, dtype=torch.bool, device=task.device)
+
+    def resample(self, mask: torch.Tensor) -> None:
+        theta = self.task._uniform(self.task.num_envs, self.angle)
+        offset = self.distance * torch.stack((torch.cos(theta), torch.sin(theta)), -1)
+        target = self.task.rod_view.pos_w[:, :2] + offset  # the rod's start, just written
+        self.target_xy = torch.where(mask[:, None], target, self.target_xy)
+        self.reached = self.reached & ~mask
 
 
 def rod_state(task, robot) -> torch.Tensor:
@@ -144,6 +181,8 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
                  "style": RewardTermCfg("style", STYLE_WEIGHT if style else 0.0, {"scale": 1.0})},
         monitor=("style",),
         style=StyleCfg(demo=DEMO),
+        commands=velocity_command() | {"target": CommandTermCfg("tasks.a1x2_rod:rod_target", {
+            "distance": TARGET_DISTANCE, "angle": TARGET_ANGLE})},
         terminations=terminations,
         runner=RunnerCfg(hidden_dims=(362, 362)),
     )

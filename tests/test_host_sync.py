@@ -102,7 +102,9 @@ def test_the_recorder_sees_each_kind_of_round_trip(monkeypatch):
 
 
 TASKS = {  # one of each kind, with the overrides that reach the rest of its step
-    "a1_flat_latent_style": {"randomization": {"friction_range": [0.7, 1.3]}},  # free base, prior, style
+    "a1_flat_latent_style": {"events": {"friction": {"func": "foot_friction", "params": {"scale_range": [0.7, 1.3]}},
+                                        "push": {"func": "push_base", "mode": "interval", "interval_s": [0.02, 0.05],
+                                                 "params": {"velocity": 0.5}}}},  # free base, prior, style, events
     "a1x2_rod_latent_style": {},  # hinged bases under a free rod, one prior twice
     "halfcheetah_latent_style": {},  # planar base
     "ant_latent_style": {},  # a healthy-range termination

@@ -257,3 +257,23 @@ def test_a_command_term_resamples_on_its_interval_and_its_parameters_are_checked
     cfg.commands["velocity"] = CommandTermCfg("planar_velocity", {"sped": 0.5})
     with pytest.raises(LapWarpError, match=r"commands.velocity: bad parameters \{'sped': 0.5\}"):
         A1Flat(cfg, "cpu")
+
+
+def test_events_friction_at_resets_and_pushes_on_an_interval():
+    from lap_warp.task_cfg import EventTermCfg
+
+    cfg = get_task("a1_flat").make_cfg()
+    cfg.env.num_envs = 4
+    cfg.events = {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.5, 0.6]}),
+                  "push": EventTermCfg("push_base", "interval", (0.02, 0.02), {"velocity": 2.0})}
+    task = A1Flat(cfg, "cpu")
+    friction = task.sim.geom_friction[:, task._foot_geom_index, 0] / task._base_friction[task._foot_geom_index]
+    assert ((friction >= 0.5) & (friction <= 0.6)).all() and friction[:, 0].unique().numel() == 4  # per world
+    zero = torch.zeros(4, task.num_actions)
+    task.step(zero)
+    calm = task.base_lin_vel_w[:, :2].abs().max()
+    task.step(zero)  # the push's time is up: every base is kicked by up to 2 m/s
+    assert task.base_lin_vel_w[:, :2].abs().max() > 5 * calm
+    cfg.events = {"push": EventTermCfg("push_base", "sometimes", None, {"velocity": 1.0})}
+    with pytest.raises(LapWarpError, match=r"events.push.mode must be one of \['reset', 'interval'\]"):
+        A1Flat(cfg, "cpu")

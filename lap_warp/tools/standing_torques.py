@@ -41,7 +41,7 @@ def measure(task_name: str, kp: float, kd: float, seconds: float, device: str = 
     cfg.actions = dataclasses.replace(cfg.actions, type="position", kp=kp, kd=kd, position_scale=1.0)
     cfg.init_state = dataclasses.replace(cfg.init_state, joint_pos_noise=0.0, joint_vel_noise=0.0, height_noise=0.0,
                                          rpy_noise=0.0, yaw_range=0.0, lin_vel_noise=0.0, ang_vel_noise=0.0)
-    cfg.randomization = dataclasses.replace(cfg.randomization, friction_range=None, push_vel=0.0)
+    cfg.events = {}
     task = entry.task_class(cfg, device)
     if len(task.robots) != 1:
         raise LapWarpError(f"task {task_name} has {len(task.robots)} robots: measure a one-robot task")

@@ -1,0 +1,111 @@
+"""Event terms: what happens to the worlds besides the policy's actions.
+
+An event term is a class ``cls(cfg, task, **params)`` (its parameters are
+checked against that signature at start-up) that is called as
+``event(mask)`` for the worlds of ``mask``: at each of their resets (mode
+``"reset"``, after the start state and the commands are drawn), or after
+a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import torch
+
+from lap_warp.errors import LapWarpError
+from lap_warp.mdp.registry import TermTable
+
+EVENTS = TermTable("event")
+term = EVENTS.term
+MODES = ("reset", "interval")
+
+
+@term
+class foot_friction:  # noqa: N801  (a term: named like the functions)
+    """The feet's sliding friction scaled, per world, by a factor drawn uniformly from ``scale_range``."""
+
+    def __init__(self, cfg, task, scale_range: tuple[float, float]):
+        low, high = scale_range
+        if not 0 < low <= high < float("inf"):
+            raise LapWarpError(f"events: foot_friction's scale_range must be [low, high] with 0 < low <= high, "
+                               f"got {list(scale_range)}")
+        self.task, self.low, self.high = task, float(low), float(high)
+        self.scale = torch.ones(task.num_envs, device=task.device)
+        self.feet = task._foot_geom_index  # on the device: a list index would wait for the physics
+        self.base = task._base_friction[self.feet]
+
+    def __call__(self, mask: torch.Tensor) -> None:
+        t = self.task
+        drawn = self.low + (self.high - self.low) * torch.rand(t.num_envs, generator=t.generator, device=t.device)
+        self.scale = torch.where(mask, drawn, self.scale)
+        t.sim.set_geom_friction(self.feet, self.base * self.scale[:, None])
+
+
+@term
+class push_base:  # noqa: N801
+    """A planar kick of every free base: its velocity changed by up to +- ``velocity`` (m/s)
+    along x and y, uniformly."""
+
+    def __init__(self, cfg, task, velocity: float):
+        if not velocity >= 0:
+            raise LapWarpError(f"events: push_base's velocity must be >= 0 m/s, got {velocity}")
+        self.task, self.velocity = task, float(velocity)
+
+    def __call__(self, mask: torch.Tensor) -> None:
+        t = self.task
+        qvel = t.sim.qvel.clone()
+        for base in t.start_bases:
+            d = base.dof_adr
+            kick = t._uniform((t.num_envs, 2), self.velocity)
+            qvel[:, d : d + 2] += torch.where(mask[:, None], kick, 0.0)
+        t.sim.qvel.copy_(qvel)
+
+
+class EventManager:
+    """The task's event terms, in the order of the config."""
+
+    def __init__(self, task, terms: dict):
+        self.task = task
+        self.reset_events, self.interval_events = [], []
+        for name, cfg in terms.items():
+            where = f"events.{name}"
+            if cfg.mode not in MODES:
+                raise LapWarpError(f"{where}.mode must be one of {list(MODES)}, got '{cfg.mode}'")
+            cls = EVENTS.lookup(cfg.func, where)
+            try:
+                inspect.signature(cls).bind(cfg, task, **cfg.params)
+            except TypeError as e:
+                raise LapWarpError(f"{where}: bad parameters {cfg.params} for event term '{cfg.func}': {e}") from None
+            event = cls(cfg, task, **cfg.params)
+            if cfg.mode == "reset":
+                self.reset_events.append(event)
+                continue
+            if cfg.interval_s is None or not 0 < cfg.interval_s[0] <= cfg.interval_s[1]:
+                raise LapWarpError(f"{where}: an interval event needs interval_s [low, high] with 0 < low <= high, "
+                                   f"got {cfg.interval_s}")
+            self.interval_events.append((event, *cfg.interval_s, torch.zeros(task.num_envs, device=task.device)))
+
+    def reset(self, mask: torch.Tensor) -> None:
+        for event in self.reset_events:
+            event(mask)
+        for _, low, high, left in self.interval_events:
+            self._draw_time(low, high, left, mask)
+
+    def step(self) -> None:
+        """After a control step: the interval events whose time is up."""
+        for event, low, high, left in self.interval_events:
+            left -= self.task.control_dt
+            due = left <= 0.0
+            event(due)
+            self._draw_time(low, high, left, due)
+
+    def _draw_time(self, low: float, high: float, left: torch.Tensor, mask: torch.Tensor) -> None:
+        t = self.task
+        drawn = low + (high - low) * torch.rand(t.num_envs, generator=t.generator, device=t.device)
+        left.copy_(torch.where(mask, drawn, left))
+
+
+def uses_friction(terms: dict) -> bool:
+    """Whether the events change the friction per world (the simulation is built for it)."""
+    return any(cfg.func == "foot_friction" for cfg in terms.values())
