@@ -8,7 +8,7 @@ One control step, in order (``LeggedTask.step``):
   5. terminations (falls, diverged worlds) and time-outs
   6. reward terms: sum of weight x term, per-term episode sums
   7. command terms whose resampling time is up draw anew; interval events whose time is up
-  8. reset of finished worlds (masked, on the device): start state, phase, commands, reset events
+  8. reset of finished worlds (masked, on the device): curricula, start state, phase, commands, reset events
   9. observations -> TensorDict {"policy", "critic"}
 All of it is torch on the task's device; nothing waits on the host except a
 capacity check every ``env.capacity_check_interval`` steps.
@@ -29,6 +29,7 @@ from tensordict import TensorDict
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionGroup, input_terms, make_action_term, pd_servos, progress_terms
 from lap_warp.mdp.commands import CommandManager
+from lap_warp.mdp.curricula import CurriculumManager
 from lap_warp.mdp.events import EventManager, uses_friction
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.mdp.reward_manager import RewardManager
@@ -105,6 +106,7 @@ class LeggedTask:
         self.capacity_overflow = torch.zeros(n, dtype=torch.bool, device=dev)
 
         self.rewards = RewardManager(self, cfg.rewards, cfg.monitor)
+        self.curriculum = CurriculumManager(self, cfg.curriculum)  # after the commands and rewards it reads
         self.obs_policy = ObservationGroup(self, "policy", cfg.observations.policy)
         self.obs_privileged = ObservationGroup(self, "privileged", cfg.observations.privileged)
         self.terminations = Terminations(self, cfg.terminations)
@@ -344,6 +346,7 @@ class LeggedTask:
 
     def reset_worlds(self, mask: torch.Tensor, keep_place: bool = True) -> None:
         """Reset the worlds where ``mask`` is true; the others are untouched."""
+        self.curriculum.update(mask)  # from the episodes that end, before the new commands are drawn
         qpos, qvel, phase = self.sample_start_states()
         # Start where the world is now in the plane, so worlds spread over the floor don't pile up
         # in one place, unless the state is not finite.

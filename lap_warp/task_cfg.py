@@ -132,6 +132,15 @@ class StyleCfg:
 
 
 @dataclass
+class CurriculumTermCfg:
+    """A curriculum term: a class of ``lap_warp.mdp.curricula`` by name, or ``module:attr``, and
+    its parameters; updated at every reset."""
+
+    func: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
 class EventTermCfg:
     """An event term: a class of ``lap_warp.mdp.events`` by name, or ``module:attr``, and its
     parameters; applied at every reset (``mode`` "reset") or after a time drawn from
@@ -210,5 +219,7 @@ class TaskCfg:
     # Randomisation and the like, e.g. {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),
     # "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 0.5})}.
     events: dict[str, EventTermCfg] = field(default_factory=dict)
+    # e.g. {"speed": CurriculumTermCfg("command_range", {"start": 0.33})}: the command's range widens with tracking.
+    curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
     eval: EvalCfg = field(default_factory=EvalCfg)

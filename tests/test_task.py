@@ -277,3 +277,28 @@ def test_events_friction_at_resets_and_pushes_on_an_interval():
     cfg.events = {"push": EventTermCfg("push_base", "sometimes", None, {"velocity": 1.0})}
     with pytest.raises(LapWarpError, match=r"events.push.mode must be one of \['reset', 'interval'\]"):
         A1Flat(cfg, "cpu")
+
+
+def test_the_command_range_curriculum_widens_as_tracking_passes_its_threshold():
+    from lap_warp.task_cfg import CurriculumTermCfg
+
+    cfg = get_task("a1_flat").make_cfg()
+    cfg.env.num_envs = 4
+    cfg.curriculum = {"speed": CurriculumTermCfg("command_range", {"start": 0.5, "step": 0.25, "threshold": 0.0})}
+    task = A1Flat(cfg, "cpu")
+    everything = torch.ones(4, dtype=torch.bool)
+    torch.testing.assert_close(task.command_vel_w.norm(dim=-1), torch.full((4,), 0.23 * 0.5))  # starts at half
+    task.reset_worlds(everything)  # no episode has ended yet: nothing to judge by
+    torch.testing.assert_close(task.command_vel_w.norm(dim=-1), torch.full((4,), 0.23 * 0.5))
+    for expected in (0.75, 1.0, 1.0):  # each judged episode tracked above 0: wider, up to the whole range
+        task.step(torch.zeros(4, task.num_actions))
+        task.reset_worlds(everything)
+        torch.testing.assert_close(task.command_vel_w.norm(dim=-1), torch.full((4,), 0.23 * expected))
+    cfg.curriculum["speed"].params = {"start": 0.5, "threshold": 2.0}  # a tracking reward never reaches 2
+    task = A1Flat(cfg, "cpu")
+    task.step(torch.zeros(4, task.num_actions))
+    task.reset_worlds(everything)
+    torch.testing.assert_close(task.command_vel_w.norm(dim=-1), torch.full((4,), 0.23 * 0.5))
+    cfg.curriculum["speed"].params = {"reward": "speedy"}
+    with pytest.raises(LapWarpError, match="has no reward term 'speedy'"):
+        A1Flat(cfg, "cpu")

@@ -30,12 +30,14 @@ class planar_velocity:  # noqa: N801  (a term: named like the functions)
         self.task, self.speed, self.direction, self.any_direction = task, float(speed), float(direction), any_direction
         self.dir = torch.full((task.num_envs,), self.direction, device=task.device)  # [N] rad
         self.vel_w = torch.zeros(task.num_envs, 2, device=task.device)  # [N, 2] m/s
+        self.scale = None  # a curriculum's fraction of the speed (a device scalar), or None: all of it
 
     def resample(self, mask: torch.Tensor) -> None:
         if self.any_direction:
             drawn = self.task._uniform(self.task.num_envs, math.pi)
             self.dir = torch.where(mask, drawn, self.dir)
-        self.vel_w = self.speed * torch.stack((torch.cos(self.dir), torch.sin(self.dir)), -1)
+        speed = self.speed if self.scale is None else self.speed * self.scale
+        self.vel_w = speed * torch.stack((torch.cos(self.dir), torch.sin(self.dir)), -1)
 
 
 class CommandManager:

@@ -78,6 +78,8 @@ def task_section(name: str) -> list[str]:
     lines += _table(("term", "function", "mode", "params"),
                     [(k, f"`{t.func}`", t.mode + (f" every {_value(t.interval_s)} s" if t.mode == "interval" else ""),
                       _params(t.params)) for k, t in cfg.events.items()])
+    lines += ["**Curricula** (at every reset)", ""]
+    lines += _table(("term", "function", "params"), [(k, f"`{t.func}`", _params(t.params)) for k, t in cfg.curriculum.items()])
     lines += ["**Terminations**", ""]
     lines += _table(("term", "function", "params", "robot", "ends as"),
                     [(k, f"`{t.func}`", _params(t.params), t.robot or "-", "time-out" if t.time_out else "fall")

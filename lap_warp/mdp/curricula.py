@@ -1,0 +1,66 @@
+"""Curriculum terms: settings of the task that follow how well it is done.
+
+A curriculum term is a class ``cls(cfg, task, **params)`` (its parameters
+are checked against that signature at start-up) called as ``curriculum(mask)``
+at every reset, for the worlds of ``mask``, before their new start states and
+commands are drawn and while their ended episodes' reward sums are still
+there. It works on the device: it reads no value to the host.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import torch
+
+from lap_warp.errors import LapWarpError
+from lap_warp.mdp.registry import TermTable
+
+CURRICULA = TermTable("curriculum")
+term = CURRICULA.term
+
+
+@term
+class command_range:  # noqa: N801  (a term: named like the functions)
+    """The velocity command's range, as a fraction of the configured one: it starts at
+    ``start`` and grows by ``step`` (up to 1) at each reset where the episodes that end
+    tracked it well, their mean per-step ``reward`` term above ``threshold``."""
+
+    def __init__(self, cfg, task, command: str = "velocity", reward: str = "task", start: float = 1 / 3,
+                 step: float = 0.1, threshold: float = 0.8):
+        if command not in task.commands.terms or not hasattr(task.commands.terms[command], "scale"):
+            raise LapWarpError(f"curriculum.command_range: the task has no command '{command}' with a range")
+        if reward not in task.rewards.episode_sums:
+            raise LapWarpError(f"curriculum.command_range: the task has no reward term '{reward}'")
+        if not 0 < start <= 1 or not 0 < step <= 1:
+            raise LapWarpError(f"curriculum.command_range: start and step must be in (0, 1], got {start}, {step}")
+        self.task, self.reward, self.step, self.threshold = task, reward, float(step), float(threshold)
+        self.command = task.commands.terms[command]
+        self.command.scale = torch.tensor(float(start), device=task.device)
+
+    def __call__(self, mask: torch.Tensor) -> None:
+        t = self.task
+        ended = mask & (t.episode_steps > 0)
+        count = ended.float().sum()
+        steps = torch.where(ended, t.episode_steps.float(), 0.0).sum().clamp(min=1.0)
+        per_step = torch.where(ended, t.rewards.episode_sums[self.reward], 0.0).sum() / steps
+        good = (count > 0) & (per_step > self.threshold)
+        self.command.scale = torch.where(good, (self.command.scale + self.step).clamp(max=1.0), self.command.scale)
+
+
+class CurriculumManager:
+    def __init__(self, task, terms: dict):
+        self.terms = []
+        for name, cfg in terms.items():
+            where = f"curriculum.{name}"
+            cls = CURRICULA.lookup(cfg.func, where)
+            try:
+                inspect.signature(cls).bind(cfg, task, **cfg.params)
+            except TypeError as e:
+                raise LapWarpError(f"{where}: bad parameters {cfg.params} for curriculum term '{cfg.func}': "
+                                   f"{e}") from None
+            self.terms.append(cls(cfg, task, **cfg.params))
+
+    def update(self, mask: torch.Tensor) -> None:
+        for curriculum in self.terms:
+            curriculum(mask)
