@@ -9,7 +9,6 @@ again after a time drawn uniformly from it, per world.
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import torch
@@ -40,6 +39,24 @@ class planar_velocity:  # noqa: N801  (a term: named like the functions)
         self.vel_w = speed * torch.stack((torch.cos(self.dir), torch.sin(self.dir)), -1)
 
 
+class Countdown:
+    """A time per world, drawn uniformly from [low, high] s where asked, counted down by the
+    task's control step; ``tick`` says where it has run out."""
+
+    def __init__(self, task, low: float, high: float):
+        self.task, self.low, self.high = task, float(low), float(high)
+        self.left = torch.zeros(task.num_envs, device=task.device)
+
+    def draw(self, mask: torch.Tensor) -> None:
+        t = self.task
+        drawn = self.low + (self.high - self.low) * torch.rand(t.num_envs, generator=t.generator, device=t.device)
+        self.left = torch.where(mask, drawn, self.left)
+
+    def tick(self) -> torch.Tensor:
+        self.left = self.left - self.task.control_dt
+        return self.left <= 0.0
+
+
 class CommandManager:
     """The task's command terms by name; ``velocity`` is the planar-velocity term, if any."""
 
@@ -48,36 +65,24 @@ class CommandManager:
         self.terms, self._timers = {}, {}
         for name, cfg in terms.items():
             where = f"commands.{name}"
-            cls = COMMANDS.lookup(cfg.func, where)
-            try:
-                inspect.signature(cls).bind(cfg, task, **cfg.params)
-            except TypeError as e:
-                raise LapWarpError(f"{where}: bad parameters {cfg.params} for command term '{cfg.func}': {e}") from None
-            self.terms[name] = cls(cfg, task, **cfg.params)
+            self.terms[name] = COMMANDS.make(cfg, task, where)
             if cfg.resampling_s is not None:
                 low, high = cfg.resampling_s
                 if not 0 < low <= high:
                     raise LapWarpError(f"{where}.resampling_s must be [low, high] with 0 < low <= high, got "
                                        f"{list(cfg.resampling_s)}")
-                self._timers[name] = (low, high, torch.zeros(task.num_envs, device=task.device))
+                self._timers[name] = Countdown(task, low, high)
         self.velocity = next((t for t in self.terms.values() if isinstance(t, planar_velocity)), None)
 
     def reset(self, mask: torch.Tensor) -> None:
         for name, command in self.terms.items():
             command.resample(mask)
             if name in self._timers:
-                self._draw_time(name, mask)
+                self._timers[name].draw(mask)
 
     def step(self) -> None:
         """After a control step: the terms whose time is up draw new commands."""
-        for name, (_, _, left) in self._timers.items():
-            left -= self.task.control_dt
-            due = left <= 0.0
+        for name, timer in self._timers.items():
+            due = timer.tick()
             self.terms[name].resample(due)
-            self._draw_time(name, due)
-
-    def _draw_time(self, name: str, mask: torch.Tensor) -> None:
-        low, high, left = self._timers[name]
-        drawn = low + (high - low) * torch.rand(self.task.num_envs, generator=self.task.generator,
-                                                device=self.task.device)
-        left.copy_(torch.where(mask, drawn, left))
+            timer.draw(due)

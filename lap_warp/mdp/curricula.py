@@ -9,8 +9,6 @@ there. It works on the device: it reads no value to the host.
 
 from __future__ import annotations
 
-import inspect
-
 import torch
 
 from lap_warp.errors import LapWarpError
@@ -52,14 +50,7 @@ class CurriculumManager:
     def __init__(self, task, terms: dict):
         self.terms = []
         for name, cfg in terms.items():
-            where = f"curriculum.{name}"
-            cls = CURRICULA.lookup(cfg.func, where)
-            try:
-                inspect.signature(cls).bind(cfg, task, **cfg.params)
-            except TypeError as e:
-                raise LapWarpError(f"{where}: bad parameters {cfg.params} for curriculum term '{cfg.func}': "
-                                   f"{e}") from None
-            self.terms.append(cls(cfg, task, **cfg.params))
+            self.terms.append(CURRICULA.make(cfg, task, f"curriculum.{name}"))
 
     def update(self, mask: torch.Tensor) -> None:
         for curriculum in self.terms:

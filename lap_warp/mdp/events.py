@@ -9,11 +9,10 @@ a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world.
 
 from __future__ import annotations
 
-import inspect
-
 import torch
 
 from lap_warp.errors import LapWarpError
+from lap_warp.mdp.commands import Countdown
 from lap_warp.mdp.registry import TermTable
 
 EVENTS = TermTable("event")
@@ -66,44 +65,32 @@ class EventManager:
     """The task's event terms, in the order of the config."""
 
     def __init__(self, task, terms: dict):
-        self.task = task
         self.reset_events, self.interval_events = [], []
         for name, cfg in terms.items():
             where = f"events.{name}"
             if cfg.mode not in MODES:
                 raise LapWarpError(f"{where}.mode must be one of {list(MODES)}, got '{cfg.mode}'")
-            cls = EVENTS.lookup(cfg.func, where)
-            try:
-                inspect.signature(cls).bind(cfg, task, **cfg.params)
-            except TypeError as e:
-                raise LapWarpError(f"{where}: bad parameters {cfg.params} for event term '{cfg.func}': {e}") from None
-            event = cls(cfg, task, **cfg.params)
+            event = EVENTS.make(cfg, task, where)
             if cfg.mode == "reset":
                 self.reset_events.append(event)
                 continue
             if cfg.interval_s is None or not 0 < cfg.interval_s[0] <= cfg.interval_s[1]:
                 raise LapWarpError(f"{where}: an interval event needs interval_s [low, high] with 0 < low <= high, "
                                    f"got {cfg.interval_s}")
-            self.interval_events.append((event, *cfg.interval_s, torch.zeros(task.num_envs, device=task.device)))
+            self.interval_events.append((event, Countdown(task, *cfg.interval_s)))
 
     def reset(self, mask: torch.Tensor) -> None:
         for event in self.reset_events:
             event(mask)
-        for _, low, high, left in self.interval_events:
-            self._draw_time(low, high, left, mask)
+        for _, timer in self.interval_events:
+            timer.draw(mask)
 
     def step(self) -> None:
         """After a control step: the interval events whose time is up."""
-        for event, low, high, left in self.interval_events:
-            left -= self.task.control_dt
-            due = left <= 0.0
+        for event, timer in self.interval_events:
+            due = timer.tick()
             event(due)
-            self._draw_time(low, high, left, due)
-
-    def _draw_time(self, low: float, high: float, left: torch.Tensor, mask: torch.Tensor) -> None:
-        t = self.task
-        drawn = low + (high - low) * torch.rand(t.num_envs, generator=t.generator, device=t.device)
-        left.copy_(torch.where(mask, drawn, left))
+            timer.draw(due)
 
 
 def uses_friction(terms: dict) -> bool:

@@ -51,6 +51,16 @@ class TermTable:
         except TypeError as e:
             raise LapWarpError(f"{where}: bad parameters {params} for {self.kind} term '{name}': {e}") from None
 
+    def make(self, cfg, task, where: str):
+        """The class term ``cfg.func`` made as ``cls(cfg, task, **cfg.params)`` (commands, events,
+        curricula: their parameters are their constructor's), checked against that signature first."""
+        cls = self.lookup(cfg.func, where)
+        try:
+            inspect.signature(cls).bind(cfg, task, **cfg.params)
+        except TypeError as e:
+            raise LapWarpError(f"{where}: bad parameters {cfg.params} for {self.kind} term '{cfg.func}': {e}") from None
+        return cls(cfg, task, **cfg.params)
+
     def resolve(self, name: str, params: dict, where: str, cfg=None, task=None) -> Callable:
         """``fn(task, robot)``: the term ``name`` with ``params`` bound (a class term is
         made now, with ``cfg`` and ``task``); checked now, not at the first step."""
