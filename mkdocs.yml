@@ -6,6 +6,21 @@ theme:
   features:
     - content.code.copy
     - navigation.sections
+plugins:
+  - search
+  # The API page reads the docstrings from the source (static analysis: nothing is imported).
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            docstring_style: google
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
 markdown_extensions:
   - admonition
   - tables
@@ -31,4 +46,5 @@ nav:
   - Benchmarks: benchmarks.md
   - Results: results.md
   - The grid's full report: results/report.md
+  - API reference: api.md
   - Changelog: changelog.md
