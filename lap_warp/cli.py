@@ -20,6 +20,7 @@ from lap_warp.config import (
     each,
     load_yaml,
     merge,
+    one_of,
     parse_overrides,
     positive,
 )
@@ -141,6 +142,10 @@ TASK_RULES = {
     "eval.num_envs": at_least(0),
     "eval.at": each(Rule(lambda v: 0 < v <= 1, "in (0, 1]")),
     "eval.every": at_least(0),
+    "eval.velocity": one_of("final", "all", "off"),
+    "eval.velocity_skip_s": at_least(0.0),
+    "eval.push_velocity": at_least(0.0),
+    "eval.push_interval_s": positive(),
 }
 
 

@@ -198,6 +198,13 @@ class EvalCfg:
     at: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0)  # fractions of the run's iterations
     every: int = 0  # also after every k-th iteration (train.py --eval_every)
     seed_offset: int = 10_000  # the evaluation worlds draw their starts with env.seed + this
+    # Tasks with a command term that holds a command (lap_warp.learn.velocity_eval): the
+    # command grid's tracking, falls with randomisation off and on, pushes, energy, at the
+    # last evaluation point ("final"), at every one ("all") or never ("off").
+    velocity: str = "final"
+    velocity_skip_s: float = 1.0  # s of each episode's start left out of the tracking and energy
+    push_velocity: float = 1.0  # m/s, +- on each planar axis, of the push test's kicks
+    push_interval_s: float = 5.0  # s between the push test's kicks
 
 
 @dataclass

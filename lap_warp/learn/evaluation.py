@@ -11,7 +11,11 @@ During training, ``Evaluator`` runs this on a task instance of its own (the
 training worlds are not touched) at fixed fractions of the run's iterations
 (``eval.at``) and every ``eval.every`` iterations, with the start states of
 one seed each time, and writes TensorBoard's ``Eval/...`` and one JSON line
-per evaluation to ``eval.jsonl`` in the run folder.
+per evaluation to ``eval.jsonl`` in the run folder. A velocity-command task
+is also judged on a fixed command grid (``lap_warp.learn.velocity_eval``):
+tracking, falls with randomisation off and on, pushes and energy, under the
+key ``velocity`` (``Eval/velocity/...``), at the last point unless
+``eval.velocity`` says otherwise.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from pathlib import Path
 import torch
 
 from lap_warp.errors import LapWarpError
+from lap_warp.learn import velocity_eval
 
 # A policy walks when at least this share of its evaluation episodes reach the time-out.
 WALKS_SHARE = 0.95
@@ -146,21 +151,39 @@ def scores_of_record(record: dict) -> dict:
     return scores.result()
 
 
-def evaluate(task, act, seed: int) -> dict:
+def evaluate(task, act, seed: int, prepare=None, track=None) -> dict:
     """One whole episode in every world of ``task`` from its resets, drawn with
-    ``seed``, with ``act(obs) -> raw action``; the scores and the time taken."""
+    ``seed``, with ``act(obs) -> raw action``; the scores and the time taken.
+    ``prepare() -> obs``, if given, runs after the reset (a held command);
+    ``track(step, live, done)`` after every step, ``live`` [N] where the first
+    episode ran into the step."""
     started = time.time()
     task.generator.manual_seed(seed)
     obs = task.reset_all(keep_place=False)
+    if prepare is not None:
+        obs = prepare()
     scores = EpisodeScores(task.num_envs, task.device)
     with torch.no_grad():
         for t in range(task.max_episode_length):  # every episode has ended by its time-out
             obs, reward, done, _ = task.step(act(obs))
+            if track is not None:
+                track(t, scores.running, done)
             scores.add_task_step(task, reward, done)
             # Stop once every first episode has ended (the read waits for the device: rarely).
             if (t + 1) % ENDED_CHECK_EVERY == 0 and not bool(scores.running.any()):
                 break
     return scores.result() | {"num_envs": task.num_envs, "time_s": time.time() - started}
+
+
+def velocity_set(task, act, seed: int, skip_s: float) -> dict:
+    """The velocity figures of whole episodes of ``task`` on the command grid (``velocity_eval``)."""
+    run = velocity_eval.GridRun(task, skip_s)
+    run.start()
+    try:
+        base = evaluate(task, act, seed, prepare=run.prepare, track=run.track)
+    finally:
+        run.release()  # the worlds draw their commands again, for the next evaluation
+    return run.finish(base)
 
 
 def eval_iterations(start: int, count: int, fractions, every: int, budget_start: int | None = None) -> set[int]:
@@ -187,6 +210,12 @@ class Evaluator:
         self.seed = cfg.env.seed + cfg.eval.seed_offset
         eval_cfg.env.seed = self.seed
         self.task = task_class(eval_cfg, device)
+        # The velocity sets' worlds by name (the evaluation worlds themselves where the config
+        # is theirs), made now so that a bad config stops the run before it trains.
+        self.velocity_tasks = {}
+        if cfg.eval.velocity != "off" and velocity_eval.held_command_term(self.task) is not None:
+            self.velocity_tasks = {name: self.task if c is None else task_class(c, device)
+                                   for name, c in velocity_eval.velocity_cfgs(eval_cfg).items()}
         self.iterations: set[int] = set()
         self.log_dir: Path | None = None
         self.total_time_s = 0.0
@@ -200,6 +229,11 @@ class Evaluator:
         bad = [f for f in e.at if not 0.0 < f <= 1.0]
         if bad:
             raise LapWarpError(f"eval.at holds fractions of the run's iterations in (0, 1], got {bad}")
+        if e.velocity not in velocity_eval.MODES:
+            raise LapWarpError(f"eval.velocity must be one of {list(velocity_eval.MODES)}, got '{e.velocity}'")
+        if not (e.velocity_skip_s >= 0 and e.push_velocity >= 0 and e.push_interval_s > 0):
+            raise LapWarpError(f"eval.velocity_skip_s and eval.push_velocity must be >= 0 and eval.push_interval_s "
+                               f"> 0, got {e.velocity_skip_s}, {e.push_velocity} and {e.push_interval_s}")
         return e.num_envs > 0 and (bool(e.at) or e.every > 0)
 
     def plan(self, start: int, count: int, budget_start: int | None = None) -> None:
@@ -208,6 +242,13 @@ class Evaluator:
     def due(self, it: int) -> bool:
         """Whether an evaluation is planned after iteration ``it``."""
         return it in self.iterations
+
+    def velocity_due(self, it: int) -> bool:
+        """Whether the evaluation after ``it`` also runs the velocity sets: at every point
+        (``eval.velocity`` "all"), or at the last one planned (or unplanned: a single one)."""
+        if not self.velocity_tasks:
+            return False
+        return self.cfg.velocity == "all" or not self.iterations or it >= max(self.iterations)
 
     def __call__(self, it: int, runner) -> dict | None:
         """Evaluate after iteration ``it`` if it is one of the planned ones."""
@@ -223,6 +264,14 @@ class Evaluator:
         (TensorBoard ``writer`` if given, ``eval.jsonl`` in ``log_dir`` if set) and print it."""
         state = self.task.set_training_progress(progress)  # the policy acts as it does in training there
         result = evaluate(self.task, policy, self.seed) | state
+        if self.velocity_due(iteration):
+            started = time.time()
+            sets = {name: velocity_set(task, policy, self.seed, self.cfg.velocity_skip_s)
+                    for name, task in self.velocity_tasks.items()}
+            result["velocity"] = sets | {"skip_s": self.cfg.velocity_skip_s, "grid": {
+                "vx": list(velocity_eval.GRID_VX), "vy": list(velocity_eval.GRID_VY),
+                "wz": list(velocity_eval.GRID_WZ)}, "time_s": time.time() - started}
+            result["time_s"] += result["velocity"]["time_s"]
         self.total_time_s += result["time_s"]
         result |= {"iteration": iteration, "env_steps": env_steps, "train_time_s": train_time_s,
                    "eval_time_total_s": self.total_time_s}
@@ -233,6 +282,8 @@ class Evaluator:
                     writer.add_scalar(f"Eval/{key}", float(value), iteration)
             for term, share in (result.get("fall_causes") or {}).items():
                 writer.add_scalar(f"Eval/fall_cause/{term}", share, iteration)
+            for tag, value in velocity_eval.scalars(result.get("velocity") or {}):
+                writer.add_scalar(f"Eval/{tag}", value, iteration)
         if self.log_dir is not None:
             with open(self.log_dir / EVAL_FILE, "a") as f:  # a crash loses at most the line being written
                 f.write(json.dumps(result) + "\n")
@@ -262,8 +313,8 @@ def eval_line(r: dict) -> str:
         walks += f", reached {100 * r['reached_share']:.1f} %"
     return (f"eval it {r.get('iteration', '-')}: task return {ret('task_return')}, style return {ret('style_return')} "
             f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %{falls}, "
-            f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f} | "
-            f"{r.get('time_s', 0.0):.1f} s")
+            f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f}"
+            f"{velocity_eval.velocity_line(r['velocity']) if r.get('velocity') else ''} | {r.get('time_s', 0.0):.1f} s")
 
 
 def read_evals(run_dir: Path) -> list[dict]:
