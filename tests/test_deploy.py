@@ -90,7 +90,7 @@ def test_runner_reproduces_play(export, tmp_path):
     if extra:
         shutil.copy(extra[1], tmp_path / "schedule.txt")
         schedule = ["--command_schedule", "schedule.txt"]
-    r = _deploy(out, tmp_path, ".", "--steps", STEPS, "--start", "rollout_mujoco.npz", *schedule)
+    r = _deploy(out, tmp_path, ".", "--steps", STEPS, "--start", "rollout_mujoco.npz", "--skip_s", "0.2", *schedule)
     assert r.returncode == 0, r.stderr[-3000:]
     play = np.load(out / "rollout_mujoco.npz")
     mine = np.load(tmp_path / "deploy" / "rollout.npz")
@@ -106,6 +106,23 @@ def test_runner_reproduces_play(export, tmp_path):
         assert np.allclose(play["command_vel_w"][25], [0.4, 0.1]) and np.allclose(play["command_vel_w"][0], [0.23, 0])
     summary = json.loads((tmp_path / "deploy" / "summary.json").read_text())
     assert summary["steps"] == STEPS and summary["num_envs"] == 2 and summary["mujoco"]["solver"]["iterations"] == 100
+    # The velocity figures: the power is |torque x joint velocity| with the state after each step (the next
+    # step's recorded qvel), and the tracking compares the commanded components from --skip_s on.
+    names = _metadata(out / "policy.onnx")["command_names"]
+    v = summary["velocity"]
+    if not names:
+        assert v is None
+        return
+    m = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
+    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+    power = np.abs(mine["torque"][:-1] * mine["qvel"][1:][:, :, dofs]).sum(-1)
+    np.testing.assert_allclose(mine["power"][:-1], power, rtol=1e-4, atol=1e-4)
+    assert v["steps_counted"] == STEPS - 20 and set(v["track_rms"]) == set(names)
+    assert v["power_w"] == pytest.approx(float(mine["power"][20:].mean()), rel=1e-5)
+    if names == ["vx_w", "vy_w"]:
+        np.testing.assert_allclose(mine["base_vel_w"][:-1], mine["qvel"][1:, :, :2], atol=1e-6)
+        error = mine["base_vel_w"][20:] - mine["command_vel_w"][20:]
+        assert v["track_rms"]["vx_w"] == pytest.approx(float(np.sqrt((error[..., 0] ** 2).mean())), rel=1e-4)
 
 
 def test_metadata_in_both_files(export):

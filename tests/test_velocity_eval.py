@@ -268,3 +268,29 @@ def test_velocity_off_builds_no_extra_worlds(velocity_cfg):
     cfg.eval.num_envs = 2
     evaluator = Evaluator(get_task(VELOCITY_TASK).task_class, cfg, "cpu")
     assert evaluator.velocity_tasks == {} and not evaluator.velocity_due(0)
+
+
+# ------------------------------------------------------------------ the deploy runner's report
+def test_the_deploy_runners_velocity_report_of_constructed_steps():
+    from lap_warp.tools.deploy_mujoco import velocity_report
+
+    steps, dt = 6, 0.5
+    vel_b = np.zeros((steps, 2, 3))
+    vel_b[:, :, 0] = 0.4  # forward 0.4 m/s against 0.5 commanded: error 0.1
+    vel_b[:, 1, 2] = 0.3  # world 1 turns at 0.3 rad/s against 0
+    vel_b[:2] = 9.0  # the first second: left out
+    vel_w = np.zeros((steps, 2, 2))
+    vel_w[:, :, 0] = 0.4
+    record = {"base_vel_b": vel_b, "base_vel_w": vel_w, "power": np.full((steps, 2), 20.0)}
+    commands = np.tile([0.5, 0.0, 0.0], (steps, 1))
+    commands[5] = 0.0  # the last step stands: its power counts, not toward the cost of transport
+    r = velocity_report(record, ["vx_b", "vy_b", "wz"], commands, dt, weight=100.0, skip_s=1.0)
+    assert r["steps_counted"] == 4 and r["untracked"] == []
+    want_vx = math.sqrt((3 * 2 * 0.01 + 2 * 0.16) / 8)  # three steps at 0.5 commanded, one standing
+    assert r["track_rms"]["vx_b"] == pytest.approx(want_vx)
+    assert r["track_rms"]["vy_b"] == 0.0 and r["track_rms"]["wz"] == pytest.approx(math.sqrt(0.09 / 2))
+    assert r["power_w"] == pytest.approx(20.0)
+    assert r["cost_of_transport"] == pytest.approx(20.0 / (100.0 * 0.4))
+    world = velocity_report(record, ["vx_w", "vy_w"], commands[:, :2], dt, weight=100.0, skip_s=1.0)
+    assert set(world["track_rms"]) == {"vx_w", "vy_w"} and world["track_rms"]["vx_w"] == pytest.approx(want_vx)
+    assert velocity_report(record, [], commands[:, :0], dt, 100.0, 1.0) is None  # no command: nothing to track

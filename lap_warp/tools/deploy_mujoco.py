@@ -23,7 +23,13 @@ A term it does not know is refused in one line. The velocity command
 task was trained with. There are no rewards, terminations or resets: one
 episode per world. Written into ``--out`` (default EXPORT_DIR/deploy):
 ``rollout.npz`` and ``summary.json`` in play.py's form (the state, observation,
-command, torque, speed and foot force of every step and world).
+command, torque, speed and foot force of every step and world). Where the policy
+takes a velocity command, the summary's ``velocity`` adds, over the steps from
+``--skip_s`` (1 s) on: the RMS error of each commanded component against the
+base's velocity after the step, in the frame its name says (``*_w`` world,
+``*_b`` body, ``wz`` the yaw rate), the mean mechanical power sum_j |tau_j qdot_j|
+(W) and the cost of transport E / (m g d) over the steps with a moving command.
+With no terminations here, it has no fall figures.
 
 The solver is MuJoCo's converged default (100 iterations, 50 line-search ones)
 unless ``--iterations`` / ``--ls_iterations`` say otherwise, as for
@@ -69,6 +75,11 @@ def quat_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     w, u = q[:1], q[1:]
     t = F32(2.0) * cross(u, v)
     return v - w * t + cross(u, t)
+
+
+# A command component by name: (frame, axis) of the base velocity it commands; axis 2 is the yaw rate.
+TRACKED = {"vx_w": ("w", 0), "vy_w": ("w", 1), "vx_b": ("b", 0), "vy_b": ("b", 1), "vx": ("b", 0), "vy": ("b", 1),
+           "wz": ("b", 2), "wz_b": ("b", 2), "yaw": ("b", 2), "yaw_rate": ("b", 2)}
 
 
 def yaw_of(q: np.ndarray) -> F32:
@@ -365,7 +376,9 @@ class Deployment:
         gear = m.actuator_gear[:, 0]
         pending = [np.zeros((n, m.nu), dtype=F32)] * self.latency  # commands on their way to the motors
         rec = {k: [] for k in ("time", "qpos", "qvel", "xpos_w", "obs", "command", "torque", "phase", "command_vel_w",
-                               "command_dir", "forward_speed", "foot_force", "target_xy")}
+                               "command_dir", "forward_speed", "foot_force", "target_xy", "base_vel_w", "base_vel_b",
+                               "power")}
+        joint_dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]  # the dof each actuator drives
         warnings = np.zeros(mujoco.mjtWarning.mjNWARNING.value, dtype=np.int64)
         for step in range(steps):
             command = self.command_at(step)
@@ -399,7 +412,16 @@ class Deployment:
                     force[k] += d.actuator_force
                 mujoco.mj_forward(m, d)  # the derived quantities of the state now, which the terms read
             rec["command"].append(ctrl)
-            rec["torque"].append(force / self.decimation * gear)
+            torque = force / self.decimation * gear
+            rec["torque"].append(torque)
+            # The velocity reached and the power spent in the step (the robots' mean, and their sum).
+            after = [State(d, 0, command, None) for d in self.datas]
+            bases = [r.base for r in self.robots.values()]
+            rec["base_vel_w"].append([np.mean([b.lin_vel_w(s)[:2] for b in bases], 0) for s in after])
+            rec["base_vel_b"].append([np.mean([np.concatenate((quat_rotate_inverse(b.quat_w(s), b.lin_vel_w(s))[:2],
+                                                               b.ang_vel_b(s)[2:3])) for b in bases], 0)
+                                      for s in after])
+            rec["power"].append([float(np.abs(torque[k] * d.qvel[joint_dofs]).sum()) for k, d in enumerate(self.datas)])
             self.phases = [(p + 1) % self.cycle for p in self.phases]
         for d in self.datas:
             warnings += [d.warning[i].number for i in range(len(warnings))]
@@ -407,6 +429,37 @@ class Deployment:
         out["phase"] = out["phase"].astype(np.int64)
         out["warnings"] = {mujoco.mjtWarning(i).name.removeprefix("mjWARN_"): int(c) for i, c in enumerate(warnings) if c}
         return out
+
+
+def velocity_report(record: dict, names: list[str], commands: np.ndarray, control_dt: float, weight: float,
+                    skip_s: float) -> dict | None:
+    """The tracking RMS of each command component, the mean power and the cost of transport over
+    the steps from ``skip_s`` on (``commands`` [T, C] of each step, ``weight`` m g in N); None where
+    the policy takes no velocity command."""
+    if not names:
+        return None
+    first = int(round(skip_s / control_dt))
+    vel_b, vel_w, power = (np.asarray(record[k][first:], dtype=np.float64) for k in ("base_vel_b", "base_vel_w", "power"))
+    out = {"skip_s": skip_s, "steps_counted": int(power.shape[0]), "track_rms": {}, "power_w": None,
+           "cost_of_transport": None}
+    if not power.size:
+        return out
+    cmd = np.asarray(commands[first:], dtype=np.float64)
+    for c, name in enumerate(names):
+        if name in TRACKED:
+            frame, axis = TRACKED[name]
+            got = (vel_w if frame == "w" else vel_b)[:, :, axis]
+            out["track_rms"][name] = float(np.sqrt(np.mean((got - cmd[:, c, None]) ** 2)))
+    out["untracked"] = [n for n in names if n not in TRACKED]
+    out["power_w"] = float(power.mean())
+    moving = np.zeros(cmd.shape[0], dtype=bool)
+    for c, name in enumerate(names):
+        if name in TRACKED and TRACKED[name][1] < 2:
+            moving |= cmd[:, c] != 0
+    distance = float(np.linalg.norm(vel_w[moving], axis=-1).sum()) * control_dt
+    if distance > 0:
+        out["cost_of_transport"] = float(power[moving].sum()) * control_dt / (weight * distance)
+    return out
 
 
 def write_outputs(dep: Deployment, record: dict, args, out: Path) -> dict:
@@ -429,6 +482,12 @@ def write_outputs(dep: Deployment, record: dict, args, out: Path) -> dict:
                "mujoco": {"steps": steps, "num_envs": worlds,
                           "forward_speed_mean": float(record["forward_speed"].mean()),
                           "solver": solver, "mujoco_warnings": warnings}}
+    tops = {r.base.id if r.base.kind == "free" else r.base.root for r in dep.robots.values()}  # robots on one root: once
+    mass = sum(float(m.body_subtreemass[b]) for b in tops)
+    weight = mass * float(-m.opt.gravity[2])
+    commands = np.array([dep.command_at(step) for step in range(steps)])
+    summary["velocity"] = velocity_report(record, meta["command_names"], commands, meta["control_dt"], weight,
+                                          args.skip_s)
     out.mkdir(parents=True, exist_ok=True)
     for name, write in (("rollout.npz", lambda p: np.savez_compressed(p, **record)),
                         ("summary.json", lambda p: p.write_text(json.dumps(summary, indent=2)))):
@@ -456,6 +515,7 @@ def parse_args(argv=None):
                                                "(default: the low end of the trained range)")
     p.add_argument("--iterations", type=int, help="solver iterations (default: MuJoCo's, 100)")
     p.add_argument("--ls_iterations", type=int, help="line-search iterations (default: MuJoCo's, 50)")
+    p.add_argument("--skip_s", type=float, default=1.0, help="s of the start left out of the velocity figures")
     p.add_argument("--out", help="output folder (default: EXPORT/deploy)")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an earlier run in --out")
     return p.parse_args(argv)
@@ -466,6 +526,8 @@ def main(argv=None) -> int:
     try:
         if args.steps < 1:
             raise DeployError(f"--steps must be >= 1, got {args.steps}")
+        if not args.skip_s >= 0:
+            raise DeployError(f"--skip_s must be >= 0, got {args.skip_s}")
         out = Path(args.out or Path(args.export) / "deploy")
         if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not args.overwrite)):
             raise DeployError(f"--out {out} exists and is not an empty folder; pass --overwrite or choose another")
@@ -479,7 +541,13 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted: nothing written", file=sys.stderr)
         return 130
-    print(f"[deploy] forward speed {summary['mujoco']['forward_speed_mean']:.3f} m/s; wrote {out}")
+    v = summary["velocity"]
+    figures = ""
+    if v and v["power_w"] is not None:
+        rms = " ".join(f"{k} {x:.3f}" for k, x in v["track_rms"].items())
+        cot = "" if v["cost_of_transport"] is None else f", CoT {v['cost_of_transport']:.2f}"
+        figures = f"; tracking rms {rms}; {v['power_w']:.1f} W{cot}"
+    print(f"[deploy] forward speed {summary['mujoco']['forward_speed_mean']:.3f} m/s{figures}; wrote {out}")
     return 0
 
 
