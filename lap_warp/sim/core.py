@@ -40,6 +40,10 @@ WORLD_CAPACITY_BITS = int(mjw.OverflowType.NEFC) | int(mjw.OverflowType.NJMAX_NN
 POOL_CAPACITY_BITS = int(mjw.OverflowType.BROADPHASE) | int(mjw.OverflowType.NARROWPHASE)
 # The solver stopped at sim.iterations / sim.ls_iterations before converging (not an error).
 SOLVER_LIMIT_BITS = int(mjw.OverflowType.ITERATIONS) | int(mjw.OverflowType.LS_ITERATIONS)
+# More of a height field's prisms touched one geom than a pair collects (mjMAXCONPAIR): the
+# pair still keeps four contacts, from the prisms it did collect (not an error; a field too
+# fine for its geoms, the terrain's horizontal_scale, shows here).
+HFIELD_LIMIT_BIT = int(mjw.OverflowType.HFIELD)
 
 # Most contacts one geom of each type makes with a plane (generous: mujoco's
 # plane-box and plane-cylinder routines return at most 4 each).
@@ -55,7 +59,14 @@ _PLANE_CONTACTS = {
 _ROUND = (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID)
 
 
+# MuJoCo Warp keeps at most four contacts of a height-field pair (the deepest prism's and
+# three spread round it), whatever the number of the field's prisms that touch the geom.
+_HFIELD_CONTACTS = 4
+
+
 def _pair_contacts(type1: int, type2: int) -> int:
+    if mujoco.mjtGeom.mjGEOM_HFIELD in (type1, type2):
+        return _HFIELD_CONTACTS
     if type1 in _ROUND or type2 in _ROUND:
         return 1
     if type1 == type2 == mujoco.mjtGeom.mjGEOM_CAPSULE:
@@ -506,6 +517,7 @@ class Sim:
             # On a GPU the solver loop runs until the last world converges: the max sets the cost.
             "solver_iterations_mean": float(self.solver_niter.float().mean().item()),
             "solver_iterations_max": int(self.solver_niter.max().item()),
+            "hfield_limit_share": float(((self.overflow & HFIELD_LIMIT_BIT) != 0).float().mean().item()),
             "contacts_per_world": float(self.nacon[0].item()) / self.num_worlds,
             "nconmax": self.nconmax,
             "rows_per_world_mean": float(nefc.mean().item()),
