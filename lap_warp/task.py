@@ -397,9 +397,11 @@ class LeggedTask:
     def pop_episode_log(self) -> dict[str, torch.Tensor]:
         """The statistics since the last call, then start counting afresh:
         ``Rollout/<term>_per_step``, the mean of each term over every world and
-        step; ``Episode*/...``, means over the episodes that ended (kept for
+        step; ``Curriculum/...``, the curricula's states now; ``Episode*/...``,
+        means over the episodes that ended (kept for
         the next call while none has ended, so no mean is of nothing)."""
         log = {f"Rollout/{name}_per_step": mean for name, mean in self.rewards.pop_rollout_means().items()}
+        log |= self.curriculum.log()
         if not self._log_sums:
             return log
         count = self._log_sums["Episode/count"]

@@ -4,7 +4,9 @@ A curriculum term is a class ``cls(cfg, task, **params)`` (its parameters
 are checked against that signature at start-up) called as ``curriculum(mask)``
 at every reset, for the worlds of ``mask``, before their new start states and
 commands are drawn and while their ended episodes' reward sums are still
-there. It works on the device: it reads no value to the host.
+there. It works on the device: it reads no value to the host. A term's
+``log()``, where it has one, joins the task's logged statistics. The terrain
+curriculum lives in ``lap_warp.mdp.terrain_curriculum``.
 """
 
 from __future__ import annotations
@@ -55,3 +57,10 @@ class CurriculumManager:
     def update(self, mask: torch.Tensor) -> None:
         for curriculum in self.terms:
             curriculum(mask)
+
+    def log(self) -> dict[str, torch.Tensor]:
+        """The states the terms report (``log()``, e.g. ``Curriculum/terrain_level``), on the device."""
+        out = {}
+        for curriculum in self.terms:
+            out |= curriculum.log() if hasattr(curriculum, "log") else {}
+        return out
