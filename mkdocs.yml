@@ -40,6 +40,7 @@ nav:
   - The tasks' MDPs: task-mdps.md
   - A task of your own: task-of-your-own.md
   - A robot of your own: robot-of-your-own.md
+  - Rough terrain: terrain.md
   - The latent action prior and the style reward: latent-prior.md
   - Playing, exporting and sim-to-sim: play-export.md
   - Reproducing the paper: reproducing.md

@@ -17,7 +17,8 @@ files), one entry per key, each value JSON. The keys of the table:
   observation_terms    per term of the "policy" observation, in order: name, function, slice
                        [start, stop), scale, clip (the term's and the group's, whichever is
                        tighter), noise (uniform, +-; added in training), the robot it reads
-                       and the function's parameters
+                       and the function's parameters; a height scan also its ``layout`` (the
+                       points in the base's yaw frame, their order, what a value means)
   command_names,       the velocity command the policy reads, and the range of each (a fixed
   command_ranges       command: low == high); empty where it reads none
   latency_steps        [low, high] control steps of action latency trained with
@@ -46,6 +47,7 @@ import mujoco
 import torch
 
 from lap_warp import __version__
+from lap_warp.mdp.height_scan import scan_layout
 from lap_warp.output.commands import command_spec
 from lap_warp.sim.core import motor_torque_limits
 
@@ -74,6 +76,8 @@ def observation_terms(task) -> list[dict]:
         robot_name = next(n for n, r in task.robots.items() if r is robot)
         terms.append({"name": name, "function": cfg.func, "slice": [at.start, at.stop], "scale": float(cfg.scale),
                       "clip": clip, "noise": float(cfg.noise), "robot": robot_name, "params": dict(cfg.params)})
+        if cfg.func.split(":")[-1] == "height_scan":
+            terms[-1]["layout"] = scan_layout(**cfg.params)
     return terms
 
 
