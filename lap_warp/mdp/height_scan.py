@@ -16,6 +16,7 @@ import mujoco_warp as mjw
 import numpy as np
 import torch
 import warp as wp
+from mujoco_warp._src.types import vec6  # the type of rays' geomgroup (not exported by mujoco_warp 4.0)
 
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.observations import term
@@ -72,7 +73,7 @@ class height_scan:  # noqa: N801  (a term: named like the functions)
         self.dist = wp.to_torch(self._dist)  # [N, P]
         group = [0] * 6
         group[TERRAIN_GROUP] = 1
-        self._group = mjw.vec6(*group)
+        self._group = vec6(*group)
 
     def cast(self, pos_w: torch.Tensor, quat_w: torch.Tensor) -> torch.Tensor:
         """Ray distances [N, P] (-1: no terrain below) from points ``start_height`` above the
