@@ -245,10 +245,9 @@ def test_the_height_scan_matches_classic_mj_ray(terrain_world):
     qpos = start_states(world, cells, yaw=0.7)
     qpos[:, 0] += torch.tensor([0.3, -0.2, 0.5, 0.0])  # off the middle: the scan sees steps and a rim
     sim.reset(torch.ones(WORLDS, dtype=torch.bool), qpos, torch.zeros(WORLDS, sim.mjm.nv))
-    cfg = SimpleNamespace(params={"size": (1.6, 1.0), "resolution": 0.1})
-    scan = height_scan(cfg, SimpleNamespace(sim=sim))
+    scan = height_scan()
     robot = SimpleNamespace(base=world.base)
-    value = scan(None, robot, size=(1.6, 1.0), resolution=0.1).numpy()  # [N, P]
+    value = scan(SimpleNamespace(sim=sim), robot, size=(1.6, 1.0), resolution=0.1).numpy()  # [N, P]
     points = scan_points((1.6, 1.0), 0.1)
     assert value.shape == (WORLDS, 17 * 11) and len(scan_layout()["points_b"]) == 17 * 11
     d = mujoco.MjData(world.mjm)
@@ -282,3 +281,38 @@ def test_the_export_metadata_holds_the_scan_layout():
     layout = entry["layout"]
     assert layout["shape"] == [5, 3] and len(layout["points_b"]) == entry["slice"][1] - entry["slice"][0]
     assert layout["points_b"][0] == [-0.2, -0.1] and layout["points_b"][1] == [-0.2, 0.0]
+
+
+# ---------------------------------------------------------- in a task's loop
+def test_the_pieces_run_in_a_task_loop():
+    """An A1 task on the tiny grid (the rough tasks come with the velocity commands; this one
+    puts the robot's model on the terrain in place of its floor): the curriculum, the placement
+    at resets, the height scan in the critic's observation and the logged level."""
+    from lap_warp.task import LeggedTask
+    from lap_warp.task_cfg import CurriculumTermCfg, EventTermCfg, ObsTermCfg
+    from tasks.a1_flat import a1_flat_cfg
+
+    class A1OnTerrain(LeggedTask):
+        def _build_model(self):
+            self.terrain = generate(tiny_cfg())
+            return terrain_spec(load_spec("robots/a1/a1.xml"), self.terrain, geoms=FEET, bodies=["trunk"]).compile()
+
+    cfg = a1_flat_cfg()
+    cfg.env.num_envs, cfg.env.episode_length = WORLDS, 3
+    cfg.curriculum = {"terrain": CurriculumTermCfg("terrain_levels", {"max_init_level": 1})}
+    cfg.events = {"origin": EventTermCfg("terrain_origin", params={"spread": 0.2})}
+    cfg.observations.privileged["scan"] = ObsTermCfg("height_scan", params={"size": [0.4, 0.2]}, clip=1.0)
+    task = A1OnTerrain(cfg, "cpu")
+    levels = task.curriculum.terms[0]
+    cells = levels.origins[levels.level, levels.col]
+    assert torch.all((task.base_pos_w[:, :2] - cells[:, :2]).abs() <= 0.2)
+    assert torch.allclose(task.base_pos_w[:, 2], cells[:, 2] + cfg.robot.standing_height, atol=0.011)
+    action = torch.zeros(WORLDS, task.num_actions)
+    for _ in range(3):  # the episodes time out at the third step: every world is placed anew
+        obs, *_ = task.step(action)
+    cells = levels.origins[levels.level, levels.col]
+    assert torch.all((task.base_pos_w[:, :2] - cells[:, :2]).abs() <= 0.2)
+    scan = obs["critic"][:, -15:]
+    flat = [k for k in range(WORLDS) if task.terrain.types[k] != "rough"]  # the platforms, the rough cell's aside
+    assert torch.allclose(scan[flat], (task.base_pos_w[flat, 2:3] - cells[flat, 2:3]).expand(-1, 15), atol=1e-4)
+    assert task.pop_episode_log()["Curriculum/terrain_level"].item() == pytest.approx(levels.level.float().mean())

@@ -51,17 +51,14 @@ class height_scan:  # noqa: N801  (a term: named like the functions)
     """The base's height over the ground at each point of a yaw-aligned grid round it [N, P]
     (``size`` m, ``resolution`` m; rays cast from ``start_height`` m above the base)."""
 
-    def __init__(self, cfg, task):
-        params = dict(cfg.params) if cfg is not None else {}
-        self.size = tuple(params.get("size", (1.6, 1.0)))
-        self.resolution = float(params.get("resolution", 0.1))
-        self.start_height = float(params.get("start_height", 1.0))
-        sim = task.sim
-        self.sim = sim
-        points = scan_points(self.size, self.resolution)
+    def __init__(self, cfg=None, task=None):
+        self.sim = None  # the ray buffers are made at the first call, for its Sim and parameters
+
+    def _setup(self, sim, size, resolution: float, start_height: float) -> None:
+        self.sim, self.start_height = sim, float(start_height)
+        points = scan_points(size, resolution)
         n, p = sim.num_worlds, len(points)
-        dev = sim.torch_device
-        self.points_b = torch.tensor(points, dtype=torch.float32, device=dev)  # [P, 2]
+        self.points_b = torch.tensor(points, dtype=torch.float32, device=sim.torch_device)  # [P, 2]
         with wp.ScopedDevice(sim.wp_device):
             self._pnt = wp.zeros((n, p), dtype=wp.vec3)
             self._vec = wp.array(np.tile([0.0, 0.0, -1.0], (n, p, 1)).astype(np.float32), dtype=wp.vec3)
@@ -91,5 +88,7 @@ class height_scan:  # noqa: N801  (a term: named like the functions)
         return self.dist
 
     def __call__(self, task, robot, size=(1.6, 1.0), resolution: float = 0.1, start_height: float = 1.0):
+        if self.sim is not task.sim:
+            self._setup(task.sim, size, resolution, start_height)
         dist = self.cast(robot.base.pos_w, robot.base.quat_w)
         return torch.where(dist >= 0.0, dist - self.start_height, MISS_HEIGHT)
