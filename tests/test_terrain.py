@@ -79,6 +79,24 @@ def test_heights_match_the_config():
     assert np.all(t.heights[:5] == 0) and np.all(t.heights[:, -5:] == 0)
 
 
+def test_height_at_reads_the_surface_mujoco_builds():
+    """Terrain.height_at against classic MuJoCo's mj_ray on the compiled height field, at
+    random points of a rough cell (where the field's two triangles a square differ most)."""
+    from lap_warp.sim.terrain import add_terrain
+
+    t = generate(tiny_cfg(rough_height=(0.1, 0.2), rough_grid=0.1))
+    spec = mujoco.MjSpec()
+    add_terrain(spec, t)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    rng, col = np.random.default_rng(0), t.types.index("rough")
+    for x, y in zip(rng.uniform(0.1, 3.9, 50), rng.uniform(2 * col + 0.1, 2 * col + 1.9, 50)):
+        dist = mujoco.mj_ray(m, d, np.array([x, y, 5.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1,
+                             np.zeros(1, np.int32))
+        assert abs((5.0 - dist) - t.height_at(x, y)) < 1e-5
+
+
 def test_bad_configs_are_refused_in_one_line():
     for changes, words in ((dict(types=("flat", "lava")), "types"), (dict(slope_deg=(10.0, 5.0)), "slope_deg"),
                            (dict(platform=3.0), "platform"), (dict(rows=0), "rows")):

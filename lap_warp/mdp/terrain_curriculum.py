@@ -103,13 +103,15 @@ class terrain_origin:  # noqa: N801
         origins = torch.as_tensor(terrain.origins, dtype=torch.float32, device=task.device)
         self.fixed = origins[0, torch.arange(task.num_envs, device=task.device) % origins.shape[1]]
         self.levels = None  # the curriculum term, found at the first reset (the curricula are made after the events)
+        self._looked = False
 
     def origin_w(self) -> torch.Tensor:
-        if self.levels is None:
-            terms = getattr(self.task, "curriculum", None)
-            found = [c for c in getattr(terms, "terms", []) if isinstance(c, terrain_levels)]
-            self.levels = found[0] if found else False
-        return self.levels.origin_w if self.levels else self.fixed
+        """[N, 3] the origin of each world's cell."""
+        if self.levels is None and not self._looked:
+            curricula = getattr(self.task, "curriculum", None)
+            found = [c for c in getattr(curricula, "terms", []) if isinstance(c, terrain_levels)]
+            self.levels, self._looked = (found[0] if found else None), True
+        return self.fixed if self.levels is None else self.levels.origin_w
 
     def __call__(self, mask: torch.Tensor) -> None:
         t = self.task
