@@ -139,6 +139,22 @@ def test_only_the_feet_and_trunk_touch_the_terrain_and_capacities_follow(terrain
     assert terrain_world.sim.nconmax >= ncon
 
 
+def test_capacity_checks_count_height_field_contacts(terrain_world):
+    """Too few contacts or rows for the A1 standing on the terrain: the pool's overflow is
+    refused in one line, a world's rows are flagged for its reset."""
+    world = terrain_world
+    for sim_cfg, words in ((SimCfg(nconmax=2), r"contact.*\(sim.nconmax\)"), (SimCfg(njmax=8), "constraint rows")):
+        sim = Sim(world.mjm, 2, "cpu", sim_cfg)
+        qpos = start_states(SimpleNamespace(sim=sim, terrain=world.terrain), [(1, 0), (1, 2)])
+        sim.reset(torch.ones(2, dtype=torch.bool), qpos, torch.zeros(2, sim.mjm.nv))
+        sim.ctrl.copy_(qpos[:, 7:])
+        for _ in range(10):
+            sim.step()
+        with pytest.raises(LapWarpError, match=words):
+            sim.check_capacity()
+        assert sim.world_overflow().all() == (words == "constraint rows")
+
+
 @pytest.mark.parametrize("batch", [0, 1])
 def test_the_a1_rests_on_every_type_in_warp_and_classic_mujoco(terrain_world, batch):
     """Dropped 3 cm above each type's origin (row 1, the harder), the standing A1 comes
