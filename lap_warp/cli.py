@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 from lap_warp.config import (
     Rule,
     at_least,
-    between,
     check_no_nan,
     check_values,
     each,
@@ -133,10 +132,6 @@ TASK_RULES = {
     "env.num_envs": at_least(1),
     "env.episode_length": at_least(1),
     "env.capacity_check_interval": at_least(1),
-    "env.phase_cycle": at_least(0),
-    **{f"init_state.{name}": at_least(0.0) for name in ("joint_pos_noise", "joint_vel_noise", "height_noise",
-                                                         "rpy_noise", "yaw_range", "lin_vel_noise", "ang_vel_noise")},
-    "init_state.from_demo_prob": between(0.0, 1.0),
     "observations.clip": positive(),
     "eval.num_envs": at_least(0),
     "eval.at": each(Rule(lambda v: 0 < v <= 1, "in (0, 1]")),
@@ -148,10 +143,14 @@ def check_task_values(cfg: TaskCfg) -> None:
     """Every value of the resolved config means something, not only has its type:
     ranges, choices, non-empty lists, no NaN; one line for the first that does not."""
     from lap_warp.learn.rl import check_runner_cfg
+    from lap_warp.mdp.start_state import check_params as check_start_state
     from lap_warp.sim.core import check_sim_cfg
 
     check_no_nan(cfg)
     check_values(cfg, TASK_RULES)
+    for name, event in cfg.events.items():  # the start state's parameters (lap_warp.mdp.start_state.PARAM_RULES)
+        if event.func == "start_state":
+            check_start_state(event.params, f"events.{name}.params.")
     check_sim_cfg(cfg.sim)
     check_runner_cfg(cfg.runner, cfg.env.num_envs)
 

@@ -125,13 +125,17 @@ def merge(cfg: Any, updates: dict, path: str = "", whole: bool = False) -> Any:
     Dict-typed fields (the terms) take new keys and update the ones they name;
     ``whole``: the updates are a whole config (a saved one), and a dict field
     they name holds their entries alone. Dataclass fields reject unknown keys
-    with the list of valid ones.
+    with the list of valid ones, and a key the class lists in its
+    ``moved_fields`` (a ClassVar: old name -> where it went) with where it went.
     """
     cfg = copy.deepcopy(cfg)
     types_ = _field_types(type(cfg))
     for key, value in updates.items():
         where = f"{path}.{key}" if path else key
         if key not in types_:
+            moved = getattr(type(cfg), "moved_fields", {})  # a key of an older version: where it went
+            if key in moved:
+                raise LapWarpError(f"config key '{where}' has moved to {moved[key]}")
             raise LapWarpError(f"unknown config key '{where}'{did_you_mean(key, types_)}; "
                                f"valid keys here: {sorted(types_)}")
         tp = types_[key]
@@ -143,6 +147,18 @@ def merge(cfg: Any, updates: dict, path: str = "", whole: bool = False) -> Any:
         else:
             setattr(cfg, key, _coerce(value, tp, where))
     return cfg
+
+
+def check_moved(cfg: Any, path: str = "") -> None:
+    """No attribute of ``cfg`` (dataclasses, nested) is set under a name its class lists in
+    ``moved_fields``: Python code that sets one (``cfg.env.phase_cycle = 22``) would change nothing."""
+    if not dataclasses.is_dataclass(cfg) or isinstance(cfg, type):
+        return
+    for key, where in getattr(type(cfg), "moved_fields", {}).items():
+        if key in vars(cfg):
+            raise LapWarpError(f"config key '{path}{key}' has moved to {where}")
+    for f in dataclasses.fields(cfg):
+        check_moved(getattr(cfg, f.name), f"{path}{f.name}.")
 
 
 def from_dict(cls: type, data: dict) -> Any:

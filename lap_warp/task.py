@@ -8,14 +8,17 @@ One control step, in order (``LeggedTask.step``):
   5. terminations (falls, diverged worlds) and time-outs
   6. reward terms: sum of weight x term, per-term episode sums
   7. command terms whose resampling time is up draw anew; interval events whose time is up
-  8. reset of finished worlds (masked, on the device): curricula, start state, phase, commands, reset events
+  8. reset of finished worlds (masked, on the device): curricula, reset events (the start state
+     first: ``lap_warp.mdp.start_state``), commands (the phase clock's among them), the reward terms' state
   9. observations -> TensorDict {"policy", "critic"}
 All of it is torch on the task's device; nothing waits on the host except a
 capacity check every ``env.capacity_check_interval`` steps.
-A concrete task is a config (tasks/a1_flat.py). A subclass may override the
-public hooks: ``build_scene``, ``sample_start_states``, ``reset_worlds``,
-``check_terminations``, ``episode_outcomes`` and ``recorded_state``, and add
-``@reward_term`` methods.
+The phase advances by one after the physics (step 4), through the
+demonstration's cycle (``style.demo``) or the ``phase_clock`` command's. A concrete task is a config
+(tasks/a1_flat.py). A subclass may override the public hooks:
+``build_scene``, ``reset_worlds``, ``check_terminations``,
+``episode_outcomes`` and ``recorded_state``, and add ``@reward_term``
+methods; its own start states are an event term (``lap_warp.mdp.start_state``).
 """
 
 from __future__ import annotations
@@ -26,16 +29,17 @@ import mujoco
 import torch
 from tensordict import TensorDict
 
+from lap_warp.config import check_moved
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionGroup, input_terms, make_action_term, pd_servos, progress_terms
-from lap_warp.mdp.commands import CommandManager
+from lap_warp.mdp.commands import CommandManager, phase_clock
 from lap_warp.mdp.curricula import CurriculumManager
 from lap_warp.mdp.events import EventManager, uses_friction
 from lap_warp.mdp.managers import ObservationGroup, Terminations
 from lap_warp.mdp.reward_manager import RewardManager
 from lap_warp.paths import resolve_path
 from lap_warp.sim import Sim
-from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height, sample_root_start
+from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 from lap_warp.sim.streams import use_warp_stream
 from lap_warp.task_cfg import TaskCfg
@@ -53,8 +57,13 @@ class LeggedTask:
         if "_reset" in vars(cls):  # the hook's name before 0.2.0: it would never be called
             raise LapWarpError(f"{cls.__name__} overrides _reset, which is now the public hook reset_worlds "
                                "(same arguments): rename it")
+        if "sample_start_states" in vars(cls):  # a hook before 0.2.0: it would never be called
+            raise LapWarpError(f"{cls.__name__} overrides sample_start_states, which 0.2.0 replaced by the start "
+                               "state's event term (events.start_state, lap_warp.mdp.start_state): give the task "
+                               "an event term of its own instead")
 
     def __init__(self, cfg: TaskCfg, device: str = "cpu"):
+        check_moved(cfg)
         self.cfg = cfg
         self.device = torch.device(device)
         self.num_envs = cfg.env.num_envs
@@ -96,8 +105,17 @@ class LeggedTask:
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
         self.episode_steps = torch.zeros(n, dtype=torch.long, device=dev)
         self.phase = torch.zeros(n, dtype=torch.long, device=dev)
+        self.keep_place = True  # where the start state puts a world in the plane: where it is (reset_all says)
         self.commands = CommandManager(self, cfg.commands)
+        clocks = [c for c in self.commands.terms.values() if isinstance(c, phase_clock)]
+        if len(clocks) > 1:
+            raise LapWarpError("commands: more than one phase_clock term; the task has one phase")
+        if clocks:
+            self.cycle_length = clocks[0].cycle
         self.events = EventManager(self, cfg.events)
+        if not self.events.restarts_worlds:
+            raise LapWarpError("events: no reset event writes the start state, so the worlds would never start "
+                               "again: keep the start_state term (start_state_event() | the other events)")
         self.raw_action = torch.zeros(n, self.num_actions, device=dev)
         self.applied_action = torch.zeros(n, self.num_joints, device=dev)
         self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
@@ -112,7 +130,7 @@ class LeggedTask:
         self.terminations = Terminations(self, cfg.terminations)
         if self.cycle_length == 1 and (self.obs_policy.uses("phase") or self.obs_privileged.uses("phase")):
             raise LapWarpError("the phase observation needs a gait cycle: style.demo (a demonstration file) "
-                               "or env.phase_cycle")
+                               "or a phase_clock command (commands.phase)")
         if "style" in self.rewards.terms and self.demo is None:
             raise LapWarpError("the 'style' reward term needs style.demo (a demonstration file)")
         self._log_sums: dict[str, torch.Tensor] = {}
@@ -167,14 +185,12 @@ class LeggedTask:
     def _setup_reference(self) -> None:
         """The demonstration that drives the phase, the style reward and demo resets."""
         self.demo = None
-        self.cycle_length = max(1, self.cfg.env.phase_cycle)  # a clock of its own, where no demo sets it
+        self.cycle_length = 1  # no phase, unless the demo or a phase_clock command gives it a cycle
         if self.cfg.style.demo:
             from lap_warp.mdp.reference import load_reference
 
             self.demo = load_reference(resolve_path(self.cfg.style.demo), self)
             self.cycle_length = self.demo.length
-        elif self.cfg.init_state.from_demo_prob > 0:
-            raise LapWarpError("init_state.from_demo_prob needs style.demo (a demonstration file)")
 
     # ------------------------------------------------------------------ state
     @property
@@ -319,48 +335,15 @@ class LeggedTask:
     def _uniform(self, shape, half_width: float) -> torch.Tensor:
         return (torch.rand(shape, generator=self.generator, device=self.device) * 2.0 - 1.0) * half_width
 
-    def sample_start_states(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Candidate start states for every world: (qpos, qvel, phase). The
-        reset keeps them only where a world is reset (no host sync)."""
-        n, ic, robot = self.num_envs, self.cfg.init_state, self.robot
-        qpos = self.sim.default_qpos.expand(n, -1).clone()
-        qvel = self.sim.default_qvel.expand(n, -1).clone()
-        for each in self.robots.values():
-            qpos[:, each.qpos_ids], qvel[:, each.dof_ids] = each.sample_start(n, self._uniform, ic, self.sim.default_qpos)
-        root = self.joined_root
-        if root is not None:
-            qpos[:, root.qpos_index], qvel[:, root.dof_index] = sample_root_start(
-                root, n, self._uniform, ic, self._root_height, self.sim.default_qpos)
-        phase = torch.zeros(n, dtype=torch.long, device=self.device)
-        if self.cycle_length > 1:
-            phase = torch.randint(0, self.cycle_length, (n,), generator=self.generator, device=self.device)
-            if ic.from_demo_prob > 0 and self.demo is not None:
-                if len(self.robots) > 1 or robot.base.kind != "free":
-                    raise LapWarpError("init_state.from_demo_prob: a demonstration state is one free robot's")
-                use_demo = torch.rand(n, generator=self.generator, device=self.device) < ic.from_demo_prob
-                r = robot.base.qpos_adr
-                demo_qpos, demo_qvel = self.demo.start_states(phase, qpos[:, r : r + 2])
-                qpos = torch.where(use_demo[:, None], demo_qpos, qpos)
-                qvel = torch.where(use_demo[:, None], demo_qvel, qvel)
-        return qpos, qvel, phase
-
     def reset_worlds(self, mask: torch.Tensor, keep_place: bool = True) -> None:
-        """Reset the worlds where ``mask`` is true; the others are untouched."""
+        """Reset the worlds where ``mask`` is true; the others are untouched. ``keep_place``:
+        each starts where it is in the plane (the start state reads it)."""
         self.curriculum.update(mask)  # from the episodes that end, before the new commands are drawn
-        qpos, qvel, phase = self.sample_start_states()
-        # Start where the world is now in the plane, so worlds spread over the floor don't pile up
-        # in one place, unless the state is not finite.
-        if keep_place:
-            for base in self.start_bases:
-                here = base.pos_w[:, :2]
-                r = base.qpos_adr
-                qpos[:, r : r + 2] = torch.where(torch.isfinite(here), here, 0.0)
-        self.sim.reset(mask, qpos, qvel)
         self.episode_length_buf.masked_fill_(mask, 0)
         self.episode_steps.masked_fill_(mask, 0)
-        self.phase = torch.where(mask, phase, self.phase)
-        self.commands.reset(mask)
-        self.events.reset(mask)
+        self.keep_place = keep_place
+        self.events.reset(mask)  # the start state first, then the others, which may act on it
+        self.commands.reset(mask)  # they may read the start (the rod's target is drawn from it)
         self.rewards.reset(mask)
 
     # ---------------------------------------------------------------- logging

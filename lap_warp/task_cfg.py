@@ -8,10 +8,13 @@ is made.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionsCfg
+from lap_warp.mdp.start_state import start_state
 from lap_warp.sim import SimCfg
 from lap_warp.sim.robot import RobotCfg
 
@@ -22,23 +25,11 @@ class EnvCfg:
     episode_length: int = 1000  # control steps per episode (time-out)
     seed: int = 0
     capacity_check_interval: int = 200  # control steps between checks of the contact / row capacities
-    # Control steps of one gait cycle where no demonstration sets the phase (an expert's
-    # own clock); a style demo's length overrides it. 0: no phase.
-    phase_cycle: int = 0
 
-
-@dataclass
-class InitStateCfg:
-    """Randomised start states: the standing pose plus uniform noise."""
-
-    joint_pos_noise: float = 0.1  # rad, +-
-    joint_vel_noise: float = 0.1  # rad/s, +-
-    height_noise: float = 0.01  # m, +-
-    rpy_noise: float = 0.05  # rad, +- roll and pitch
-    yaw_range: float = 0.0  # rad, +- yaw of the start heading
-    lin_vel_noise: float = 0.05  # m/s, +-
-    ang_vel_noise: float = 0.05  # rad/s, +-
-    from_demo_prob: float = 0.0  # chance that a reset starts from a demonstration state instead
+    # Keys of 0.1.0 that moved: a config naming one is refused with where it went.
+    moved_fields: ClassVar[dict[str, str]] = {
+        "phase_cycle": "commands.phase, a phase_clock command term (--set commands.phase.func=phase_clock "
+                       "commands.phase.params.cycle=80; phase_clock_command(80) in Python)"}
 
 
 @dataclass
@@ -57,6 +48,12 @@ def velocity_command(speed: float = 0.0, direction: float = 0.0, any_direction: 
     ``direction`` (rad), or in a direction drawn from the whole circle at each reset."""
     return {"velocity": CommandTermCfg("planar_velocity", {"speed": speed, "direction": direction,
                                                            "any_direction": any_direction})}
+
+
+def phase_clock_command(cycle: int) -> dict:
+    """A gait clock of ``cycle`` control steps (``commands.phase``), for a task whose phase no
+    demonstration drives (an expert's)."""
+    return {"phase": CommandTermCfg("phase_clock", {"cycle": cycle})}
 
 
 @dataclass
@@ -152,6 +149,18 @@ class EventTermCfg:
     params: dict[str, Any] = field(default_factory=dict)
 
 
+def start_state_event(**params) -> dict:
+    """The events of a task that starts each episode from the standing pose plus noise
+    (``events.start_state``, ``lap_warp.mdp.start_state``): every parameter, the defaults
+    but for ``params``, so that the saved config holds them all."""
+    defaults = {name: p.default for name, p in inspect.signature(start_state).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise LapWarpError(f"start_state_event: unknown parameters {unknown}; its parameters: {sorted(defaults)}")
+    return {"start_state": EventTermCfg("start_state", params=defaults | params)}
+
+
 @dataclass
 class RunnerCfg:
     """rsl-rl PPO settings (see lap_warp.learn.rl for how they map onto rsl-rl)."""
@@ -208,7 +217,6 @@ class TaskCfg:
     # Several robots in one world instead (each model attached with the prefix "<name>/"):
     # the task's robots by name; ``robot`` is then unused.
     robots: dict[str, RobotCfg] = field(default_factory=dict)
-    init_state: InitStateCfg = field(default_factory=InitStateCfg)
     commands: dict[str, CommandTermCfg] = field(default_factory=velocity_command)
     actions: ActionsCfg = field(default_factory=ActionsCfg)
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
@@ -216,10 +224,15 @@ class TaskCfg:
     monitor: tuple[str, ...] = ()  # reward terms evaluated and logged for every episode, their weight 0 or not
     terminations: dict[str, TermCfg] = field(default_factory=dict)  # falls: any term true ends the episode
     style: StyleCfg = field(default_factory=StyleCfg)
-    # Randomisation and the like, e.g. {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),
-    # "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 0.5})}.
-    events: dict[str, EventTermCfg] = field(default_factory=dict)
+    # The start state (``start_state_event``) and randomisation, e.g. start_state_event() |
+    # {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),
+    #  "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 0.5})}.
+    events: dict[str, EventTermCfg] = field(default_factory=start_state_event)
     # e.g. {"speed": CurriculumTermCfg("command_range", {"start": 0.33})}: the command's range widens with tracking.
     curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
     eval: EvalCfg = field(default_factory=EvalCfg)
+
+    moved_fields: ClassVar[dict[str, str]] = {
+        "init_state": "events.start_state.params, the start state's event term (e.g. "
+                      "--set events.start_state.params.joint_pos_noise=0.05; start_state_event(...) in Python)"}

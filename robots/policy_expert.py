@@ -2,7 +2,7 @@
 
 Where no expert can be downloaded and an open-loop gait does not keep the
 robot up, the expert is a policy of this project's own trainer on a task
-with a gait clock of its own (``env.phase_cycle``). ``main`` plays the
+with a gait clock of its own (the ``phase_clock`` command, ``commands.phase``). ``main`` plays the
 policy's mean action in ``--worlds`` worlds for ``--steps`` control steps from
 their resets. The expert must move: no world may fall (or at most a share
 ``--max_fall_share`` of them), none may diverge, and the mean forward speed of
@@ -147,6 +147,15 @@ def main(argv, description: str, spec: ExpertSpec) -> None:
                 lambda parser: add_flags(parser, spec))
 
 
+def task_cycle(cfg, task_name: str) -> int:
+    """The control steps of one cycle of the task's own gait clock (its ``phase_clock`` command)."""
+    clock = next((c for c in cfg.commands.values() if c.func == "phase_clock"), None)
+    if clock is None:
+        raise LapWarpError(f"task '{task_name}' has no gait clock of its own (a phase_clock command): "
+                           "no cycle to cut a demonstration from")
+    return int(clock.params["cycle"])
+
+
 def record_demo(args, command: str, spec: ExpertSpec) -> None:
     """Play the expert, check that it walks, and write one gait cycle of it to ``args.out``."""
     check_at_least(worlds=(args.worlds, 1), steps=(args.steps, 1), settle=(args.settle, 0),
@@ -165,7 +174,7 @@ def record_demo(args, command: str, spec: ExpertSpec) -> None:
         print(f"[{spec.robot} expert] {len(candidates)} candidates, in this order: "
               f"{', '.join(c.name for c in candidates)}", flush=True)
     apply_run_networks(cfg, candidates[0], [])
-    cycle = cfg.env.phase_cycle
+    cycle = task_cycle(cfg, spec.task)
     if args.settle + cycle > args.steps:
         raise LapWarpError(f"--steps {args.steps} leave no whole cycle of {cycle} steps after --settle {args.settle}")
     target = cfg.commands["velocity"].params["speed"] if spec.min_speed is None else None

@@ -39,6 +39,7 @@ from lap_warp.task_cfg import (
     StyleCfg,
     TaskCfg,
     TermCfg,
+    start_state_event,
     velocity_command,
 )
 from tasks.a1_flat import DEMO, PRIOR, STYLE_WEIGHT, TASK_WEIGHT
@@ -59,15 +60,6 @@ class A1x2Rod(LeggedTask):
     @property
     def rod_view(self):
         return self.joined_root
-
-    def sample_start_states(self):
-        qpos, qvel, phase = super().sample_start_states()
-        # The robots hang from the rod's ends, so a rolled start lowers one of them by its end's drop,
-        # feet into the floor: lift the rod until its lower end is at the untilted height.
-        adr = self.rod_view.qpos_adr
-        w, x, y, z = qpos[:, adr + 3 : adr + 7].unbind(-1)
-        qpos[:, adr + 2] += rod.ROD_HALF_LENGTH * (2.0 * (y * z + w * x)).abs()  # |z| of the rotated (0, L, 0)
-        return qpos, qvel, phase
 
     def rod_to_target(self) -> torch.Tensor:
         """[N, 2] from the rod's centre to the target, world frame."""
@@ -183,6 +175,9 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         style=StyleCfg(demo=DEMO),
         commands=velocity_command() | {"target": CommandTermCfg("tasks.a1x2_rod:rod_target", {
             "distance": TARGET_DISTANCE, "angle": TARGET_ANGLE})},
+        # The robots hang from the rod's ends, so a rolled start would lower one of them by its end's
+        # drop, feet into the floor: the start state lifts the rod until its lower end is at the untilted height.
+        events=start_state_event(root_half_length=rod.ROD_HALF_LENGTH),
         terminations=terminations,
         runner=RunnerCfg(hidden_dims=(362, 362)),
     )

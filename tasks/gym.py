@@ -28,7 +28,6 @@ from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
     ActionsCfg,
     EnvCfg,
-    InitStateCfg,
     ObservationsCfg,
     ObsTermCfg,
     RewardTermCfg,
@@ -36,6 +35,8 @@ from lap_warp.task_cfg import (
     StyleCfg,
     TaskCfg,
     TermCfg,
+    phase_clock_command,
+    start_state_event,
 )
 from robots import ant as ant_
 from robots import halfcheetah as hc
@@ -82,8 +83,8 @@ def gym_cfg(system: str, latent: bool = False, style: bool = False) -> TaskCfg:
         env=EnvCfg(episode_length=bench.EPISODE_LENGTH),
         sim=SimCfg(timestep=bench.TIMESTEP, decimation=bench.FRAME_SKIP, cone="pyramidal"),
         robot=bench.robot_cfg(),
-        init_state=InitStateCfg(joint_pos_noise=noise, joint_vel_noise=noise, height_noise=noise, rpy_noise=noise,
-                                yaw_range=noise if free else 0.0, lin_vel_noise=noise, ang_vel_noise=noise),
+        events=start_state_event(joint_pos_noise=noise, joint_vel_noise=noise, height_noise=noise, rpy_noise=noise,
+                                 yaw_range=noise if free else 0.0, lin_vel_noise=noise, ang_vel_noise=noise),
         actions=ActionsCfg(type="latent", prior=f"robots/{system}/prior_decoder.pt",
                            full_action_weight=bench.FULL_ACTION_WEIGHT) if latent else ActionsCfg(),
         observations=ObservationsCfg(policy={
@@ -100,7 +101,7 @@ def gym_cfg(system: str, latent: bool = False, style: bool = False) -> TaskCfg:
 def humanoid_expert_cfg() -> TaskCfg:
     """The humanoid task with the phase observation and the contact schedule's reward."""
     cfg = gym_cfg("humanoid")
-    cfg.env.phase_cycle = HUMANOID_GAIT_CYCLE
+    cfg.commands |= phase_clock_command(HUMANOID_GAIT_CYCLE)
     cfg.observations.policy["phase"] = ObsTermCfg("phase")
     cfg.rewards = {"task": benchmark_reward("humanoid", 1.0),
                    "gait_contact": RewardTermCfg("gait_contact_schedule", 1.0, {

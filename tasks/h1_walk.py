@@ -20,8 +20,6 @@ import robots.h1 as h1
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import (
-    EnvCfg,
-    InitStateCfg,
     ObservationsCfg,
     ObsTermCfg,
     RewardTermCfg,
@@ -30,6 +28,8 @@ from lap_warp.task_cfg import (
     TaskCfg,
     TermCfg,
     legged_policy_terms,
+    phase_clock_command,
+    start_state_event,
     velocity_command,
 )
 
@@ -68,10 +68,10 @@ def h1_terminations() -> dict[str, TermCfg]:
     }
 
 
-def h1_init_state() -> InitStateCfg:
+def h1_start_state() -> dict:
     # A humanoid stands on a small support: smaller start noise than the A1's.
-    return InitStateCfg(joint_pos_noise=0.05, joint_vel_noise=0.05, height_noise=0.0, rpy_noise=0.02,
-                        lin_vel_noise=0.05, ang_vel_noise=0.05)
+    return start_state_event(joint_pos_noise=0.05, joint_vel_noise=0.05, height_noise=0.0, rpy_noise=0.02,
+                             lin_vel_noise=0.05, ang_vel_noise=0.05)
 
 
 def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
@@ -80,7 +80,7 @@ def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
     actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=FULL_ACTION_WEIGHT) if latent else ActionsCfg()
     return TaskCfg(
         robot=h1.robot_cfg(),
-        init_state=h1_init_state(),
+        events=h1_start_state(),
         commands=velocity_command(h1.TARGET_SPEED),
         actions=actions,
         observations=ObservationsCfg(policy=legged_policy_terms() | ({"phase": ObsTermCfg("phase")} if style else {})),
@@ -120,10 +120,9 @@ def h1_expert_cfg() -> TaskCfg:
     """Joint targets (standing pose + 0.5 rad x action) held by the walking PD gains
     at every physics sub-step; the gait on a clock of ``GAIT_CYCLE`` steps."""
     return TaskCfg(
-        env=EnvCfg(phase_cycle=GAIT_CYCLE),
         robot=h1.robot_cfg(),
-        init_state=h1_init_state(),
-        commands=velocity_command(h1.TARGET_SPEED),
+        events=h1_start_state(),
+        commands=velocity_command(h1.TARGET_SPEED) | phase_clock_command(GAIT_CYCLE),
         actions=ActionsCfg(type="position", kp=h1.WALK_KP, kd=h1.WALK_KD, position_scale=0.5),
         observations=ObservationsCfg(policy=legged_policy_terms() | {"phase": ObsTermCfg("phase")}),
         rewards=h1_expert_rewards(),

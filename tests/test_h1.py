@@ -46,8 +46,8 @@ def make(name):
 def test_a_pd_hold_keeps_it_standing_for_a_second():
     task_class, cfg = make("h1_expert")
     cfg.actions = dataclasses.replace(cfg.actions, kp=h1.HOLD_KP, kd=h1.HOLD_KD)
-    cfg.init_state = dataclasses.replace(cfg.init_state, joint_pos_noise=0.0, joint_vel_noise=0.0, rpy_noise=0.0,
-                                         lin_vel_noise=0.0, ang_vel_noise=0.0)
+    cfg.events["start_state"].params.update(joint_pos_noise=0.0, joint_vel_noise=0.0, rpy_noise=0.0,
+                                            lin_vel_noise=0.0, ang_vel_noise=0.0)
     task = task_class(cfg, "cpu")
     task.reset_all()
     hold = torch.zeros(task.num_envs, task.num_actions)  # the targets are the standing pose
@@ -106,8 +106,17 @@ def test_fall_limits_on_constructed_states():
 
 def test_the_experts_gait_clock():
     task_class, cfg = make("h1_expert")
+    assert cfg.commands["phase"].func == "phase_clock"  # its clock is a command term
     task = task_class(cfg, "cpu")
     assert task.cycle_length == GAIT_CYCLE
+    start = task.phase.clone()  # drawn per world at the reset
+    assert ((start >= 0) & (start < GAIT_CYCLE)).all() and start.unique().numel() > 1
+    task.step(torch.zeros(3, task.num_actions))
+    torch.testing.assert_close(task.phase, (start + 1) % GAIT_CYCLE)  # one step of the cycle a control step
+    mask = torch.tensor([False, True, False])
+    before = task.phase.clone()
+    task.commands.reset(mask)
+    torch.testing.assert_close(task.phase[~mask], before[~mask])
     schedule = []
     for p in range(GAIT_CYCLE):
         task.phase = torch.full((3,), p)

@@ -54,7 +54,7 @@ def test_the_carrier_starts_where_the_trunk_stands(task):
     assert robot.base.kind == "hinged" and root is not None and root.name == "carrier"
     assert task.start_bases == [root]  # the hinged trunk has no planar position of its own to keep
     task.reset_all()
-    ic = task.cfg.init_state
+    ic = task.events.terms["start_state"]  # its parameters, by name
     hinges = task.sim.qpos[:, robot.base.qpos_ids]
     assert hinges.abs().max() <= ic.rpy_noise and hinges.abs().max() > 0  # noise about level
     trunk_z = robot.base.pos_w[:, 2]

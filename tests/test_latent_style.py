@@ -17,7 +17,7 @@ from lap_warp.registry import get_task, task_names
 @pytest.fixture(scope="module")
 def latent_style_task():
     """a1_flat_latent_style where every reset starts from a demonstration state."""
-    return make_task("a1_flat_latent_style", init_state={"from_demo_prob": 1.0})
+    return make_task("a1_flat_latent_style", events={"start_state": {"params": {"from_demo_prob": 1.0}}})
 
 
 def demo_pose(task, phase):
@@ -158,6 +158,14 @@ def test_phase_matches_demo_states_through_resets(latent_style_task):
     assert task.episode_length_buf[0] == 0
     others = ~done
     torch.testing.assert_close(task.phase[others], (before[others] + 1) % task.cycle_length)
+
+
+def test_a_demo_drives_the_phase_alone():
+    with pytest.raises(LapWarpError, match="a phase_clock with style.demo: the demonstration's cycle drives the phase"):
+        make_task("a1_flat_style", commands={"phase": {"func": "phase_clock", "params": {"cycle": 10}}})
+    with pytest.raises(LapWarpError, match="from_demo_prob needs style.demo"):
+        make_task("a1_flat", style={"demo": None}, monitor=[], rewards={"style": None},
+                  events={"start_state": {"params": {"from_demo_prob": 0.5}}})
 
 
 def test_demo_rate_must_match_control_rate():

@@ -157,11 +157,11 @@ def test_a_tilted_start_keeps_the_lower_rod_end_at_its_height(task):
     torch.manual_seed(0)
     adr = task.rod_view.qpos_adr
     for _ in range(8):
-        qpos, _, _ = task.sample_start_states()
+        qpos, _, _ = task.events.terms["start_state"].sample()
         ends = [qpos[:, adr : adr + 3] + quat_rotate(qpos[:, adr + 3 : adr + 7],
                                                       torch.tensor([[0.0, side * ROD_HALF_LENGTH, 0.0]]).expand(WORLDS, 3))
                 for side in (-1.0, 1.0)]
         lower = torch.minimum(ends[0][:, 2], ends[1][:, 2])
         nominal = a1.STANDING_HEIGHT + HINGE_ABOVE_TRUNK
-        noise = task.cfg.init_state.height_noise
+        noise = task.cfg.events["start_state"].params["height_noise"]
         assert (lower >= nominal - noise - 1e-5).all() and (lower <= nominal + noise + 1e-5).all()

@@ -237,6 +237,11 @@ def test_a_subclass_overriding_the_old_private_reset_is_told_its_new_name():
         class Old(A1Flat):  # noqa: F841
             def _reset(self, mask, keep_place=True):
                 pass
+    with pytest.raises(LapWarpError, match="overrides sample_start_states, which 0.2.0 replaced by the start state's "
+                                           r"event term \(events.start_state"):
+        class Older(A1Flat):  # noqa: F841
+            def sample_start_states(self):
+                pass
 
 
 def test_a_command_term_resamples_on_its_interval_and_its_parameters_are_checked():
@@ -264,8 +269,8 @@ def test_events_friction_at_resets_and_pushes_on_an_interval():
 
     cfg = get_task("a1_flat").make_cfg()
     cfg.env.num_envs = 4
-    cfg.events = {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.5, 0.6]}),
-                  "push": EventTermCfg("push_base", "interval", (0.02, 0.02), {"velocity": 2.0})}
+    cfg.events |= {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.5, 0.6]}),
+                   "push": EventTermCfg("push_base", "interval", (0.02, 0.02), {"velocity": 2.0})}
     task = A1Flat(cfg, "cpu")
     friction = task.sim.geom_friction[:, task._foot_geom_index, 0] / task._base_friction[task._foot_geom_index]
     assert ((friction >= 0.5) & (friction <= 0.6)).all() and friction[:, 0].unique().numel() == 4  # per world
@@ -302,3 +307,46 @@ def test_the_command_range_curriculum_widens_as_tracking_passes_its_threshold():
     cfg.curriculum["speed"].params = {"reward": "speedy"}
     with pytest.raises(LapWarpError, match="has no reward term 'speedy'"):
         A1Flat(cfg, "cpu")
+
+
+def test_the_start_state_is_a_reset_event_run_first_and_set_like_any_term():
+    from lap_warp.config import merge, parse_overrides
+    from lap_warp.task_cfg import EventTermCfg, start_state_event
+
+    cfg = get_task("a1_flat").make_cfg()
+    cfg.env.num_envs = 4
+    # A push at resets, listed before a start state without noise: the push still acts on the start.
+    cfg.events = {"push": EventTermCfg("push_base", params={"velocity": 1.0})} | start_state_event(
+        joint_pos_noise=0.0, joint_vel_noise=0.0, height_noise=0.0, rpy_noise=0.0, lin_vel_noise=0.0, ang_vel_noise=0.0)
+    task = A1Flat(cfg, "cpu")
+    torch.testing.assert_close(task.joint_pos, task.robot.standing_joint_pos.expand(4, -1), rtol=0, atol=0)
+    torch.testing.assert_close(task.base_pos_w[:, 2], torch.full((4,), task.robot.cfg.standing_height))
+    kick = task.base_lin_vel_w[:, :2]
+    assert (kick.abs() <= 1.0).all() and (kick.abs() > 0).all()
+    # Its parameters are reached like any term's (--set, YAML).
+    cfg = merge(get_task("a1_flat").make_cfg(), parse_overrides(["events.start_state.params.joint_pos_noise=0.3"]))
+    cfg.env.num_envs = 4
+    task = A1Flat(cfg, "cpu")
+    assert task.events.terms["start_state"].joint_pos_noise == 0.3
+    spread = (task.joint_pos - task.robot.standing_joint_pos).abs().max()
+    assert 0.1 < spread <= 0.3
+    cfg.events["start_state"].params["root_half_length"] = 0.5
+    with pytest.raises(LapWarpError, match="root_half_length lifts the body the robots hang from"):
+        A1Flat(cfg, "cpu")
+    with pytest.raises(LapWarpError, match="start_state_event: unknown parameters \\['joint_noise'\\]"):
+        start_state_event(joint_noise=0.1)
+
+
+def test_a_config_naming_a_moved_key_is_told_where_it_went():
+    from lap_warp.config import check_moved, merge
+    from lap_warp.task_cfg import TaskCfg
+
+    with pytest.raises(LapWarpError, match="config key 'init_state' has moved to events.start_state.params"):
+        merge(TaskCfg(), {"init_state": {"joint_pos_noise": 0.2}})
+    with pytest.raises(LapWarpError, match="config key 'env.phase_cycle' has moved to commands.phase"):
+        merge(TaskCfg(), {"env": {"phase_cycle": 80}})
+    cfg = TaskCfg()
+    check_moved(cfg)
+    cfg.env.phase_cycle = 22  # in Python, the old name would be set and read by nothing
+    with pytest.raises(LapWarpError, match="config key 'env.phase_cycle' has moved to commands.phase"):
+        check_moved(cfg)

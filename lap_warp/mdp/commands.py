@@ -86,3 +86,23 @@ class CommandManager:
             due = timer.tick()
             self.terms[name].resample(due)
             timer.draw(due)
+
+
+@term
+class phase_clock:  # noqa: N801
+    """A gait clock of the task's own where no demonstration sets the phase (an expert's):
+    ``cycle`` control steps a cycle, its phase (``task.phase``) drawn uniformly at each reset
+    and advanced by one every step. A task with ``style.demo`` takes the demonstration's
+    cycle instead, and refuses this term."""
+
+    def __init__(self, cfg, task, cycle: int):
+        if isinstance(cycle, bool) or not isinstance(cycle, int) or cycle < 2:
+            raise LapWarpError(f"commands: phase_clock's cycle must be an integer >= 2 (control steps), got {cycle!r}")
+        if task.demo is not None:
+            raise LapWarpError("commands: a phase_clock with style.demo: the demonstration's cycle drives the phase")
+        self.task, self.cycle = task, cycle
+
+    def resample(self, mask: torch.Tensor) -> None:
+        t = self.task
+        drawn = torch.randint(0, self.cycle, (t.num_envs,), generator=t.generator, device=t.device)
+        t.phase = torch.where(mask, drawn, t.phase)

@@ -3,7 +3,8 @@
 An event term is a class ``cls(cfg, task, **params)`` (its parameters are
 checked against that signature at start-up) that is called as
 ``event(mask)`` for the worlds of ``mask``: at each of their resets (mode
-``"reset"``, after the start state and the commands are drawn), or after
+``"reset"``: the start state first, ``lap_warp.mdp.start_state``, then the
+others in the config's order, all before the commands are drawn), or after
 a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world.
 """
 
@@ -14,9 +15,11 @@ import torch
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.commands import Countdown
 from lap_warp.mdp.registry import TermTable
+from lap_warp.mdp.start_state import start_state
 
 EVENTS = TermTable("event")
 term = EVENTS.term
+term(start_state)
 MODES = ("reset", "interval")
 
 
@@ -62,15 +65,16 @@ class push_base:  # noqa: N801
 
 
 class EventManager:
-    """The task's event terms, in the order of the config."""
+    """The task's event terms by name (``terms``); at a reset, those that write the start state
+    (``restarts_worlds``) first, then the others in the order of the config."""
 
     def __init__(self, task, terms: dict):
-        self.reset_events, self.interval_events = [], []
+        self.terms, self.reset_events, self.interval_events = {}, [], []
         for name, cfg in terms.items():
             where = f"events.{name}"
             if cfg.mode not in MODES:
                 raise LapWarpError(f"{where}.mode must be one of {list(MODES)}, got '{cfg.mode}'")
-            event = EVENTS.make(cfg, task, where)
+            event = self.terms[name] = EVENTS.make(cfg, task, where)
             if cfg.mode == "reset":
                 self.reset_events.append(event)
                 continue
@@ -78,6 +82,8 @@ class EventManager:
                 raise LapWarpError(f"{where}: an interval event needs interval_s [low, high] with 0 < low <= high, "
                                    f"got {cfg.interval_s}")
             self.interval_events.append((event, Countdown(task, *cfg.interval_s)))
+        self.reset_events.sort(key=lambda e: not getattr(e, "restarts_worlds", False))  # stable: config order
+        self.restarts_worlds = any(getattr(e, "restarts_worlds", False) for e in self.reset_events)
 
     def reset(self, mask: torch.Tensor) -> None:
         for event in self.reset_events:

@@ -202,7 +202,7 @@ class Robot:
     def sample_start(self, n: int, uniform, init, default_qpos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Start coordinates of ``n`` worlds, (qpos [n, len(qpos_ids)], qvel
         [n, len(dof_ids)]): the standing pose plus the noise of ``init``
-        (an ``InitStateCfg``), drawn with ``uniform(shape, half_width)``. A free
+        (``lap_warp.mdp.start_state``'s parameters, by name), drawn with ``uniform(shape, half_width)``. A free
         base stands at its standing height, its planar position from
         ``default_qpos``; a hinged base's hinges (the body it hangs from is
         placed by ``sample_root_start``) and a planar base's coordinates get

@@ -31,6 +31,7 @@ def measure(task_name: str, kp: float, kd: float, seconds: float, device: str = 
 
     from lap_warp.registry import get_task
     from lap_warp.sim.core import motor_torque_limits
+    from lap_warp.task_cfg import start_state_event
 
     entry = get_task(task_name)
     cfg = entry.make_cfg()
@@ -39,9 +40,9 @@ def measure(task_name: str, kp: float, kd: float, seconds: float, device: str = 
     cfg.rewards = {"alive": 1.0}
     cfg.observations.policy = {k: v for k, v in cfg.observations.policy.items() if v.func != "phase"}
     cfg.actions = dataclasses.replace(cfg.actions, type="position", kp=kp, kd=kd, position_scale=1.0)
-    cfg.init_state = dataclasses.replace(cfg.init_state, joint_pos_noise=0.0, joint_vel_noise=0.0, height_noise=0.0,
-                                         rpy_noise=0.0, yaw_range=0.0, lin_vel_noise=0.0, ang_vel_noise=0.0)
-    cfg.events = {}
+    # The standing pose without noise, and no randomisation.
+    cfg.events = start_state_event(joint_pos_noise=0.0, joint_vel_noise=0.0, height_noise=0.0, rpy_noise=0.0,
+                                   yaw_range=0.0, lin_vel_noise=0.0, ang_vel_noise=0.0)
     task = entry.task_class(cfg, device)
     if len(task.robots) != 1:
         raise LapWarpError(f"task {task_name} has {len(task.robots)} robots: measure a one-robot task")

@@ -5,7 +5,7 @@ so that it cannot drift from them (``tests/test_task_pages.py`` compares).
 
 Per task: its class, robot, rates and episode, then every term of its MDP with
 its function and parameters: actions, observations, rewards, commands,
-events, terminations and start states; and the learner's network.
+events (the start state among them), curricula and terminations; and the learner's network.
 """
 
 from __future__ import annotations
@@ -56,7 +56,6 @@ def task_section(name: str) -> list[str]:
              f"episodes of {cfg.env.episode_length} control steps",
              f"- actions: `{cfg.actions.type}`" + (f", prior `{cfg.actions.prior}`, w = {cfg.actions.full_action_weight:g}"
                                                    if cfg.actions.prior else ""),
-             f"- start states: {_params(vars(cfg.init_state))}",
              f"- style demo: {cfg.style.demo or '-'}; monitored: {', '.join(cfg.monitor) or '-'}",
              f"- networks: {list(cfg.runner.hidden_dims)} {cfg.runner.activation}", ""]
     for group in ("policy", "privileged"):
@@ -74,7 +73,7 @@ def task_section(name: str) -> list[str]:
     lines += _table(("term", "function", "params", "resampled every (s)"),
                     [(k, f"`{t.func}`", _params(t.params), _value(t.resampling_s) if t.resampling_s else "-")
                      for k, t in cfg.commands.items()])
-    lines += ["**Events**", ""]
+    lines += ["**Events** (reset events: the start state first, all before the commands are drawn)", ""]
     lines += _table(("term", "function", "mode", "params"),
                     [(k, f"`{t.func}`", t.mode + (f" every {_value(t.interval_s)} s" if t.mode == "interval" else ""),
                       _params(t.params)) for k, t in cfg.events.items()])
