@@ -14,11 +14,11 @@ One control step, in order (``LeggedTask.step``):
 All of it is torch on the task's device; nothing waits on the host except a
 capacity check every ``env.capacity_check_interval`` steps.
 The phase advances by one after the physics (step 4), through the
-demonstration's cycle (``style.demo``) or the ``phase_clock`` command's. A concrete task is a config
-(tasks/a1_flat.py). A subclass may override the public hooks:
-``build_scene``, ``reset_worlds``, ``check_terminations``,
+demonstration's cycle (``style.demo``) or the ``phase_clock`` command's.
+A concrete task is a config (tasks/a1_flat.py). A subclass may override the
+public hooks: ``build_scene``, ``reset_worlds``, ``check_terminations``,
 ``episode_outcomes`` and ``recorded_state``, and add ``@reward_term``
-methods; its own start states are an event term (``lap_warp.mdp.start_state``).
+methods; start states of its own are an event term (``lap_warp.mdp.start_state``).
 """
 
 from __future__ import annotations

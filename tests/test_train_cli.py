@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -111,14 +112,16 @@ def readme_task_module() -> str:
 
 
 def test_the_readme_tasks_of_your_own_train_and_export(tmp_path):
-    """Both of the README's ways: a subclass with a reward term of its own, and a config-only variant."""
+    """Both of the README's ways: a subclass with a reward term and a stateful command term of its own,
+    and a config-only variant."""
     module = tmp_path / "my_tasks.py"
     module.write_text(readme_task_module())
     r = train("--import", str(module), "--task", "a1_tall", "--max_iterations", "2", "--verbose", *FAST,
               log_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "method A1Tall.height" in r.stdout and "joint_vel_l2" in r.stdout  # the reward table lists both terms
-    assert "Learning iteration 1/2" in r.stdout and "Mean episode length" in r.stdout  # rsl-rl's block
+    # rsl-rl's block ("Mean episode length" only where an episode ended, which 8 steps a world may not see)
+    assert "Learning iteration 1/2" in r.stdout and "Mean value loss" in r.stdout
     assert "Actor Model" in r.stdout  # and its networks
     r = train("--import", str(module), "--task", "a1_sharp", "--max_iterations", "2", *FAST, log_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -132,6 +135,15 @@ def test_the_readme_tasks_of_your_own_train_and_export(tmp_path):
                                 capture_output=True, text=True, cwd=ROOT, timeout=600)
         assert played.returncode == 0, played.stderr[-3000:]
         assert (out / "policy.onnx").is_file() and (out / "summary.json").is_file()
+    # a1_tall's command: a target height per world in [0.25, 0.3], the policy's last observation, rewarded.
+    saved = yaml.safe_load(next((tmp_path / "a1_tall").iterdir()).joinpath("config.yaml").read_text())
+    assert saved["commands"]["height"]["func"] == "my_tasks:trunk_height"
+    record = np.load(tmp_path / "exports" / "a1_tall" / "rollout.npz")
+    target = record["obs"][..., -1]
+    assert ((target >= 0.25) & (target <= 0.3)).all() and len(np.unique(target[0])) == 2  # drawn per world
+    going_on = ~record["done"][:-1]  # a step's reward reads the state it ends in, before any reset
+    expected = np.exp(-np.abs(record["qpos"][1:, :, 2] - target[:-1]))
+    np.testing.assert_allclose(record["reward_height"][:-1][going_on], expected[going_on], rtol=1e-5)
 
 
 def test_runs_started_in_the_same_second_get_folders_of_their_own(tmp_path):
