@@ -72,7 +72,8 @@ class start_state:  # noqa: N801  (a term: named like the functions)
             if self.root_half_length > 0:
                 adr = root.qpos_adr
                 w, x, y, z = qpos[:, adr + 3 : adr + 7].unbind(-1)
-                qpos[:, adr + 2] += self.root_half_length * (2.0 * (y * z + w * x)).abs()  # |z| of the rotated (0, L, 0)
+                # |z| of the rotated (0, L, 0): the lower end's drop
+                qpos[:, adr + 2] += self.root_half_length * (2.0 * (y * z + w * x)).abs()
         if t.demo is None or t.cycle_length == 1:
             return qpos, qvel, None
         phase = torch.randint(0, t.cycle_length, (n,), generator=t.generator, device=t.device)
