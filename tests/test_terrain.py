@@ -334,7 +334,7 @@ def test_the_pieces_run_in_a_task_loop():
     cfg = a1_flat_cfg()
     cfg.env.num_envs, cfg.env.episode_length = WORLDS, 3
     cfg.curriculum = {"terrain": CurriculumTermCfg("terrain_levels", {"max_init_level": 1})}
-    cfg.events = {"origin": EventTermCfg("terrain_origin", params={"spread": 0.2})}
+    cfg.events["origin"] = EventTermCfg("terrain_origin", params={"spread": 0.2})
     cfg.observations.privileged["scan"] = ObsTermCfg("height_scan", params={"size": [0.4, 0.2]}, clip=1.0)
     task = A1OnTerrain(cfg, "cpu")
     levels = task.curriculum.terms[0]

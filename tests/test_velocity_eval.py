@@ -143,16 +143,17 @@ def test_the_push_test_event_and_the_sets_configs():
     assert push_event_cfg(EvalCfg()) == EventTermCfg("push_base", "interval", (5.0, 5.0), {"velocity": 1.0})
     cfg = get_task("a1_flat").make_cfg()
     friction = EventTermCfg("foot_friction", params={"scale_range": [0.8, 1.2]})
-    cfg.events = {"friction": friction, "push": EventTermCfg("push_base", "interval", (8.0, 15.0), {"velocity": 1.0})}
+    start = cfg.events["start_state"]
+    cfg.events |= {"friction": friction, "push": EventTermCfg("push_base", "interval", (8.0, 15.0), {"velocity": 1.0})}
     cfg.eval.push_interval_s, cfg.eval.push_velocity = 2.0, 0.5
     sets = velocity_cfgs(cfg)
     assert list(sets) == ["nominal", "randomised", "push"] and sets["randomised"] is None
-    assert sets["nominal"].events == {}
+    assert sets["nominal"].events == {"start_state": start}  # randomisation off; the worlds still start
     # The push test keeps the randomisation and replaces the task's own pushes by its own.
-    assert sets["push"].events == {"friction": friction,
+    assert sets["push"].events == {"start_state": start, "friction": friction,
                                    "eval_push": EventTermCfg("push_base", "interval", (2.0, 2.0), {"velocity": 0.5})}
-    assert len(cfg.events) == 2  # the evaluation's config untouched
-    cfg.events = {}
+    assert len(cfg.events) == 3  # the evaluation's config untouched
+    cfg.events = {"start_state": start}
     plain = velocity_cfgs(cfg)
     assert list(plain) == ["nominal", "push"] and plain["nominal"] is None  # nothing to randomise: one run
 
@@ -192,7 +193,7 @@ def velocity_cfg():
     cfg.env.num_envs = 4
     cfg.env.episode_length = 40
     cfg.commands["base_velocity"] = CommandTermCfg(STAND_IN, {"ranges": (1.0, 0.5, 1.0)}, resampling_s=(0.05, 0.1))
-    cfg.events = {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.8, 1.2]})}
+    cfg.events["friction"] = EventTermCfg("foot_friction", params={"scale_range": [0.8, 1.2]})
     cfg.eval.num_envs = 6
     cfg.eval.at = (0.5, 1.0)
     cfg.eval.velocity_skip_s = 0.1
@@ -208,7 +209,7 @@ def test_a_whole_velocity_evaluation_writes_its_figures_at_the_last_point(veloci
     evaluator = Evaluator(entry.task_class, velocity_cfg, "cpu")
     assert list(evaluator.velocity_tasks) == ["nominal", "randomised", "push"]
     assert evaluator.velocity_tasks["randomised"] is evaluator.task
-    assert not evaluator.velocity_tasks["nominal"].events.reset_events  # randomisation off
+    assert [type(e).__name__ for e in evaluator.velocity_tasks["nominal"].events.reset_events] == ["start_state"]
     push_task = evaluator.velocity_tasks["push"]
     assert [type(e).__name__ for e, _ in push_task.events.interval_events] == ["push_base"]
     evaluator.log_dir = tmp_path

@@ -34,6 +34,7 @@ import math
 import torch
 
 from lap_warp.math_utils import quat_rotate_inverse
+from lap_warp.mdp.events import randomizes
 from lap_warp.task_cfg import EventTermCfg
 
 GRID_VX = (-0.5, 0.0, 0.5, 1.0)  # m/s, forward
@@ -89,10 +90,10 @@ def velocity_cfgs(eval_cfg) -> dict:
     (``None``: the set runs on the evaluation worlds themselves; absent: not run)."""
     events = eval_cfg.events
     nominal = copy.deepcopy(eval_cfg)
-    nominal.events = {}
+    nominal.events = {k: v for k, v in events.items() if not randomizes(v, f"events.{k}")}  # the start state stays
     push = copy.deepcopy(eval_cfg)
     push.events = {k: v for k, v in events.items() if v.func != PUSH_TERM} | {"eval_push": push_event_cfg(eval_cfg.eval)}
-    if not events:
+    if nominal.events.keys() == events.keys():
         return {"nominal": None, "push": push}
     return {"nominal": nominal, "randomised": None, "push": push}
 

@@ -99,6 +99,14 @@ class EventManager:
             timer.draw(due)
 
 
+def randomizes(cfg, where: str = "events") -> bool:
+    """Whether the event term of ``cfg`` randomises the worlds (the default for a term), rather than
+    start them (``restarts_worlds``) or place them (``places_worlds``): an evaluation without
+    randomisation keeps only the latter."""
+    cls = EVENTS.lookup(cfg.func, where)
+    return not (getattr(cls, "restarts_worlds", False) or getattr(cls, "places_worlds", False))
+
+
 def uses_friction(terms: dict) -> bool:
     """Whether the events change the friction per world (the simulation is built for it)."""
     return any(cfg.func == "foot_friction" for cfg in terms.values())

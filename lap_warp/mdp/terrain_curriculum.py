@@ -95,6 +95,8 @@ class terrain_origin:  # noqa: N801
     curriculum's; without one, level 0 of the world's column), its start height on top
     of the origin's, its planar position spread by up to +- ``spread`` m."""
 
+    places_worlds = True  # placement, not randomisation: kept by an evaluation without randomisation
+
     def __init__(self, cfg, task, spread: float = 0.0):
         if not 0.0 <= spread:
             raise LapWarpError(f"events: terrain_origin's spread must be >= 0 m, got {spread}")
