@@ -24,6 +24,7 @@ import warp as wp
 
 from lap_warp.config import at_least, check_values, positive
 from lap_warp.errors import LapWarpError
+from lap_warp.sim.per_world import DERIVED_CONSTANTS, INERTIAL_FIELDS, batch_per_world
 from lap_warp.sim.scene import read_model
 from lap_warp.sim.warp_runtime import init_warp
 
@@ -331,6 +332,7 @@ class Sim:
             self.force_mean_wp = wp.zeros((num_worlds, max(self.mjm.nu, 1)), dtype=float)
         self.force_mean = wp.to_torch(self.force_mean_wp)[:, : self.mjm.nu]
         self.physics = WarpPhysics(self)  # the backend one control step runs on (``use_physics``)
+        self._per_world_views: dict[str, torch.Tensor] = {}
         self._make_passes()
         # Default state of every world: the model's first keyframe, or qpos0.
         mjd = mujoco.MjData(self.mjm)
@@ -441,9 +443,14 @@ class Sim:
             mjw.kinematics(m, d)
             mjw.com_pos(m, d)
             mjw.com_vel(m, d)
+
+        def set_const():  # the constants that depend on the bodies' inertia (no qpos0 change: no KIN0)
+            mjw.set_const(self.model, d, groups=mjw.SetConstGroup.FIXED | mjw.SetConstGroup.INERT0)
         self._forward = Replay(self.wp_device, forward, graphed)
         self._kinematics = Replay(self.wp_device, kinematics, graphed)
         self._refresh_bodies = Replay(self.wp_device, refresh_bodies, graphed)
+        self._set_const = Replay(self.wp_device, set_const, graphed)
+        self._replays = (self.physics.step, self._forward, self._kinematics, self._refresh_bodies, self._set_const)
 
     def reset(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         """Set the worlds where ``mask`` [N] is true to (qpos [N, nq], qvel [N, nv]).
@@ -474,6 +481,30 @@ class Sim:
         if self.geom_friction.shape[0] != self.num_worlds:
             raise LapWarpError("friction randomisation needs the simulation built with per_world_friction=True")
         self.geom_friction[:, geom_ids, 0] = sliding
+
+    def per_world(self, name: str) -> torch.Tensor:
+        """A torch view [N, ...] of model field ``name`` (``body_mass``, ``actuator_gainprm``, ...) with
+        one value per world, which writes into the model. The field gets its world dimension at the
+        first call, which must come before the first step (a captured pass keeps the arrays it was
+        captured with); an inertial field brings the constants ``recompute_constants`` derives."""
+        if name not in self._per_world_views:
+            names = (name, *DERIVED_CONSTANTS) if name in INERTIAL_FIELDS else (name,)
+            if any(getattr(self.model, n).shape[0] != self.num_worlds for n in names) \
+                    and any(r.graph is not None for r in self._replays):
+                raise LapWarpError(f"model field {name} must be made per world before the first step")
+            for n in names:
+                batch_per_world(self.model, n, self.num_worlds)
+            self._per_world_views[name] = wp.to_torch(getattr(self.model, name))
+            if name == "geom_friction":
+                self.geom_friction = self._per_world_views[name]
+        return self._per_world_views[name]
+
+    def recompute_constants(self) -> None:
+        """After body masses, centres of mass or inertias change: MuJoCo Warp's ``set_const`` for the
+        constants derived from them (subtree masses, inverse weights in qpos0, actuator_acc0), in
+        every world; one replayed pass on the device. It evaluates the model at qpos0 and then
+        recomputes the bodies' poses and the mass matrix at the current state."""
+        self._set_const()
 
     # ---------------------------------------------------------------- checks
     def world_overflow(self) -> torch.Tensor:
