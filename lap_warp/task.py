@@ -235,7 +235,7 @@ class LeggedTask:
             inputs = {"phase": self.phase, "joint_pos": robot.joint_pos, "joint_vel": robot.joint_vel}
             term.set_inputs(**{name: inputs[name] for name in term.inputs})
         self.applied_action = self.action_term(raw_action)
-        self.sim.ctrl.copy_(self.applied_action)
+        self.sim.ctrl.copy_(self.events.actuate(self.applied_action))  # through latency, motor strength
         self.sim.step()
         self._refresh_bodies()
 

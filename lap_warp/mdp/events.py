@@ -4,7 +4,10 @@ An event term is a class ``cls(cfg, task, **params)`` (its parameters are
 checked against that signature at start-up) that is called as
 ``event(mask)`` for the worlds of ``mask``: at each of their resets (mode
 ``"reset"``, after the start state and the commands are drawn), or after
-a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world.
+a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world;
+or once, for every world, when the task is made (mode ``"startup"``). A term
+with ``actuate(command)`` also acts on the command on its way to the
+actuators, at every step (``lap_warp.mdp.randomization``: latency, motor strength).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from lap_warp.mdp.registry import TermTable
 
 EVENTS = TermTable("event")
 term = EVENTS.term
-MODES = ("reset", "interval")
+MODES = ("startup", "reset", "interval")
 
 
 @term
@@ -39,6 +42,9 @@ class foot_friction:  # noqa: N801  (a term: named like the functions)
         drawn = self.low + (self.high - self.low) * torch.rand(t.num_envs, generator=t.generator, device=t.device)
         self.scale = torch.where(mask, drawn, self.scale)
         t.sim.set_geom_friction(self.feet, self.base * self.scale[:, None])
+
+    def draws(self) -> torch.Tensor:
+        return self.scale[:, None]
 
 
 @term
@@ -66,11 +72,15 @@ class EventManager:
 
     def __init__(self, task, terms: dict):
         self.reset_events, self.interval_events = [], []
+        self.terms = {}  # every term by name
         for name, cfg in terms.items():
             where = f"events.{name}"
             if cfg.mode not in MODES:
                 raise LapWarpError(f"{where}.mode must be one of {list(MODES)}, got '{cfg.mode}'")
-            event = EVENTS.make(cfg, task, where)
+            event = self.terms[name] = EVENTS.make(cfg, task, where)
+            if cfg.mode == "startup":
+                event(torch.ones(task.num_envs, dtype=torch.bool, device=task.device))
+                continue
             if cfg.mode == "reset":
                 self.reset_events.append(event)
                 continue
@@ -78,12 +88,19 @@ class EventManager:
                 raise LapWarpError(f"{where}: an interval event needs interval_s [low, high] with 0 < low <= high, "
                                    f"got {cfg.interval_s}")
             self.interval_events.append((event, Countdown(task, *cfg.interval_s)))
+        self.actuators = [event for event in self.terms.values() if hasattr(event, "actuate")]
 
     def reset(self, mask: torch.Tensor) -> None:
         for event in self.reset_events:
             event(mask)
         for _, timer in self.interval_events:
             timer.draw(mask)
+
+    def actuate(self, command: torch.Tensor) -> torch.Tensor:
+        """The command [N, nu] as the actuators get it, through the terms that act on it."""
+        for event in self.actuators:
+            command = event.actuate(command)
+        return command
 
     def step(self) -> None:
         """After a control step: the interval events whose time is up."""
@@ -96,3 +113,6 @@ class EventManager:
 def uses_friction(terms: dict) -> bool:
     """Whether the events change the friction per world (the simulation is built for it)."""
     return any(cfg.func == "foot_friction" for cfg in terms.values())
+
+
+from lap_warp.mdp import randomization  # noqa: E402,F401  (registers the randomisation terms here)
