@@ -230,3 +230,25 @@ class TaskCfg:
     curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
     eval: EvalCfg = field(default_factory=EvalCfg)
+
+
+def randomization_events(position: bool = False) -> dict[str, EventTermCfg]:
+    """The randomisation of a velocity task (``lap_warp.mdp.randomization``; docs/training.md,
+    "Randomisation", says whose each default is): contact friction, added base mass and a
+    centre-of-mass offset drawn once per world at start-up; motor strength (torque tasks)
+    or PD gains (``position``) and an action latency of 0 to 2 control steps drawn at every
+    reset; a push of up to 1 m/s every 8 to 15 s."""
+    events = {
+        "friction": EventTermCfg("contact_friction", "startup", params={"friction_range": [0.5, 1.25]}),
+        "base_mass": EventTermCfg("base_mass", "startup", params={"added_range": [-1.0, 1.0]}),
+        "base_com": EventTermCfg("base_com", "startup",
+                                 params={"offset_range": [[-0.025, 0.025], [-0.025, 0.025], [-0.03, 0.03]]}),
+    }
+    if position:
+        events["pd_gains"] = EventTermCfg("pd_gains", params={"kp_scale_range": [0.9, 1.1],
+                                                              "kd_scale_range": [0.9, 1.1]})
+    else:
+        events["motor_strength"] = EventTermCfg("motor_strength", params={"scale_range": [0.9, 1.1]})
+    events["latency"] = EventTermCfg("action_latency", params={"steps_range": [0, 2]})
+    events["push"] = EventTermCfg("push_base", "interval", (8.0, 15.0), {"velocity": 1.0})
+    return events
