@@ -275,7 +275,7 @@ def test_events_friction_at_resets_and_pushes_on_an_interval():
     task.step(zero)  # the push's time is up: every base is kicked by up to 2 m/s
     assert task.base_lin_vel_w[:, :2].abs().max() > 5 * calm
     cfg.events = {"push": EventTermCfg("push_base", "sometimes", None, {"velocity": 1.0})}
-    with pytest.raises(LapWarpError, match=r"events.push.mode must be one of \['reset', 'interval'\]"):
+    with pytest.raises(LapWarpError, match=r"events.push.mode must be one of \['startup', 'reset', 'interval'\]"):
         A1Flat(cfg, "cpu")
 
 

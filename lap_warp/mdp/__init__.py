@@ -3,4 +3,5 @@ termination functions ``fn(task, robot, **params)`` that read one robot of
 the task (``lap_warp.sim.robot.Robot``), and the managers that evaluate the
 lists of them a ``TaskCfg`` holds."""
 
+from lap_warp.mdp import randomization  # noqa: F401,E402  (registers the randomisation event terms)
 from lap_warp.mdp.reward_manager import reward_term  # noqa: F401,E402  (a task's own reward terms)

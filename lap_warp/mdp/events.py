@@ -113,6 +113,3 @@ class EventManager:
 def uses_friction(terms: dict) -> bool:
     """Whether the events change the friction per world (the simulation is built for it)."""
     return any(cfg.func == "foot_friction" for cfg in terms.values())
-
-
-from lap_warp.mdp import randomization  # noqa: E402,F401  (registers the randomisation terms here)
