@@ -6,17 +6,19 @@ values, a value read back to Python) makes the host wait until the queued physic
 the rest of the step is then launched into an idle GPU. The CPU suite cannot
 see the wait, so it catches the calls that cause it, in one step of each
 kind of task: free, planar and hinged bases, torque, latent and PD actions,
-the style term and friction randomisation.
+the style term and every randomisation term.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import traceback
 
 import pytest
 import torch
 
+from lap_warp.task_cfg import randomization_events
 from tests.conftest import make_task
 
 _READS = ("item", "tolist", "cpu", "numpy", "__bool__", "__float__", "__int__")
@@ -101,6 +103,15 @@ def test_the_recorder_sees_each_kind_of_round_trip(monkeypatch):
     assert seen == []
 
 
+def _randomization(position: bool) -> dict:
+    events = {name: dataclasses.asdict(cfg) for name, cfg in randomization_events(position).items()}
+    for name in ("friction", "base_mass", "base_com"):
+        events[name]["mode"] = "reset"
+    events["push"]["interval_s"] = [0.02, 0.05]
+    events["ground"] = {"func": "ground_friction", "params": {"scale_range": [0.5, 1.0]}}
+    return events
+
+
 TASKS = {  # one of each kind, with the overrides that reach the rest of its step
     "a1_flat_latent_style": {"events": {"friction": {"func": "foot_friction", "params": {"scale_range": [0.7, 1.3]}},
                                         "push": {"func": "push_base", "mode": "interval", "interval_s": [0.02, 0.05],
@@ -110,6 +121,9 @@ TASKS = {  # one of each kind, with the overrides that reach the rest of its ste
     "ant_latent_style": {},  # a healthy-range termination
     "humanoid": {},  # body kinematics refreshed after the physics
     "h1_expert": {},  # joint targets through the PD term at the physics rate
+    # Every randomisation term, the mass and COM drawn at resets (mujoco_warp's set_const in the step):
+    "a1_flat": {"events": _randomization(False)},  # torque: motor strength and latency on the command
+    "a1_flat_position": {"events": _randomization(True)},  # PD gains in the servos
 }
 
 
