@@ -142,9 +142,10 @@ class CurriculumTermCfg:
 
 @dataclass
 class EventTermCfg:
-    """An event term: a class of ``lap_warp.mdp.events`` by name, or ``module:attr``, and its
-    parameters; applied at every reset (``mode`` "reset") or after a time drawn from
-    ``interval_s`` (s), per world (``mode`` "interval")."""
+    """An event term: a class of ``lap_warp.mdp.events`` (or ``lap_warp.mdp.randomization``) by
+    name, or ``module:attr``, and its parameters; applied at every reset (``mode`` "reset"), after
+    a time drawn from ``interval_s`` (s), per world (``mode`` "interval"), or once for every world
+    when the task is made (``mode`` "startup")."""
 
     func: str = ""
     mode: str = "reset"
