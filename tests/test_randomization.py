@@ -254,13 +254,36 @@ def test_events_refuse_the_wrong_kind_of_task_or_mode():
         base_com(EventTermCfg("base_com"), task, offset_range=[[0, 1]])
 
 
-def test_the_velocity_defaults_name_registered_terms_with_valid_parameters():
-    from lap_warp.mdp.events import EVENTS
+def test_the_velocity_defaults_draw_at_start_up_and_step():
+    t = _build("a1_flat", randomization_events())
+    trunk = t.robot.trunk_id
+    added = t.sim.per_world("body_mass")[:, trunk] - float(t.sim.mjm.body_mass[trunk])
+    offset = t.sim.per_world("body_ipos")[:, trunk] - torch.tensor(t.sim.mjm.body_ipos[trunk]).float()
+    friction = t.sim.geom_friction[:, t.foot_geom_ids[0], 0]
+    for values, low, high in ((added, -1.0, 1.0), (offset, torch.tensor([-0.025, -0.025, -0.03]),
+                                                  torch.tensor([0.025, 0.025, 0.03])), (friction, 0.5, 1.25)):
+        assert (values >= low - 1e-6).all() and (values <= high + 1e-6).all()
+        assert values.reshape(N, -1).unique(dim=0).shape[0] == N
+    total = wp.to_torch(t.sim.model.body_subtreemass)[:, 0]
+    torch.testing.assert_close(total, float(t.sim.mjm.body_subtreemass[0]) + added)  # after both draws
+    for _ in range(3):
+        t.step(torch.zeros(N, t.num_actions))
+    assert set(t.events.terms) == {"friction", "base_mass", "base_com", "motor_strength", "latency", "push"}
+    assert t.cfg.events["push"].interval_s == (8.0, 15.0) and t.cfg.events["push"].params == {"velocity": 1.0}
 
-    for position in (False, True):
-        events = randomization_events(position)
-        assert ("pd_gains" in events) == position and ("motor_strength" in events) != position
-        for name, cfg in events.items():
-            EVENTS.lookup(cfg.func, name)
-        assert events["push"].interval_s == (8.0, 15.0) and events["push"].params == {"velocity": 1.0}
-        assert events["latency"].params == {"steps_range": [0, 2]}
+
+def test_a_field_made_per_world_after_a_step_reaches_the_captured_physics():
+    from lap_warp.sim import Sim
+
+    sim = Sim("robots/a1/a1.xml", 2, "cpu")
+    every = torch.ones(2, dtype=torch.bool)
+    start = sim.default_qpos.expand(2, -1).clone()
+    sim.reset(every, start, torch.zeros(2, sim.mjm.nv))
+    sim.step()  # the physics captured with the shared mass
+    mass = sim.per_world("body_mass")
+    mass[1, sim.body_id("trunk")] += 3.0
+    sim.recompute_constants()
+    sim.reset(every, start, torch.zeros(2, sim.mjm.nv))
+    for _ in range(8):
+        sim.step()
+    assert (sim.qvel[0, :6] - sim.qvel[1, :6]).abs().max() > 1e-3  # the heavier world lands otherwise

@@ -73,13 +73,14 @@ class EventManager:
     def __init__(self, task, terms: dict):
         self.reset_events, self.interval_events = [], []
         self.terms = {}  # every term by name
+        startup = []
         for name, cfg in terms.items():
             where = f"events.{name}"
             if cfg.mode not in MODES:
                 raise LapWarpError(f"{where}.mode must be one of {list(MODES)}, got '{cfg.mode}'")
             event = self.terms[name] = EVENTS.make(cfg, task, where)
             if cfg.mode == "startup":
-                event(torch.ones(task.num_envs, dtype=torch.bool, device=task.device))
+                startup.append(event)
                 continue
             if cfg.mode == "reset":
                 self.reset_events.append(event)
@@ -89,6 +90,8 @@ class EventManager:
                                    f"got {cfg.interval_s}")
             self.interval_events.append((event, Countdown(task, *cfg.interval_s)))
         self.actuators = [event for event in self.terms.values() if hasattr(event, "actuate")]
+        for event in startup:  # once every term is made and checked
+            event(torch.ones(task.num_envs, dtype=torch.bool, device=task.device))
 
     def reset(self, mask: torch.Tensor) -> None:
         for event in self.reset_events:

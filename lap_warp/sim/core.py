@@ -485,15 +485,17 @@ class Sim:
     def per_world(self, name: str) -> torch.Tensor:
         """A torch view [N, ...] of model field ``name`` (``body_mass``, ``actuator_gainprm``, ...) with
         one value per world, which writes into the model. The field gets its world dimension at the
-        first call, which must come before the first step (a captured pass keeps the arrays it was
-        captured with); an inertial field brings the constants ``recompute_constants`` derives."""
+        first call (an inertial field brings the constants ``recompute_constants`` derives); the
+        passes captured before it are captured again at their next call, since a captured pass
+        keeps the arrays it was captured with."""
         if name not in self._per_world_views:
             names = (name, *DERIVED_CONSTANTS) if name in INERTIAL_FIELDS else (name,)
-            if any(getattr(self.model, n).shape[0] != self.num_worlds for n in names) \
-                    and any(r.graph is not None for r in self._replays):
-                raise LapWarpError(f"model field {name} must be made per world before the first step")
+            before = [getattr(self.model, n) for n in names]
             for n in names:
                 batch_per_world(self.model, n, self.num_worlds)
+            if any(getattr(self.model, n) is not old for n, old in zip(names, before)):
+                for replay in self._replays:
+                    replay.graph = None
             self._per_world_views[name] = wp.to_torch(getattr(self.model, name))
             if name == "geom_friction":
                 self.geom_friction = self._per_world_views[name]
