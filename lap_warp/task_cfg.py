@@ -9,7 +9,7 @@ is made.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.sim import SimCfg
@@ -68,7 +68,8 @@ class ObsTermCfg:
     params: dict[str, Any] = field(default_factory=dict)
     scale: float = 1.0
     clip: float | None = None  # +- after the scale and noise
-    noise: float = 0.0  # uniform, +-, after the scale
+    noise: float = 0.0  # after the scale: uniform in +- noise, or a gaussian's standard deviation
+    noise_type: Literal["uniform", "gaussian"] = "uniform"
 
 
 def legged_policy_terms() -> dict[str, ObsTermCfg]:

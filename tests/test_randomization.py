@@ -40,6 +40,7 @@ def _build(name: str, events: dict, privileged: bool = True):
     cfg.events = events
     if privileged:
         cfg.observations.privileged = {"randomization": ObsTermCfg("randomization_params")}
+    cfg.observations.policy["noisy_height"] = ObsTermCfg("base_height", noise=0.05, noise_type="gaussian")
     return entry.task_class(cfg, "cpu")
 
 
@@ -235,6 +236,15 @@ def test_the_privileged_observation_reads_every_draw(torque_task, position_task)
     torch.testing.assert_close(params, want)
     assert position_task.get_observations()["critic"].shape[1] \
         == position_task.get_observations()["policy"].shape[1] + 1 + 2 * 12
+
+
+def test_gaussian_observation_noise_has_the_standard_deviation_it_says(torque_task):
+    t = torque_task
+    height = t.robot.base.pos_w[:, 2]
+    at = t.obs_policy.slices()["noisy_height"]
+    noise = torch.stack([t.obs_policy.compute()[:, at][:, 0] - height for _ in range(300)])  # [300, N]
+    assert abs(float(noise.std()) - 0.05) < 0.005 and abs(float(noise.mean())) < 0.005
+    assert (noise.abs() > 0.05).float().mean() > 0.25  # a gaussian's tails: uniform noise of +- 0.05 has none
 
 
 def test_events_refuse_the_wrong_kind_of_task_or_mode():

@@ -41,7 +41,10 @@ class ObservationGroup:
             value = fn(self.task, robot)
             if cfg.scale != 1.0:
                 value = value * cfg.scale
-            if cfg.noise > 0.0:
+            if cfg.noise > 0.0 and cfg.noise_type == "gaussian":
+                t = self.task
+                value = value + cfg.noise * torch.randn(value.shape, generator=t.generator, device=t.device)
+            elif cfg.noise > 0.0:
                 value = value + self.task._uniform(value.shape, cfg.noise)
             if cfg.clip is not None:
                 value = value.clamp(-cfg.clip, cfg.clip)
