@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionsCfg
@@ -65,7 +65,8 @@ class ObsTermCfg:
     params: dict[str, Any] = field(default_factory=dict)
     scale: float = 1.0
     clip: float | None = None  # +- after the scale and noise
-    noise: float = 0.0  # uniform, +-, after the scale
+    noise: float = 0.0  # after the scale: uniform in +- noise, or a gaussian's standard deviation
+    noise_type: Literal["uniform", "gaussian"] = "uniform"
 
 
 def legged_policy_terms() -> dict[str, ObsTermCfg]:
@@ -139,9 +140,10 @@ class CurriculumTermCfg:
 
 @dataclass
 class EventTermCfg:
-    """An event term: a class of ``lap_warp.mdp.events`` by name, or ``module:attr``, and its
-    parameters; applied at every reset (``mode`` "reset") or after a time drawn from
-    ``interval_s`` (s), per world (``mode`` "interval")."""
+    """An event term: a class of ``lap_warp.mdp.events`` (or ``lap_warp.mdp.randomization``) by
+    name, or ``module:attr``, and its parameters; applied at every reset (``mode`` "reset"), after
+    a time drawn from ``interval_s`` (s), per world (``mode`` "interval"), or once for every world
+    when the task is made (``mode`` "startup")."""
 
     func: str = ""
     mode: str = "reset"
@@ -243,3 +245,25 @@ class TaskCfg:
     moved_fields: ClassVar[dict[str, str]] = {
         "init_state": "events.start_state.params, the start state's event term (e.g. "
                       "--set events.start_state.params.joint_pos_noise=0.05; start_state_event(...) in Python)"}
+
+
+def randomization_events(position: bool = False) -> dict[str, EventTermCfg]:
+    """The randomisation of a velocity task (``lap_warp.mdp.randomization``; docs/training.md,
+    "Randomisation", says whose each default is): contact friction, added base mass and a
+    centre-of-mass offset drawn once per world at start-up; motor strength (torque tasks)
+    or PD gains (``position``) and an action latency of 0 to 2 control steps drawn at every
+    reset; a push of up to 1 m/s every 8 to 15 s."""
+    events = {
+        "friction": EventTermCfg("contact_friction", "startup", params={"friction_range": [0.5, 1.25]}),
+        "base_mass": EventTermCfg("base_mass", "startup", params={"added_range": [-1.0, 1.0]}),
+        "base_com": EventTermCfg("base_com", "startup",
+                                 params={"offset_range": [[-0.025, 0.025], [-0.025, 0.025], [-0.03, 0.03]]}),
+    }
+    if position:
+        events["pd_gains"] = EventTermCfg("pd_gains", params={"kp_scale_range": [0.9, 1.1],
+                                                              "kd_scale_range": [0.9, 1.1]})
+    else:
+        events["motor_strength"] = EventTermCfg("motor_strength", params={"scale_range": [0.9, 1.1]})
+    events["latency"] = EventTermCfg("action_latency", params={"steps_range": [0, 2]})
+    events["push"] = EventTermCfg("push_base", "interval", (8.0, 15.0), {"velocity": 1.0})
+    return events

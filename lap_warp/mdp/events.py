@@ -5,7 +5,10 @@ checked against that signature at start-up) that is called as
 ``event(mask)`` for the worlds of ``mask``: at each of their resets (mode
 ``"reset"``: the start state first, ``lap_warp.mdp.start_state``, then the
 others in the config's order, all before the commands are drawn), or after
-a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world.
+a time drawn uniformly from ``interval_s`` (mode ``"interval"``), per world;
+or once, for every world, when the task is made (mode ``"startup"``). A term
+with ``actuate(command)`` also acts on the command on its way to the
+actuators, at every step (``lap_warp.mdp.randomization``: latency, motor strength).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from lap_warp.mdp.start_state import start_state
 EVENTS = TermTable("event")
 term = EVENTS.term
 term(start_state)
-MODES = ("reset", "interval")
+MODES = ("startup", "reset", "interval")
 
 
 @term
@@ -42,6 +45,9 @@ class foot_friction:  # noqa: N801  (a term: named like the functions)
         drawn = self.low + (self.high - self.low) * torch.rand(t.num_envs, generator=t.generator, device=t.device)
         self.scale = torch.where(mask, drawn, self.scale)
         t.sim.set_geom_friction(self.feet, self.base * self.scale[:, None])
+
+    def draws(self) -> torch.Tensor:
+        return self.scale[:, None]
 
 
 @term
@@ -70,11 +76,15 @@ class EventManager:
 
     def __init__(self, task, terms: dict):
         self.terms, self.reset_events, self.interval_events = {}, [], []
+        startup = []
         for name, cfg in terms.items():
             where = f"events.{name}"
             if cfg.mode not in MODES:
                 raise LapWarpError(f"{where}.mode must be one of {list(MODES)}, got '{cfg.mode}'")
             event = self.terms[name] = EVENTS.make(cfg, task, where)
+            if cfg.mode == "startup":
+                startup.append(event)
+                continue
             if cfg.mode == "reset":
                 self.reset_events.append(event)
                 continue
@@ -84,12 +94,21 @@ class EventManager:
             self.interval_events.append((event, Countdown(task, *cfg.interval_s)))
         self.reset_events.sort(key=lambda e: not getattr(e, "restarts_worlds", False))  # stable: config order
         self.restarts_worlds = any(getattr(e, "restarts_worlds", False) for e in self.reset_events)
+        self.actuators = [event for event in self.terms.values() if hasattr(event, "actuate")]
+        for event in startup:  # once every term is made and checked
+            event(torch.ones(task.num_envs, dtype=torch.bool, device=task.device))
 
     def reset(self, mask: torch.Tensor) -> None:
         for event in self.reset_events:
             event(mask)
         for _, timer in self.interval_events:
             timer.draw(mask)
+
+    def actuate(self, command: torch.Tensor) -> torch.Tensor:
+        """The command [N, nu] as the actuators get it, through the terms that act on it."""
+        for event in self.actuators:
+            command = event.actuate(command)
+        return command
 
     def step(self) -> None:
         """After a control step: the interval events whose time is up."""
