@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from lap_warp.errors import LapWarpError
+from lap_warp.math_utils import quat_rotate_inverse
 from lap_warp.mdp.registry import TermTable
 
 OBSERVATIONS = TermTable("observation")
@@ -82,3 +84,38 @@ def base_ang_vel(task, robot) -> torch.Tensor:
 def joint_vel(task, robot) -> torch.Tensor:
     """Joint velocities [N, J]."""
     return robot.joint_vel
+
+
+@term
+def projected_gravity(task, robot) -> torch.Tensor:
+    """The unit gravity vector in the base's frame, as an IMU senses it [N, 3]: (0, 0, -1) when level."""
+    quat = robot.base.quat_w
+    down = torch.tensor([0.0, 0.0, -1.0], device=quat.device).expand(quat.shape[0], 3)
+    return quat_rotate_inverse(quat, down)
+
+
+@term
+def last_action(task, robot) -> torch.Tensor:
+    """The policy's last raw action [N, raw action dim]; zero in a world whose episode starts now."""
+    return task.raw_action * (task.episode_steps > 0).unsqueeze(-1)
+
+
+@term
+def velocity_command(task, robot, command: str = "velocity") -> torch.Tensor:
+    """The command term ``command``'s body-frame velocity command (vx, vy m/s; wz rad/s) [N, 3]."""
+    return command_term(task, command).command
+
+
+@term
+def base_lin_vel_b(task, robot) -> torch.Tensor:
+    """Linear velocity of the base in its own frame [N, 3] (privileged: no robot senses it directly)."""
+    return robot.base.lin_vel_b
+
+
+def command_term(task, name: str):
+    """The task's command term ``name`` that has a body-frame ``command``; a one-line error otherwise."""
+    term_ = task.commands.terms.get(name)
+    if term_ is None or not hasattr(term_, "command"):
+        raise LapWarpError(f"the task has no velocity command term '{name}' (a body_velocity command); "
+                           f"its commands: {sorted(task.commands.terms)}")
+    return term_

@@ -4,9 +4,13 @@ comes first), with weights per step."""
 
 from __future__ import annotations
 
+import re
+
 import torch
 
+from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy, wrap_to_pi
+from lap_warp.mdp.observations import command_term, projected_gravity
 from lap_warp.mdp.registry import TermTable
 
 REWARDS = TermTable("reward")
@@ -187,3 +191,143 @@ class gym_benchmark:  # noqa: N801
         self.velocity = (self.position(robot) - self.x_before) / task.control_dt  # m/s, kept for a reader
         ctrl = task.applied_action.clamp(-1.0, 1.0).square().sum(-1)
         return forward_weight * self.velocity + healthy_reward * healthy(task, robot, healthy_z) - ctrl_cost_weight * ctrl
+
+
+# ---------------------------------------------------------------- velocity-command terms
+def _command(task, name: str) -> torch.Tensor:
+    """[N, 3] the body-frame velocity command (vx, vy, wz) of the command term ``name``."""
+    return command_term(task, name).command
+
+
+@term
+def track_lin_vel_xy_exp(task, robot, std: float = 0.5, command: str = "velocity") -> torch.Tensor:
+    """exp(-|| v_xy,cmd - v_xy,b ||^2 / std^2), body frame: 1 for the commanded planar velocity."""
+    error = (_command(task, command)[:, :2] - robot.base.lin_vel_b[:, :2]).square().sum(-1)
+    return torch.exp(-error / std**2)
+
+
+@term
+def track_ang_vel_z_exp(task, robot, std: float = 0.5, command: str = "velocity") -> torch.Tensor:
+    """exp(-(wz_cmd - wz)^2 / std^2): 1 for the commanded yaw rate."""
+    error = (_command(task, command)[:, 2] - robot.base.ang_vel_b[:, 2]).square()
+    return torch.exp(-error / std**2)
+
+
+@term
+def lin_vel_z_l2(task, robot) -> torch.Tensor:
+    """Squared vertical velocity of the base, body frame ((m/s)^2; a negative weight)."""
+    return robot.base.lin_vel_b[:, 2].square()
+
+
+@term
+def ang_vel_xy_l2(task, robot) -> torch.Tensor:
+    """Squared roll and pitch rates of the base ((rad/s)^2; a negative weight)."""
+    return robot.base.ang_vel_b[:, :2].square().sum(-1)
+
+
+@term
+def flat_orientation_l2(task, robot) -> torch.Tensor:
+    """Squared planar part of gravity in the base's frame (a negative weight): 0 when level."""
+    return projected_gravity(task, robot)[:, :2].square().sum(-1)
+
+
+@term
+def joint_torques_l2(task, robot) -> torch.Tensor:
+    """Squared joint torques of the robot's actuators at the last physics sub-step ((N m)^2; a
+    negative weight), whatever the action term (a torque, or a PD law's)."""
+    return task.sim.qfrc_actuator[:, robot.joint_dof_ids].square().sum(-1)
+
+
+@term
+class joint_acc_l2:  # noqa: N801  (a term: named like the functions)
+    """Squared joint accelerations over the control step, (qd - qd_before) / dt ((rad/s^2)^2;
+    a negative weight); 0 at the very first step, before the term has met its robot."""
+
+    def __init__(self, cfg, task):
+        self.robot = self.before = None
+
+    def before_step(self) -> None:
+        if self.robot is not None:
+            self.before = self.robot.joint_vel.clone()  # cloned: the view changes in the step
+
+    def __call__(self, task, robot) -> torch.Tensor:
+        self.robot = robot
+        if self.before is None:
+            return torch.zeros(task.num_envs, device=task.device)
+        return ((robot.joint_vel - self.before) / task.control_dt).square().sum(-1)
+
+
+@term
+class feet_air_time:  # noqa: N801
+    """legged_gym's air-time reward: at each foot's touch-down, its time in the air minus
+    ``threshold`` (s), summed over the feet; only while the planar command exceeds
+    ``min_command`` (m/s). A foot touches where its touch sensor reads more than ``force`` (N);
+    a contact of the last step counts too (legged_gym's filter of missed contacts)."""
+
+    def __init__(self, cfg, task):
+        self.air_time = self.last_contact = None
+
+    def __call__(self, task, robot, threshold: float = 0.5, force: float = 1.0, command: str = "velocity",
+                 min_command: float = 0.1) -> torch.Tensor:
+        contact = robot.foot_forces > force
+        if self.air_time is None:
+            self.air_time = torch.zeros_like(contact, dtype=torch.float32)
+            self.last_contact = torch.zeros_like(contact)
+        touching = contact | self.last_contact
+        self.last_contact = contact
+        first_contact = (self.air_time > 0.0) & touching
+        self.air_time = self.air_time + task.control_dt
+        value = ((self.air_time - threshold) * first_contact).sum(-1)
+        self.air_time = self.air_time * ~touching
+        moving = torch.linalg.norm(_command(task, command)[:, :2], dim=-1) > min_command
+        return value * moving
+
+    def reset(self, mask: torch.Tensor) -> None:
+        if self.air_time is not None:
+            self.air_time = self.air_time.masked_fill(mask[:, None], 0.0)
+            self.last_contact = self.last_contact.masked_fill(mask[:, None], False)
+
+
+@term
+class undesired_contacts:  # noqa: N801
+    """How many of the robot's named bodies (``bodies``: regular expressions, without the
+    robot's prefix) touch the ground, their feet's geoms left out (a negative weight). Read on
+    the device from MuJoCo Warp's contact pool of the last physics sub-step: a contact of one
+    of their geoms with a geom of the world body (the floor), no host sync."""
+
+    def __init__(self, cfg, task):
+        self.slots = None
+
+    def _setup(self, task, robot, bodies) -> None:
+        import mujoco
+        import warp as wp
+
+        mjm, dev = task.sim.mjm, task.device
+        patterns = [re.compile(robot.prefix + b) for b in bodies]
+        names = [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(mjm.nbody)]
+        chosen = [b for b in range(1, mjm.nbody) if any(p.fullmatch(names[b]) for p in patterns)]
+        if not chosen:
+            raise LapWarpError(f"rewards: undesired_contacts names no body of the model: {list(bodies)}")
+        feet = set(robot.foot_geom_ids)
+        slot = [chosen.index(int(mjm.geom_bodyid[g])) if int(mjm.geom_bodyid[g]) in chosen and g not in feet
+                else -1 for g in range(mjm.ngeom)]
+        self.num_slots = len(chosen)
+        self.slots = torch.tensor(slot, dtype=torch.long, device=dev)  # [ngeom] body slot of a geom, or -1
+        self.ground = torch.tensor(mjm.geom_bodyid == 0, device=dev)  # [ngeom] a geom of the world body
+        contact = task.sim.data.contact  # zero-copy views of the pool, allocated once
+        self.geom = wp.to_torch(contact.geom)  # [naconmax, 2] int32
+        self.worldid = wp.to_torch(contact.worldid)  # [naconmax] int32
+        self.index = torch.arange(self.geom.shape[0], device=dev)
+
+    def __call__(self, task, robot, bodies: tuple[str, ...]) -> torch.Tensor:
+        if self.slots is None:
+            self._setup(task, robot, bodies)
+        n = task.num_envs
+        active = self.index < task.sim.nacon[0]  # entries past the pool's count are stale
+        geom = self.geom.long().clamp(min=0)  # -1 marks a flex, which no robot body is
+        slot1, slot2 = self.slots[geom[:, 0]], self.slots[geom[:, 1]]
+        slot = torch.where(self.ground[geom[:, 1]], slot1, torch.where(self.ground[geom[:, 0]], slot2, -1))
+        hit = active & (slot >= 0)
+        at = torch.where(hit, self.worldid.long() * self.num_slots + slot, n * self.num_slots)  # misses: a spare bin
+        touched = torch.zeros(n * self.num_slots + 1, device=task.device).index_fill_(0, at, 1.0)
+        return touched[:-1].view(n, self.num_slots).sum(-1)
