@@ -32,6 +32,15 @@ register_variants("h1_walk", "tasks.h1_walk:H1Walk", "tasks.h1_walk:h1_walk_cfg"
 register_task("h1_expert", "tasks.h1_walk:H1Expert", "tasks.h1_walk:h1_expert_cfg",
               "H1 walking expert: joint targets through PD, gait rewards")
 
+# Velocity commands (forward, lateral, yaw rate in the body frame), sensed observations, friction and pushes.
+A1V, A1V_CFG = "tasks.a1_velocity:A1Velocity", "tasks.a1_velocity:a1_velocity_cfg"
+register_variants("a1_velocity", A1V, A1V_CFG, "A1 following a velocity command", latent_kwargs={"full_action_weight": 0.1},
+                  suffixes=("", "_latent", "_latent_style"))
+register_task("a1_velocity_position", A1V, A1V_CFG,
+              "A1 following a velocity command, joint targets through PD", {"position": True})
+register_variants("h1_velocity", "tasks.h1_velocity:H1Velocity", "tasks.h1_velocity:h1_velocity_cfg",
+                  "H1 following a velocity command", suffixes=("", "_latent"))
+
 # Two A1s carrying a rod, the prior on each robot.
 register_variants("a1x2_rod", "tasks.a1x2_rod:A1x2Rod", "tasks.a1x2_rod:rod_cfg", "two A1s carrying a rod to a target")
 

@@ -1,0 +1,167 @@
+"""The A1 following a velocity command: forward, lateral and yaw rate in its own frame.
+
+Commands (``body_velocity``): forward [-1, 1] m/s, lateral [-0.5, 0.5] m/s, yaw rate
+[-1, 1] rad/s, redrawn every 10 s; a fifth of the worlds track a drawn heading instead
+of a yaw rate (wz = clip(0.5 x heading error), legged_gym's stiffness), a tenth stand.
+The curriculum ``command_range`` starts every range at a third and widens it as the
+ended episodes track the planar command well (per-step ``track_lin_vel`` above 0.8,
+legged_gym's criterion).
+
+Rewards: legged_gym's velocity-task terms and scales (``LeggedRobotCfg.rewards.scales``:
+tracking 1.0 and 0.5 with sigma 0.25, i.e. std 0.5; vertical velocity -2; roll / pitch rate
+-0.05; torques -1e-5; joint accelerations -2.5e-7; action rate -0.01; feet air time 1.0
+with a 0.5 s threshold; collisions -1, here thighs, calves and trunk), with the flat
+orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0).
+legged_gym multiplies its scales by its 0.02 s step; here the weights are per control
+step as given, so the terms keep legged_gym's ratios and the whole reward is 50 times
+its per-step size (PPO normalises the advantages, so the policy's update does not see
+the factor).
+
+Observations: the policy sees what the robot senses, with legged_gym's noise (uniform,
++-, in the sensor's unit): the gyro (0.2 rad/s), gravity in the base's frame (0.05),
+joint angles from the standing pose (0.01 rad), joint velocities (1.5 rad/s); and, with
+no noise, its last action, the command and (``_style``) the demo's phase. The critic
+also gets the base's body-frame velocity, its height and the feet's contact forces.
+
+Terminations: the paper's trunk height (0.19 m); roll or pitch past 0.8 rad. The paper's
+tilt limits (0.28 / 0.19 rad) are those of a straight trot: a lateral or turning command
+and a push tilt the trunk past them with no fall.
+
+Learner: a1_flat's (``RunnerCfg()``), 4096 worlds, episodes of 1000 control steps.
+
+Variants (registered in ``tasks/__init__.py``):
+  a1_velocity[_latent|_latent_style]   torque control; the 0.23 m/s trot's prior (w 0.1) and demo
+  a1_velocity_position                 joint targets through the PD term, legged_gym's A1 gains
+"""
+
+from __future__ import annotations
+
+import math
+
+import robots.a1 as a1
+from lap_warp.mdp.actions import ActionsCfg
+from lap_warp.task import LeggedTask
+from lap_warp.task_cfg import (
+    CommandTermCfg,
+    CurriculumTermCfg,
+    EventTermCfg,
+    InitStateCfg,
+    ObservationsCfg,
+    ObsTermCfg,
+    RewardTermCfg,
+    StyleCfg,
+    TaskCfg,
+    TermCfg,
+)
+from tasks.a1_flat import DEMO, PRIOR, STYLE_WEIGHT, TASK_WEIGHT
+
+RESAMPLING_S = 10.0
+HEADING_SHARE = 0.2
+STANDING_SHARE = 0.1
+HEADING_STIFFNESS = 0.5  # rad/s of yaw rate per rad of heading error (legged_gym's)
+MAX_TILT = 0.8  # rad of roll or pitch that ends an episode
+# legged_gym's A1 position control: kp 20 N m / rad, kd 0.5 N m s / rad, target = standing + 0.25 x action.
+POSITION_KP, POSITION_KD, POSITION_SCALE = 20.0, 0.5, 0.25
+
+
+class A1Velocity(LeggedTask):
+    """Unitree A1 following a body-frame velocity command on flat ground (its MDP: ``a1_velocity_cfg``)."""
+
+
+def velocity_commands(lin_vel_x, lin_vel_y, ang_vel_z) -> dict[str, CommandTermCfg]:
+    """The body-frame velocity command of the ranges given (lists: the config round-trips through YAML)."""
+    return {"velocity": CommandTermCfg("body_velocity", {
+        "lin_vel_x": list(lin_vel_x), "lin_vel_y": list(lin_vel_y), "ang_vel_z": list(ang_vel_z),
+        "heading_share": HEADING_SHARE, "heading_range": [-math.pi, math.pi],
+        "heading_stiffness": HEADING_STIFFNESS, "standing_share": STANDING_SHARE,
+    }, resampling_s=(RESAMPLING_S, RESAMPLING_S))}
+
+
+def command_curriculum() -> dict[str, CurriculumTermCfg]:
+    # At 4096 worlds some episode ends at almost every control step, and the curriculum judges
+    # at every reset: a step of 0.002 widens a third to the whole range over 333 good resets
+    # (some 14 iterations of 24 steps) at the least, not within a few steps.
+    return {"command_range": CurriculumTermCfg("command_range", {
+        "command": "velocity", "reward": "track_lin_vel", "start": 1 / 3, "step": 0.002, "threshold": 0.8})}
+
+
+def sensed_policy_terms(phase: bool = False) -> dict[str, ObsTermCfg]:
+    """What the robot senses, with legged_gym's noise; its last action, the command, and the phase for style."""
+    terms = {
+        "base_ang_vel": ObsTermCfg("base_ang_vel", noise=0.2),  # the gyro, body frame
+        "projected_gravity": ObsTermCfg("projected_gravity", noise=0.05),  # the IMU's gravity
+        "joint_pos": ObsTermCfg("joint_pos_rel", noise=0.01),
+        "joint_vel": ObsTermCfg("joint_vel", noise=1.5),
+        "last_action": ObsTermCfg("last_action"),
+        "command": ObsTermCfg("velocity_command"),
+    }
+    return terms | ({"phase": ObsTermCfg("phase")} if phase else {})
+
+
+def privileged_terms() -> dict[str, ObsTermCfg]:
+    """What the critic sees besides the policy's terms."""
+    return {
+        "base_lin_vel": ObsTermCfg("base_lin_vel_b"),
+        "base_height": ObsTermCfg("base_height"),
+        "foot_forces": ObsTermCfg("foot_contact_forces"),
+        # The randomised parameters (the randomisation events' observation term) go here.
+    }
+
+
+def velocity_rewards(undesired_bodies: list[str], style_weight: float = 0.0, style_scale: float = 1.0
+                     ) -> dict[str, RewardTermCfg]:
+    """legged_gym's velocity-task terms and scales (the module's docstring), and the style term
+    (weight 0: monitored, not rewarded)."""
+    return {
+        "track_lin_vel": RewardTermCfg("track_lin_vel_xy_exp", 1.0, {"std": 0.5}),
+        "track_ang_vel": RewardTermCfg("track_ang_vel_z_exp", 0.5, {"std": 0.5}),
+        "lin_vel_z": RewardTermCfg("lin_vel_z_l2", -2.0),
+        "ang_vel_xy": RewardTermCfg("ang_vel_xy_l2", -0.05),
+        "flat_orientation": RewardTermCfg("flat_orientation_l2", -5.0),
+        "torques": RewardTermCfg("joint_torques_l2", -1.0e-5),
+        "joint_acc": RewardTermCfg("joint_acc_l2", -2.5e-7),
+        "action_rate": RewardTermCfg("action_rate_l2", -0.01),
+        "feet_air_time": RewardTermCfg("feet_air_time", 1.0, {"threshold": 0.5, "force": 1.0, "min_command": 0.1}),
+        "undesired_contacts": RewardTermCfg("undesired_contacts", -1.0, {"bodies": list(undesired_bodies)}),
+        "style": RewardTermCfg("style", style_weight, {"scale": style_scale}),
+    }
+
+
+def velocity_events() -> dict[str, EventTermCfg]:
+    """legged_gym's randomisation that the events have now: the feet's friction scaled by
+    [0.5, 1.25] at every reset, pushes of up to 1 m/s every 10 to 15 s."""
+    return {
+        "friction": EventTermCfg("foot_friction", params={"scale_range": [0.5, 1.25]}),
+        "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 1.0}),
+        # The randomisation events (mass, COM, motor strength, gains, latency) go here.
+    }
+
+
+def a1_velocity_cfg(latent: bool = False, style: bool = False, position: bool = False,
+                    full_action_weight: float = 0.1) -> TaskCfg:
+    """The A1's velocity task; ``latent`` acts through the 0.23 m/s trot's prior, ``style`` adds
+    the imitation reward of its demo (the paper's 0.33 : 0.67 of the planar tracking's weight)
+    and the phase observation, ``position`` makes the actions joint targets held by a PD law."""
+    if position:
+        actions = ActionsCfg(type="position", kp=POSITION_KP, kd=POSITION_KD, position_scale=POSITION_SCALE)
+    elif latent:
+        actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight)
+    else:
+        actions = ActionsCfg()
+    undesired = [a1.TRUNK_BODY] + [f"{leg}_{part}" for part in ("thigh", "calf") for leg in a1.LEGS]
+    return TaskCfg(
+        robot=a1.robot_cfg(),
+        init_state=InitStateCfg(yaw_range=math.pi),  # body-frame commands: any start heading
+        commands=velocity_commands((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
+        actions=actions,
+        observations=ObservationsCfg(policy=sensed_policy_terms(phase=style), privileged=privileged_terms()),
+        rewards=velocity_rewards(undesired, STYLE_WEIGHT / TASK_WEIGHT if style else 0.0),
+        monitor=("style",),
+        style=StyleCfg(demo=DEMO),
+        terminations={
+            "base_low": TermCfg("base_below", params={"min_height": a1.MIN_TRUNK_HEIGHT}),
+            "base_tilted": TermCfg("base_tilted", params={"max_roll": MAX_TILT, "max_pitch": MAX_TILT}),
+        },
+        events=velocity_events(),
+        curriculum=command_curriculum(),
+    )
