@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import rpy_to_quat
+from lap_warp.math_utils import quat_rotate_inverse, rpy_to_quat
 from lap_warp.mdp import observations as obs_terms
 from lap_warp.mdp import rewards
 from lap_warp.mdp.commands import body_velocity
@@ -136,6 +136,10 @@ def test_the_l2_penalties_are_zero_at_rest_and_grow_with_motion():
                              quat=rpy_to_quat(torch.tensor([[0.0, 0.0, 1.0], [0.3, 0.0, 0.0]])))
     torch.testing.assert_close(rewards.lin_vel_z_l2(task, robot), torch.tensor([0.0, 0.25]))
     torch.testing.assert_close(rewards.ang_vel_xy_l2(task, robot), torch.tensor([0.0, 0.2]))
+    # Gravity in the base's frame is the world's (0, 0, -1) turned back by the base's orientation.
+    quat = torch.nn.functional.normalize(torch.randn(5, 4, generator=torch.Generator().manual_seed(1)), dim=-1)
+    torch.testing.assert_close(obs_terms.projected_gravity(task, SimpleNamespace(base=SimpleNamespace(quat_w=quat))),
+                               quat_rotate_inverse(quat, torch.tensor([[0.0, 0.0, -1.0]]).expand(5, 3)))
     # Level (whatever the yaw): 0; rolled by 0.3 rad: sin(0.3)^2.
     torch.testing.assert_close(rewards.flat_orientation_l2(task, robot), torch.tensor([0.0, math.sin(0.3) ** 2]))
 
@@ -271,3 +275,19 @@ def test_a1_velocity_trains_two_iterations(tmp_path):
                         "runner.hidden_dims=[16, 16]", "eval.num_envs=0"])
     state = torch.load(run / "model_1.pt", weights_only=False)
     assert state["iter"] == 1 and state["infos"]["task"] == "a1_velocity"
+
+
+def test_a_velocity_step_makes_no_host_round_trip(monkeypatch):
+    from tests.test_host_sync import host_round_trips
+
+    # Commands redrawn and pushes given inside the steps watched; the style term and the prior too.
+    task = make_task("a1_velocity_latent_style", 2, env={"capacity_check_interval": 10**9},
+                     commands={"velocity": {"resampling_s": [0.01, 0.02]}},
+                     events={"push": {"interval_s": [0.01, 0.02]}})
+    gen = torch.Generator().manual_seed(0)
+    actions = [3 * torch.randn(2, task.num_actions, generator=gen) for _ in range(4)]
+    task.step(actions[0])  # the terms that set themselves up at their first call
+    with host_round_trips(monkeypatch) as seen:
+        for a in actions[1:]:
+            task.step(a)
+    assert seen == [], "\n".join(sorted(set(seen)))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_rotate_inverse
 from lap_warp.mdp.registry import TermTable
 
 OBSERVATIONS = TermTable("observation")
@@ -89,9 +88,10 @@ def joint_vel(task, robot) -> torch.Tensor:
 @term
 def projected_gravity(task, robot) -> torch.Tensor:
     """The unit gravity vector in the base's frame, as an IMU senses it [N, 3]: (0, 0, -1) when level."""
-    quat = robot.base.quat_w
-    down = torch.tensor([0.0, 0.0, -1.0], device=quat.device).expand(quat.shape[0], 3)
-    return quat_rotate_inverse(quat, down)
+    # R^T (0, 0, -1): minus the third row of the rotation matrix, written out (no constant
+    # tensor built at every step: that is a copy from the host).
+    w, x, y, z = robot.base.quat_w.unbind(-1)
+    return -torch.stack((2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)), -1)
 
 
 @term
