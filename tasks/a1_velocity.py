@@ -4,10 +4,11 @@ Commands (``body_velocity``): forward [-1, 1] m/s, lateral [-0.5, 0.5] m/s, yaw 
 [-1, 1] rad/s, redrawn every 10 s; a fifth of the worlds track a drawn heading instead
 of a yaw rate (wz = clip(0.5 x heading error), legged_gym's stiffness), a tenth stand.
 The curriculum ``command_range`` starts every range at a third and widens it as the
-ended episodes track the planar command well (per-step ``track_lin_vel`` above 0.8,
-legged_gym's criterion).
+ended episodes track the planar command well (the per-step ``task`` term, the planar
+tracking, above 0.8: legged_gym's criterion).
 
-Rewards: legged_gym's velocity-task terms and scales (``LeggedRobotCfg.rewards.scales``:
+Rewards (the planar tracking named ``task``, as the paper's tasks name the term
+their task return sums): legged_gym's velocity-task terms and scales (``LeggedRobotCfg.rewards.scales``:
 tracking 1.0 and 0.5 with sigma 0.25, i.e. std 0.5; vertical velocity -2; roll / pitch rate
 -0.05; torques -1e-5; joint accelerations -2.5e-7; action rate -0.01; feet air time 1.0
 with a 0.5 s threshold; collisions -1, here thighs, calves and trunk), with the flat
@@ -15,7 +16,8 @@ orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0).
 legged_gym multiplies its scales by its 0.02 s step; here the weights are per control
 step as given, so the terms keep legged_gym's ratios and the whole reward is 50 times
 its per-step size (PPO normalises the advantages, so the policy's update does not see
-the factor).
+the factor). The feet air time pays once per touch-down, not at every step: at 100 Hz
+against legged_gym's 50 its weight is doubled (2.0) to keep its share per second.
 
 Observations: the policy sees what the robot senses, with legged_gym's noise (uniform,
 +-, in the sensor's unit): the gyro (0.2 rad/s), gravity in the base's frame (0.05),
@@ -82,7 +84,7 @@ def command_curriculum() -> dict[str, CurriculumTermCfg]:
     # at every reset: a step of 0.002 widens a third to the whole range over 333 good resets
     # (some 14 iterations of 24 steps) at the least, not within a few steps.
     return {"command_range": CurriculumTermCfg("command_range", {
-        "command": "velocity", "reward": "track_lin_vel", "start": 1 / 3, "step": 0.002, "threshold": 0.8})}
+        "command": "velocity", "reward": "task", "start": 1 / 3, "step": 0.002, "threshold": 0.8})}
 
 
 def sensed_policy_terms(phase: bool = False) -> dict[str, ObsTermCfg]:
@@ -113,7 +115,8 @@ def velocity_rewards(undesired_bodies: list[str], style_weight: float = 0.0, sty
     """legged_gym's velocity-task terms and scales (the module's docstring), and the style term
     (weight 0: monitored, not rewarded)."""
     return {
-        "track_lin_vel": RewardTermCfg("track_lin_vel_xy_exp", 1.0, {"std": 0.5}),
+        # The planar tracking is the task term: the evaluation's task return and the progress line read it.
+        "task": RewardTermCfg("track_lin_vel_xy_exp", 1.0, {"std": 0.5}),
         "track_ang_vel": RewardTermCfg("track_ang_vel_z_exp", 0.5, {"std": 0.5}),
         "lin_vel_z": RewardTermCfg("lin_vel_z_l2", -2.0),
         "ang_vel_xy": RewardTermCfg("ang_vel_xy_l2", -0.05),
@@ -121,7 +124,7 @@ def velocity_rewards(undesired_bodies: list[str], style_weight: float = 0.0, sty
         "torques": RewardTermCfg("joint_torques_l2", -1.0e-5),
         "joint_acc": RewardTermCfg("joint_acc_l2", -2.5e-7),
         "action_rate": RewardTermCfg("action_rate_l2", -0.01),
-        "feet_air_time": RewardTermCfg("feet_air_time", 1.0, {"threshold": 0.5, "force": 1.0, "min_command": 0.1}),
+        "feet_air_time": RewardTermCfg("feet_air_time", 2.0, {"threshold": 0.5, "force": 1.0, "min_command": 0.1}),
         "undesired_contacts": RewardTermCfg("undesired_contacts", -1.0, {"bodies": list(undesired_bodies)}),
         "style": RewardTermCfg("style", style_weight, {"scale": style_scale}),
     }

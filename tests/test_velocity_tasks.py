@@ -196,10 +196,10 @@ def test_the_curriculum_starts_at_a_third_and_widens_with_good_tracking(velocity
     assert (term.command.abs() <= torch.tensor([1.0, 0.5, 1.0]) / 3 + 1e-6).all()
     start = float(term.scale)
     t.episode_steps.fill_(100)
-    t.rewards.episode_sums["track_lin_vel"].fill_(50.0)  # 0.5 a step: not good enough
+    t.rewards.episode_sums["task"].fill_(50.0)  # 0.5 a step: not good enough
     t.curriculum.update(torch.ones(t.num_envs, dtype=torch.bool))
     assert float(term.scale) == start
-    t.rewards.episode_sums["track_lin_vel"].fill_(95.0)
+    t.rewards.episode_sums["task"].fill_(95.0)
     t.curriculum.update(torch.ones(t.num_envs, dtype=torch.bool))
     assert float(term.scale) == pytest.approx(start + 0.002)
     t.episode_steps.zero_()
@@ -264,7 +264,7 @@ def test_each_velocity_task_builds_and_steps(name):
         obs, reward, done, _ = t.step(torch.randn(2, t.num_actions, generator=gen).clamp(-1, 1))
     assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all() and torch.isfinite(reward).all()
     assert obs["policy"].shape == (2, sum(s.stop - s.start for s in t.obs_policy.slices().values()))
-    assert set(t.rewards.terms) >= {"track_lin_vel", "track_ang_vel", "feet_air_time", "undesired_contacts", "style"}
+    assert set(t.rewards.terms) >= {"task", "track_ang_vel", "feet_air_time", "undesired_contacts", "style"}
 
 
 def test_a1_velocity_trains_two_iterations(tmp_path):
