@@ -214,6 +214,10 @@ class TaskCfg:
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
     rewards: dict[str, RewardTermCfg] = field(default_factory=dict)  # term name -> term (a bare number: its weight)
     monitor: tuple[str, ...] = ()  # reward terms evaluated and logged for every episode, their weight 0 or not
+    # The step's summed reward clipped at 0 from below (legged_gym's only_positive_rewards): where
+    # penalties outweigh the task terms (a policy that cannot walk yet), ending the episode early
+    # would pay otherwise.
+    positive_reward: bool = False
     terminations: dict[str, TermCfg] = field(default_factory=dict)  # falls: any term true ends the episode
     style: StyleCfg = field(default_factory=StyleCfg)
     # Randomisation and the like, e.g. {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),

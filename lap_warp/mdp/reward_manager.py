@@ -11,7 +11,9 @@ defining a marked method, or replaces one by overriding it). On a task of
 several robots, a term with no robot is the mean over them, and the key
 ``<robot>/<name>`` names one robot's. Zero weights are skipped unless the
 term is monitored (evaluated and logged, not rewarded); an unknown name or
-parameter is an error that says what is valid.
+parameter is an error that says what is valid. With ``TaskCfg.positive_reward`` the
+step's sum is clipped at 0 from below (legged_gym's ``only_positive_rewards``); the terms'
+sums are logged unclipped.
 """
 
 from __future__ import annotations
@@ -84,6 +86,7 @@ class RewardManager:
         # policy's reward, not only that of the episodes that ended.
         self.rollout_sums = {name: torch.zeros((), device=dev) for name in evaluated}
         self.rollout_steps = 0
+        self.positive = bool(getattr(getattr(task, "cfg", None), "positive_reward", False))  # TaskCfg.positive_reward
 
     def _function(self, name: str, spec, methods: dict) -> tuple[Callable, str, str]:
         """The function (or class) of the term ``name`` that is no method, its name and its
@@ -150,7 +153,7 @@ class RewardManager:
             if weight:
                 total += weight * value
         self.rollout_steps += 1
-        return total
+        return total.clamp(min=0.0) if self.positive else total
 
     def reset(self, mask: torch.Tensor) -> None:
         """Start the episode sums afresh in the worlds of ``mask``, and the terms' own state."""

@@ -65,7 +65,8 @@ def task_section(name: str) -> list[str]:
         lines += _table(("term", "function", "params", "robot", "scale", "clip", "noise"),
                         [(k, f"`{t.func}`", _params(t.params), t.robot or "-", _value(t.scale), _value(t.clip),
                           _value(t.noise)) for k, t in terms.items()])
-    lines += ["**Rewards** (weight per control step)", ""]
+    clipped = "; the sum clipped at 0 from below, `positive_reward`" if getattr(cfg, "positive_reward", False) else ""
+    lines += [f"**Rewards** (weight per control step{clipped})", ""]
     lines += _table(("term", "function", "weight", "params", "robot"),
                     [(k, f"`{t.func or k}`", _value(t.weight), _params(t.params), t.robot or "-")
                      if not isinstance(t, (int, float)) else (k, f"`{k}`", _value(float(t)), "-", "-")
