@@ -11,12 +11,14 @@ Rewards (the planar tracking named ``task``, as the paper's tasks name the term
 their task return sums): legged_gym's velocity-task terms and scales (``LeggedRobotCfg.rewards.scales``:
 tracking 1.0 and 0.5 with sigma 0.25, i.e. std 0.5; vertical velocity -2; roll / pitch rate
 -0.05; torques -1e-5; joint accelerations -2.5e-7; action rate -0.01; feet air time 1.0
-with a 0.5 s threshold; collisions -1, here thighs, calves and trunk), with the flat
+with a 0.5 s threshold; collisions -1, here trunk, hips and thighs on the floor), with the flat
 orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0).
 legged_gym multiplies its scales by its 0.02 s step; here the weights are per control
 step as given, so the terms keep legged_gym's ratios and the whole reward is 50 times
 its per-step size (PPO normalises the advantages, so the policy's update does not see
-the factor). The feet air time pays once per touch-down, not at every step: at 100 Hz
+the factor). As legged_gym's, the step's sum is clipped at 0 from below
+(``positive_reward``): a policy that cannot walk yet pays more in penalties than it earns,
+and would learn to end its episodes early otherwise. The feet air time pays once per touch-down, not at every step: at 100 Hz
 against legged_gym's 50 its weight is doubled (2.0) to keep its share per second.
 
 Observations: the policy sees what the robot senses, with legged_gym's noise (uniform,
@@ -29,11 +31,16 @@ Terminations: the paper's trunk height (0.19 m); roll or pitch past 0.8 rad. The
 tilt limits (0.28 / 0.19 rad) are those of a straight trot: a lateral or turning command
 and a push tilt the trunk past them with no fall.
 
-Learner: a1_flat's (``RunnerCfg()``), 4096 worlds, episodes of 1000 control steps.
+Learner: a1_flat's (``RunnerCfg()``), 4096 worlds, episodes of 1000 control steps; but in
+torque control (``a1_velocity``) the policy's starting noise is 0.3, not 1.0: full-range
+torque noise makes the penalties (joint accelerations, roll / pitch rates) outweigh the
+tracking everywhere, so the clipped reward is 0 and teaches nothing. Measured over 150
+steps of 16 worlds of random actions, the clipped reward per step: torque 0.003 at
+std 1.0, 0.16 at 0.3; through the prior 0.28 at 1.0; joint targets 0.40 at 1.0.
 
 Variants (registered in ``tasks/__init__.py``):
   a1_velocity[_latent|_latent_style]   torque control; the 0.23 m/s trot's prior (w 0.1) and demo
-  a1_velocity_position                 joint targets through the PD term, legged_gym's A1 gains
+  a1_velocity_position                 joint targets through the PD term, the expert's gains
 """
 
 from __future__ import annotations
@@ -51,6 +58,7 @@ from lap_warp.task_cfg import (
     ObservationsCfg,
     ObsTermCfg,
     RewardTermCfg,
+    RunnerCfg,
     StyleCfg,
     TaskCfg,
     TermCfg,
@@ -62,8 +70,11 @@ HEADING_SHARE = 0.2
 STANDING_SHARE = 0.1
 HEADING_STIFFNESS = 0.5  # rad/s of yaw rate per rad of heading error (legged_gym's)
 MAX_TILT = 0.8  # rad of roll or pitch that ends an episode
-# legged_gym's A1 position control: kp 20 N m / rad, kd 0.5 N m s / rad, target = standing + 0.25 x action.
-POSITION_KP, POSITION_KD, POSITION_SCALE = 20.0, 0.5, 0.25
+TORQUE_INIT_STD = 0.3  # the policy's starting noise in direct torque control (the module's docstring)
+# Position control: the expert's PD gains (as a1_flat_position's) and legged_gym's 0.25 rad of target per
+# unit of action. legged_gym's A1 gains (kp 20, kd 0.5) let this model sag to a trunk at 0.19-0.21 m, on
+# the fall limit, its thighs on the floor; at kp 60 it stands at 0.245 m.
+POSITION_KP, POSITION_KD, POSITION_SCALE = a1.EXPERT_KP, a1.EXPERT_KD, 0.25
 
 
 class A1Velocity(LeggedTask):
@@ -151,7 +162,9 @@ def a1_velocity_cfg(latent: bool = False, style: bool = False, position: bool = 
         actions = ActionsCfg(type="latent", prior=PRIOR, full_action_weight=full_action_weight)
     else:
         actions = ActionsCfg()
-    undesired = [a1.TRUNK_BODY] + [f"{leg}_{part}" for part in ("thigh", "calf") for leg in a1.LEGS]
+    # Not the calves: the lower calf's capsule ends in the soft foot, which sinks into the floor as
+    # the robot stands, so it touches at every standing step; a knee on the ground is a thigh's.
+    undesired = [a1.TRUNK_BODY] + [f"{leg}_{part}" for part in ("hip", "thigh") for leg in a1.LEGS]
     return TaskCfg(
         robot=a1.robot_cfg(),
         init_state=InitStateCfg(yaw_range=math.pi),  # body-frame commands: any start heading
@@ -160,6 +173,7 @@ def a1_velocity_cfg(latent: bool = False, style: bool = False, position: bool = 
         observations=ObservationsCfg(policy=sensed_policy_terms(phase=style), privileged=privileged_terms()),
         rewards=velocity_rewards(undesired, STYLE_WEIGHT / TASK_WEIGHT if style else 0.0),
         monitor=("style",),
+        positive_reward=True,
         style=StyleCfg(demo=DEMO),
         terminations={
             "base_low": TermCfg("base_below", params={"min_height": a1.MIN_TRUNK_HEIGHT}),
@@ -167,4 +181,5 @@ def a1_velocity_cfg(latent: bool = False, style: bool = False, position: bool = 
         },
         events=velocity_events(),
         curriculum=command_curriculum(),
+        runner=RunnerCfg(init_std=1.0 if latent or position else TORQUE_INIT_STD),
     )

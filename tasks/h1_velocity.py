@@ -10,7 +10,11 @@ Terminations: the paper's H1 limits on the pelvis's height, roll and pitch. Its 
 is measured from the command's heading, which for a body-frame command is the pelvis's
 own yaw, so it never ends an episode here.
 
-Learner: the paper's H1 network (512 x 512, h1_walk's); the rest a1_flat's.
+Learner: the paper's H1 network (512 x 512, h1_walk's), a starting noise of 0.3 (as the A1's
+torque control, for the same reason: the clipped reward per step, torque and through the
+prior, is 0.000 and 0.005 at 1.0, 0.06 and 0.21 at 0.3, over 150 steps of 16 worlds of
+random actions);
+the rest a1_flat's.
 
 Variants (registered in ``tasks/__init__.py``):
   h1_velocity[_latent]   torque control; the walking expert's prior (w 0.5)
@@ -23,6 +27,7 @@ from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.task import LeggedTask
 from lap_warp.task_cfg import ObservationsCfg, RunnerCfg, StyleCfg, TaskCfg
 from tasks.a1_velocity import (
+    TORQUE_INIT_STD,
     command_curriculum,
     privileged_terms,
     sensed_policy_terms,
@@ -60,9 +65,10 @@ def h1_velocity_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         observations=ObservationsCfg(policy=sensed_policy_terms(phase=style), privileged=privileged_terms()),
         rewards=velocity_rewards(undesired, STYLE_WEIGHT / TASK_WEIGHT if style else 0.0, STYLE_SCALE),
         monitor=("style",),
+        positive_reward=True,
         style=StyleCfg(demo=DEMO),
         terminations=h1_terminations(),
         events=velocity_events(),
         curriculum=command_curriculum(),
-        runner=RunnerCfg(hidden_dims=(512, 512)),
+        runner=RunnerCfg(hidden_dims=(512, 512), init_std=TORQUE_INIT_STD),
     )

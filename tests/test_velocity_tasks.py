@@ -206,17 +206,25 @@ def test_the_curriculum_starts_at_a_third_and_widens_with_good_tracking(velocity
     t.reset_all()
 
 
-def test_undesired_contacts_are_none_standing_and_counted_once_fallen(velocity_task):
+def test_undesired_contacts_are_none_standing_and_counted_lying_down(velocity_task):
     t = velocity_task
     t.reset_all()
     t.step(torch.zeros(t.num_envs, t.num_actions))
     assert t.rewards.last_values["undesired_contacts"].eq(0).all()  # on its feet
-    for _ in range(60):  # no torque: it folds onto its legs
-        t.step(torch.zeros(t.num_envs, t.num_actions))
-        if t.terminated.any():
-            break
+    # Worlds 0 and 1 laid on the floor, level, the trunk's underside 3 mm into it.
+    lying = torch.tensor([True, True, False, False])
+    qpos = t.sim.qpos.clone()
+    qpos[:, 2] = 0.054
+    t.sim.reset(lying, qpos, torch.zeros_like(t.sim.qvel))
+    _, reward, _, _ = t.step(torch.zeros(t.num_envs, t.num_actions))
     counts = t.rewards.last_values["undesired_contacts"]
-    assert (counts > 0).any() and (counts <= 9).all() and counts.eq(counts.round()).all()
+    assert (counts[:2] >= 1).all() and counts[2:].eq(0).all()
+    assert (counts <= 9).all() and counts.eq(counts.round()).all()  # bodies (trunk, hips, thighs), not contacts
+    # The step's reward is the weighted sum clipped at 0 (positive_reward): lying down sums below it.
+    total = sum(w * t.rewards.last_values[k] for k, w in t.rewards.weights.items())
+    assert (total[:2] < 0).all()
+    torch.testing.assert_close(reward, total.clamp(min=0.0))
+    t.reset_all()
 
 
 def test_the_observation_terms(velocity_task):
