@@ -150,6 +150,7 @@ def check_task_values(cfg: TaskCfg) -> None:
     from lap_warp.learn.rl import check_runner_cfg
     from lap_warp.mdp.start_state import check_params as check_start_state
     from lap_warp.sim.core import check_sim_cfg
+    from lap_warp.sim.terrain import check_terrain_cfg
 
     check_no_nan(cfg)
     check_values(cfg, TASK_RULES)
@@ -157,6 +158,8 @@ def check_task_values(cfg: TaskCfg) -> None:
         if event.func == "start_state":
             check_start_state(event.params, f"events.{name}.params.")
     check_sim_cfg(cfg.sim)
+    if cfg.terrain is not None:
+        check_terrain_cfg(cfg.terrain)
     check_runner_cfg(cfg.runner, cfg.env.num_envs)
 
 

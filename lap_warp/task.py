@@ -16,7 +16,7 @@ capacity check every ``env.capacity_check_interval`` steps.
 The phase advances by one after the physics (step 4), through the
 demonstration's cycle (``style.demo``) or the ``phase_clock`` command's.
 A concrete task is a config (tasks/a1_flat.py). A subclass may override the
-public hooks: ``build_scene``, ``reset_worlds``, ``check_terminations``,
+public hooks: ``build_scene``, ``terrain_scene``, ``reset_worlds``, ``check_terminations``,
 ``episode_outcomes`` and ``recorded_state``, and add ``@reward_term``
 methods; start states of its own are an event term (``lap_warp.mdp.start_state``).
 """
@@ -42,6 +42,7 @@ from lap_warp.sim import Sim
 from lap_warp.sim.robot import Robot, actuator_ids, joined_root, root_standing_height
 from lap_warp.sim.scene import attach, compile_scene, floor_scene, load_spec
 from lap_warp.sim.streams import use_warp_stream
+from lap_warp.sim.terrain import generate, terrain_spec
 from lap_warp.task_cfg import TaskCfg
 
 # Episode statistics logged as totals (the others as means per ended episode).
@@ -72,6 +73,7 @@ class LeggedTask:
         position = cfg.actions.type == "position"
         # The robots by name, with the prefix their names have in the model.
         self.robot_cfgs = {n: (rc, f"{n}/") for n, rc in cfg.robots.items()} or {cfg.robot.name: (cfg.robot, "")}
+        self.terrain = None  # the generated grid of cfg.terrain (lap_warp.sim.terrain.Terrain), if any
         mjm = self._build_model()
         if position:  # the PD law runs in MuJoCo at every sub-step
             for rc, prefix in self.robot_cfgs.values():
@@ -140,10 +142,26 @@ class LeggedTask:
 
     # ----------------------------------------------------------------- set-up
     def _build_model(self):
-        """The model: the robot's own file, or the scene of ``build_scene``."""
-        if not self.cfg.robots:
+        """The model: the robot's own file, the robot on ``cfg.terrain`` (``terrain_scene``), or
+        the scene of ``build_scene``. ``Sim`` sizes the contact and row capacities from it (four
+        contacts a height-field pair)."""
+        if self.cfg.robots:
+            if self.cfg.terrain is not None:
+                raise LapWarpError("terrain: a task of several robots (robots) builds its own scene; "
+                                   "terrain is for a one-robot task (robot)")
+            return compile_scene(self.build_scene())
+        if self.cfg.terrain is None:
             return Sim.load(resolve_path(self.cfg.robot.model))
-        return compile_scene(self.build_scene())
+        self.terrain = generate(self.cfg.terrain)
+        return self.terrain_scene().compile()  # its keyframes kept, as the robot file's own model keeps them
+
+    def terrain_scene(self) -> mujoco.MjSpec:
+        """A one-robot task's model on its terrain: the robot's file without its floor, on the
+        height field of ``self.terrain``, only its feet (``robot.foot_geoms``) and trunk
+        touching it (``lap_warp.sim.terrain.terrain_spec``). The export writes this spec."""
+        rc = self.cfg.robot
+        return terrain_spec(load_spec(resolve_path(rc.model)), self.terrain, geoms=rc.foot_geoms,
+                            bodies=[rc.trunk_body])
 
     def build_scene(self) -> mujoco.MjSpec:
         """The world of a task of several robots (``cfg.robots``): a floor and

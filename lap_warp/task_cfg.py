@@ -17,6 +17,7 @@ from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.mdp.start_state import start_state
 from lap_warp.sim import SimCfg
 from lap_warp.sim.robot import RobotCfg
+from lap_warp.sim.terrain import TerrainCfg
 
 
 @dataclass
@@ -226,6 +227,9 @@ class TaskCfg:
     # Several robots in one world instead (each model attached with the prefix "<name>/"):
     # the task's robots by name; ``robot`` is then unused.
     robots: dict[str, RobotCfg] = field(default_factory=dict)
+    # A one-robot task's ground: None, the robot file's own floor; a grid of sub-terrains
+    # (lap_warp.sim.terrain, docs/terrain.md) in its place, which the task keeps as ``task.terrain``.
+    terrain: TerrainCfg | None = None
     commands: dict[str, CommandTermCfg] = field(default_factory=velocity_command)
     actions: ActionsCfg = field(default_factory=ActionsCfg)
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)

@@ -41,6 +41,14 @@ register_task("a1_velocity_position", A1V, A1V_CFG,
 register_variants("h1_velocity", "tasks.h1_velocity:H1Velocity", "tasks.h1_velocity:h1_velocity_cfg",
                   "H1 following a velocity command", suffixes=("", "_latent"))
 
+# The velocity command on rough terrain: the terrain curriculum, the height scan for the critic or the policy too.
+A1R, A1R_CFG = "tasks.a1_rough:A1Rough", "tasks.a1_rough:a1_rough_cfg"
+register_variants("a1_rough", A1R, A1R_CFG, "A1 following a velocity command on rough terrain, blind",
+                  latent_kwargs={"full_action_weight": 0.1}, suffixes=("", "_latent"))
+register_task("a1_rough_perceptive", A1R, A1R_CFG,
+              "A1 following a velocity command on rough terrain, the height scan in the policy's observations",
+              {"perceptive": True})
+
 # Two A1s carrying a rod, the prior on each robot.
 register_variants("a1x2_rod", "tasks.a1x2_rod:A1x2Rod", "tasks.a1x2_rod:rod_cfg", "two A1s carrying a rod to a target")
 

@@ -55,14 +55,16 @@ def _trunks(task) -> list[int]:
 
 
 def _planes(mjm) -> list[int]:
-    return [g for g in range(mjm.ngeom) if mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
+    """The floor's geoms: the planes and height fields (a terrain) of the world body."""
+    floors = (int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_HFIELD))
+    return [g for g in range(mjm.ngeom) if int(mjm.geom_type[g]) in floors and mjm.geom_bodyid[g] == 0]
 
 
 # ------------------------------------------------------------------ friction
 @term
 class ground_friction:  # noqa: N801  (a term: named like the functions)
     """The floor's sliding friction scaled, per world, by a factor drawn uniformly from
-    ``scale_range`` (the floor: the model's plane geoms). MuJoCo gives a contact the
+    ``scale_range`` (the floor: the model's plane and height-field geoms). MuJoCo gives a contact the
     larger of its two geoms' coefficients, so the floor's sets the feet's contacts
     wherever it is the larger."""
 
@@ -71,7 +73,7 @@ class ground_friction:  # noqa: N801  (a term: named like the functions)
         self.low, self.high = _range("ground_friction's scale_range", scale_range, positive=True)
         planes = _planes(task.sim.mjm)
         if not planes:
-            raise LapWarpError("events: ground_friction found no floor (no plane geom in the model)")
+            raise LapWarpError("events: ground_friction found no floor (no plane or height-field geom in the model)")
         self.geoms = torch.tensor(planes, device=task.device)
         self.friction = task.sim.per_world("geom_friction")  # [N, ngeom, 3]
         self.base = torch.tensor(task.sim.mjm.geom_friction[planes, 0], dtype=torch.float32, device=task.device)
@@ -98,7 +100,7 @@ class contact_friction:  # noqa: N801
         self.low, self.high = _range("contact_friction's friction_range", friction_range, positive=True)
         planes = _planes(task.sim.mjm)
         if not planes or not task.foot_geom_ids:
-            raise LapWarpError("events: contact_friction needs the robot's foot_geoms and a floor (a plane geom)")
+            raise LapWarpError("events: contact_friction needs the robot's foot_geoms and a floor (a plane or height-field geom)")
         self.geoms = torch.tensor(task.foot_geom_ids + planes, device=task.device)
         self.friction = task.sim.per_world("geom_friction")
         self.value = torch.ones(task.num_envs, device=task.device)

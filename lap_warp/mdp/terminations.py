@@ -7,6 +7,7 @@ import torch
 from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_to_rpy, wrap_to_pi
 from lap_warp.mdp.registry import TermTable
+from lap_warp.mdp.rewards import undesired_contacts
 
 TERMINATIONS = TermTable("termination")
 term = TERMINATIONS.term
@@ -16,6 +17,18 @@ term = TERMINATIONS.term
 def base_below(task, robot, min_height: float) -> torch.Tensor:
     """The base is lower than ``min_height`` (m)."""
     return robot.base.pos_w[:, 2] < min_height
+
+
+@term
+class body_contact(undesired_contacts):  # noqa: N801  (a term: named like the functions)
+    """Any of the named bodies (``bodies``: regular expressions) touches the ground, their
+    feet's geoms left out: legged_gym's ``terminate_after_contacts_on``, which, unlike a base
+    height, means the same on a plane and on a terrain whose ground rises and falls. It reads
+    the contact pool as ``undesired_contacts`` does (so in classic MuJoCo playback it reads
+    the last Warp step's contacts, stale)."""
+
+    def __call__(self, task, robot, bodies: tuple[str, ...]) -> torch.Tensor:
+        return super().__call__(task, robot, bodies) > 0
 
 
 @term

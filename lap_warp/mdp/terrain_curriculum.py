@@ -106,9 +106,20 @@ class terrain_origin:  # noqa: N801
         self.fixed = origins[0, torch.arange(task.num_envs, device=task.device) % origins.shape[1]]
         self.levels = None  # the curriculum term, found at the first reset (the curricula are made after the events)
         self._looked = False
+        self.held = None  # [N, 3] origins an evaluation holds the worlds on (``hold``), or None
+
+    def hold(self, origin_w: torch.Tensor) -> None:
+        """Put every world, at its resets, on ``origin_w`` [N, 3] (cells an evaluation chose)
+        until ``release``, whatever the curriculum's levels."""
+        self.held = torch.as_tensor(origin_w, dtype=torch.float32, device=self.task.device).clone()
+
+    def release(self) -> None:
+        self.held = None
 
     def origin_w(self) -> torch.Tensor:
         """[N, 3] the origin of each world's cell."""
+        if self.held is not None:
+            return self.held
         if self.levels is None and not self._looked:
             curricula = getattr(self.task, "curriculum", None)
             found = [c for c in getattr(curricula, "terms", []) if isinstance(c, terrain_levels)]

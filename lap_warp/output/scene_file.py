@@ -43,6 +43,8 @@ def task_spec(task) -> tuple[mujoco.MjSpec, Path]:
             spec.delete(key)
         return spec, resolve_path(first.model).parent
     path = resolve_path(task.cfg.robot.model)
+    if getattr(task, "terrain", None) is not None:  # the robot on its terrain, the height field's samples inline
+        return task.terrain_scene(), path.parent
     return load_spec(path), path.parent
 
 
