@@ -141,6 +141,8 @@ TASK_RULES = {
     "eval.velocity_skip_s": at_least(0.0),
     "eval.push_velocity": at_least(0.0),
     "eval.push_interval_s": positive(),
+    "eval.terrain": one_of("final", "all", "off"),
+    "eval.terrain_speed": positive(),
 }
 
 

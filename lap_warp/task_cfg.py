@@ -217,6 +217,11 @@ class EvalCfg:
     velocity_skip_s: float = 1.0  # s of each episode's start left out of the tracking and energy
     push_velocity: float = 1.0  # m/s, +- on each planar axis, of the push test's kicks
     push_interval_s: float = 5.0  # s between the push test's kicks
+    # Tasks with a terrain (lap_warp.learn.terrain_eval): the share of episodes that cross their
+    # cell without a fall per terrain type and level, and the climbing share, at the last
+    # evaluation point ("final"), at every one ("all") or never ("off").
+    terrain: str = "final"
+    terrain_speed: float = 1.0  # m/s, the forward command the worlds hold there
 
 
 @dataclass

@@ -15,7 +15,11 @@ per evaluation to ``eval.jsonl`` in the run folder. A velocity-command task
 is also judged on a fixed command grid (``lap_warp.learn.velocity_eval``):
 tracking, falls with randomisation off and on, pushes and energy, under the
 key ``velocity`` (``Eval/velocity/...``), at the last point unless
-``eval.velocity`` says otherwise.
+``eval.velocity`` says otherwise. A task with a terrain is also judged per terrain
+type and level (``lap_warp.learn.terrain_eval``): the share of episodes that cross
+their cell without a fall, the share that climbs 10 cm stairs and 20 degree slopes, and
+the mean level training has reached, under the key ``terrain`` (``Eval/terrain/...``),
+at the last point unless ``eval.terrain`` says otherwise.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from pathlib import Path
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.learn import velocity_eval
+from lap_warp.learn import terrain_eval, velocity_eval
 
 # A policy walks when at least this share of its evaluation episodes reach the time-out.
 WALKS_SHARE = 0.95
@@ -186,6 +190,31 @@ def velocity_set(task, act, seed: int, skip_s: float) -> dict:
     return run.finish(base)
 
 
+def cell_set(task, act, seed: int, cells, speed: float) -> tuple:
+    """Whole episodes of ``task`` from the cells ``cells`` (([N] rows, [N] columns)), each world
+    walking forward at ``speed`` m/s (``terrain_eval``); the cells' episode and crossing counts."""
+    run = terrain_eval.CellRun(task, *cells, speed)
+    run.start()
+    try:
+        base = evaluate(task, act, seed, prepare=run.prepare, track=run.track)
+    finally:
+        run.release()  # the worlds go back to their curriculum's cells and draw their commands again
+    return run.shares(base["episodes"])
+
+
+def terrain_sets(task, act, seed: int, speed: float, training_task=None) -> dict:
+    """The terrain figures of ``task`` (``terrain_eval``): the grid set and the climb set, and the
+    mean level of ``training_task``'s curriculum where given."""
+    started, terrain = time.time(), task.terrain
+    out = {"speed": speed, "grid": terrain_eval.grid_result(
+        terrain, *cell_set(task, act, seed, terrain_eval.grid_cells(terrain, task.num_envs), speed))}
+    climb = terrain_eval.climb_cells(terrain, task.num_envs)
+    if climb is not None:
+        out["climb"] = terrain_eval.climb_result(terrain, *cell_set(task, act, seed, climb, speed))
+    reached = terrain_eval.levels_reached(training_task) if training_task is not None else None
+    return out | ({"level_reached": reached} if reached else {}) | {"time_s": time.time() - started}
+
+
 def eval_iterations(start: int, count: int, fractions, every: int, budget_start: int | None = None) -> set[int]:
     """Indices (rsl-rl's, from 0) of the iterations after which a run of
     ``count`` iterations from ``start`` is evaluated: ``fractions`` of the
@@ -216,6 +245,12 @@ class Evaluator:
         if cfg.eval.velocity != "off" and velocity_eval.held_command_term(self.task) is not None:
             self.velocity_tasks = {name: self.task if c is None else task_class(c, device)
                                    for name, c in velocity_eval.velocity_cfgs(eval_cfg).items()}
+        # The terrain sets run without randomisation, on the velocity sets' nominal worlds where they exist.
+        self.terrain_task = None
+        if cfg.eval.terrain != "off" and terrain_eval.applies(self.task):
+            nominal = velocity_eval.velocity_cfgs(eval_cfg)["nominal"]
+            self.terrain_task = self.velocity_tasks.get("nominal") or (
+                self.task if nominal is None else task_class(nominal, device))
         self.iterations: set[int] = set()
         self.log_dir: Path | None = None
         self.total_time_s = 0.0
@@ -231,6 +266,10 @@ class Evaluator:
             raise LapWarpError(f"eval.at holds fractions of the run's iterations in (0, 1], got {bad}")
         if e.velocity not in velocity_eval.MODES:
             raise LapWarpError(f"eval.velocity must be one of {list(velocity_eval.MODES)}, got '{e.velocity}'")
+        if e.terrain not in terrain_eval.MODES:
+            raise LapWarpError(f"eval.terrain must be one of {list(terrain_eval.MODES)}, got '{e.terrain}'")
+        if not e.terrain_speed > 0:
+            raise LapWarpError(f"eval.terrain_speed must be > 0 m/s, got {e.terrain_speed}")
         if not (e.velocity_skip_s >= 0 and e.push_velocity >= 0 and e.push_interval_s > 0):
             raise LapWarpError(f"eval.velocity_skip_s and eval.push_velocity must be >= 0 and eval.push_interval_s "
                                f"> 0, got {e.velocity_skip_s}, {e.push_velocity} and {e.push_interval_s}")
@@ -250,18 +289,25 @@ class Evaluator:
             return False
         return self.cfg.velocity == "all" or not self.iterations or it >= max(self.iterations)
 
+    def terrain_due(self, it: int) -> bool:
+        """Whether the evaluation after ``it`` also runs the terrain sets (as ``velocity_due``)."""
+        if self.terrain_task is None:
+            return False
+        return self.cfg.terrain == "all" or not self.iterations or it >= max(self.iterations)
+
     def __call__(self, it: int, runner) -> dict | None:
         """Evaluate after iteration ``it`` if it is one of the planned ones."""
         if not self.due(it):
             return None
         steps = (it + 1) * runner.cfg["num_steps_per_env"] * runner.env.num_envs * runner.gpu_world_size
         return self.run(runner.alg.get_policy(), it, steps, runner.train_time_s(), runner.progress,
-                        runner.logger.writer)
+                        runner.logger.writer, training_task=getattr(runner.env, "task", None))
 
     def run(self, policy, iteration: int, env_steps: int, train_time_s: float, progress: float = 1.0,
-            writer=None) -> dict:
+            writer=None, training_task=None) -> dict:
         """Evaluate ``policy`` as it acts at ``progress`` of training; record the result
-        (TensorBoard ``writer`` if given, ``eval.jsonl`` in ``log_dir`` if set) and print it."""
+        (TensorBoard ``writer`` if given, ``eval.jsonl`` in ``log_dir`` if set) and print it.
+        ``training_task``: the training worlds, whose terrain levels the terrain figures report."""
         state = self.task.set_training_progress(progress)  # the policy acts as it does in training there
         result = evaluate(self.task, policy, self.seed) | state
         if self.velocity_due(iteration):
@@ -272,6 +318,10 @@ class Evaluator:
                 "vx": list(velocity_eval.GRID_VX), "vy": list(velocity_eval.GRID_VY),
                 "wz": list(velocity_eval.GRID_WZ)}, "time_s": time.time() - started}
             result["time_s"] += result["velocity"]["time_s"]
+        if self.terrain_due(iteration):
+            result["terrain"] = terrain_sets(self.terrain_task, policy, self.seed, self.cfg.terrain_speed,
+                                             training_task)
+            result["time_s"] += result["terrain"]["time_s"]
         self.total_time_s += result["time_s"]
         result |= {"iteration": iteration, "env_steps": env_steps, "train_time_s": train_time_s,
                    "eval_time_total_s": self.total_time_s}
@@ -283,6 +333,8 @@ class Evaluator:
             for term, share in (result.get("fall_causes") or {}).items():
                 writer.add_scalar(f"Eval/fall_cause/{term}", share, iteration)
             for tag, value in velocity_eval.scalars(result.get("velocity") or {}):
+                writer.add_scalar(f"Eval/{tag}", value, iteration)
+            for tag, value in velocity_eval.scalars(result.get("terrain") or {}, "terrain"):
                 writer.add_scalar(f"Eval/{tag}", value, iteration)
         if self.log_dir is not None:
             with open(self.log_dir / EVAL_FILE, "a") as f:  # a crash loses at most the line being written
@@ -314,7 +366,8 @@ def eval_line(r: dict) -> str:
     return (f"eval it {r.get('iteration', '-')}: task return {ret('task_return')}, style return {ret('style_return')} "
             f"over {r['episodes']} episodes | falls {100 * r['fall_share']:.1f} %{falls}, "
             f"time-outs {100 * r['time_out_share']:.1f} %{walks} | ep len {r['episode_length']:.0f}"
-            f"{velocity_eval.velocity_line(r['velocity']) if r.get('velocity') else ''} | {r.get('time_s', 0.0):.1f} s")
+            f"{velocity_eval.velocity_line(r['velocity']) if r.get('velocity') else ''}"
+            f"{terrain_eval.terrain_line(r['terrain']) if r.get('terrain') else ''} | {r.get('time_s', 0.0):.1f} s")
 
 
 def read_evals(run_dir: Path) -> list[dict]:
