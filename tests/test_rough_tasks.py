@@ -238,3 +238,38 @@ def test_the_export_scene_holds_the_height_field_and_loads_in_classic_mujoco(per
     # The scan's layout goes with the perceptive policy's observation terms.
     scan = [t for t in observation_terms(perceptive) if t["function"] == "height_scan"]
     assert len(scan) == 1 and scan[0]["layout"]["shape"] == [17, 11] and scan[0]["noise"] == 0.1
+
+
+_FILM = """
+import sys
+import imageio.v2 as imageio
+import mujoco
+import numpy as np
+from pathlib import Path
+from lap_warp.output.render import render_video
+m = mujoco.MjModel.from_xml_path(sys.argv[1])
+qpos = m.qpos0.copy()
+qpos[:3] = [float(v) for v in sys.argv[2:5]]
+render_video(m, qpos[None, None], Path(sys.argv[5]), 10, 96, 72)
+frame = imageio.get_reader(sys.argv[5]).get_data(0).astype(int)
+print(int(frame[-4:, :, 0].mean()))  # red, in the frame's bottom rows
+"""
+
+
+def test_play_films_the_terrain(perceptive, tmp_path):
+    """play.py's renderer shows the height field (a geom group MuJoCo hides by default): below
+    the robot the frame is the terrain's light grey, not the sky's dark blue."""
+    import os
+    import subprocess
+    import sys
+
+    from lap_warp.output.scene_file import SCENE_FILE, export_scene
+
+    export_scene(perceptive, tmp_path)
+    x, y, z = perceptive.terrain.origins[0, TERRAIN_TYPES.index("flat")] + np.array([0.0, 0.0, 0.3])
+    env = os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    r = subprocess.run([sys.executable, "-c", _FILM, str(tmp_path / SCENE_FILE), str(x), str(y), str(z),
+                        str(tmp_path / "frame.mp4")], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    red = int(r.stdout.split()[-1])
+    assert red > 100, red  # the terrain's grey: 129 here; the sky there, the terrain hidden, 66

@@ -112,12 +112,16 @@ def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640
     import imageio.v2 as imageio
     import mujoco
 
+    from lap_warp.sim.terrain import TERRAIN_GROUP  # here: it imports mujoco, which must follow MUJOCO_GL
+
     if mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
         raise LapWarpError(f"the model has no camera named '{camera}' to film from")
     # The offscreen buffer of the model bounds the image size.
     width = min(width, int(mjm.vis.global_.offwidth))
     height = min(height, int(mjm.vis.global_.offheight))
     data = mujoco.MjData(mjm)
+    shown = mujoco.MjvOption()
+    shown.geomgroup[TERRAIN_GROUP] = 1  # a terrain's height field: a group MuJoCo hides by default
     try:
         renderer = mujoco.Renderer(mjm, height, width)
     except Exception as e:  # no GL provider: missing libraries or MUJOCO_GL set too late
@@ -134,7 +138,7 @@ def render_video(mjm, qpos: np.ndarray, path: Path, fps: float, width: int = 640
                 for n, world_qpos in enumerate(frame_qpos):
                     data.qpos[:] = world_qpos
                     mujoco.mj_forward(mjm, data)
-                    renderer.update_scene(data, camera=camera)
+                    renderer.update_scene(data, camera=camera, scene_option=shown)
                     if markers is not None:
                         add_marker(renderer.scene, markers[f, n])
                     tiles.append(renderer.render().copy())

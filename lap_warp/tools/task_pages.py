@@ -57,7 +57,14 @@ def task_section(name: str) -> list[str]:
              f"- actions: `{cfg.actions.type}`" + (f", prior `{cfg.actions.prior}`, w = {cfg.actions.full_action_weight:g}"
                                                    if cfg.actions.prior else ""),
              f"- style demo: {cfg.style.demo or '-'}; monitored: {', '.join(cfg.monitor) or '-'}",
-             f"- networks: {list(cfg.runner.hidden_dims)} {cfg.runner.activation}", ""]
+             f"- networks: {list(cfg.runner.hidden_dims)} {cfg.runner.activation}"]
+    if cfg.terrain is not None:
+        t = cfg.terrain
+        lines.append(f"- terrain: {t.rows} levels by {t.cols} columns ({', '.join(t.types)}) of {t.cell_size:g} m; "
+                     f"steps {_value(list(t.step_height))} m, slopes {_value(list(t.slope_deg))} degrees, rough "
+                     f"{_value(list(t.rough_height))} m, obstacles {_value(list(t.obstacle_height))} m, gaps "
+                     f"{_value(list(t.gap_width))} m (docs/terrain.md)")
+    lines.append("")
     for group in ("policy", "privileged"):
         terms = getattr(cfg.observations, group)
         lines += [f"**Observations, {group}** (in this order)", ""]
