@@ -273,3 +273,27 @@ def test_play_films_the_terrain(perceptive, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     red = int(r.stdout.split()[-1])
     assert red > 100, red  # the terrain's grey: 129 here; the sky there, the terrain hidden, 66
+
+
+def test_a_trunk_on_the_ground_ends_the_episode_in_warp_and_in_classic_mujoco(blind):
+    """body_contact reads the contact pool, which classic MuJoCo playback fills with its own
+    contacts: world 0 dropped on its trunk falls in both engines, world 1 standing in neither."""
+    from lap_warp.output.classic import ClassicPhysics
+
+    def dropped(task):
+        task.reset_all()
+        origin = torch.as_tensor(task.terrain.origins)[0, task.terrain.types.index("flat")]
+        qpos = task.sim.qpos.clone()
+        qpos[:2, :3] = origin + torch.tensor([0.0, 0.0, 0.3])
+        qpos[0, 2] = origin[2] + 0.04  # the trunk's box reaches 0.057 m below its centre
+        qpos[:2, 3:7] = torch.tensor([1.0, 0.0, 0.0, 0.0])
+        task.sim.qpos.copy_(qpos)
+        task.sim.qvel.zero_()
+        task.sim.kinematics()
+        task.step(torch.zeros(task.num_envs, task.num_actions))
+        return task.terminations.last_values[:2, task.terminations.names.index("base_contact")].tolist()
+
+    assert dropped(blind) == [True, False]
+    classic = rough_task("a1_rough", 2)
+    ClassicPhysics(classic)
+    assert dropped(classic) == [True, False]

@@ -294,8 +294,7 @@ class undesired_contacts:  # noqa: N801
     robot's prefix) touch the ground, their feet's geoms left out (a negative weight). Read on
     the device from MuJoCo Warp's contact pool of the last physics sub-step: a contact of one
     of their geoms with a geom of the world body (the floor), no host sync. Classic MuJoCo
-    in place of the Warp step (``play.py --engine mujoco``) does not fill that pool: there the
-    term reads the last Warp step's contacts, stale."""
+    in place of the Warp step (``play.py --engine mujoco``) writes its contacts into that pool."""
 
     def __init__(self, cfg, task):
         self.slots = None

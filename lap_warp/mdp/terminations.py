@@ -24,8 +24,7 @@ class body_contact(undesired_contacts):  # noqa: N801  (a term: named like the f
     """Any of the named bodies (``bodies``: regular expressions) touches the ground, their
     feet's geoms left out: legged_gym's ``terminate_after_contacts_on``, which, unlike a base
     height, means the same on a plane and on a terrain whose ground rises and falls. It reads
-    the contact pool as ``undesired_contacts`` does (so in classic MuJoCo playback it reads
-    the last Warp step's contacts, stale)."""
+    the contact pool as ``undesired_contacts`` does."""
 
     def __call__(self, task, robot, bodies: tuple[str, ...]) -> torch.Tensor:
         return super().__call__(task, robot, bodies) > 0

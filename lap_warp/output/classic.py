@@ -20,8 +20,9 @@ Per control step (``LeggedTask.step`` with the classic physics):
      ``decimation`` calls of ``mujoco.mj_step`` with that ``ctrl``;
   4. qpos, qvel, time and the derived quantities the task may read
      (xpos, xquat, cvel, subtree_com, sensordata, qfrc_actuator) go back to the
-     task; where it refreshes body kinematics (hinged bases), classic MuJoCo
-     computes them.
+     task, and the contacts' geom pairs into Warp's contact pool (what the
+     contact terms read: ``undesired_contacts``, ``body_contact``); where it
+     refreshes body kinematics (hinged bases), classic MuJoCo computes them.
 """
 
 from __future__ import annotations
@@ -166,6 +167,23 @@ class ClassicPhysics:
             view = getattr(sim, view_name)
             if view.numel():
                 put(view, field)
+        self._write_contacts()
+
+    def _write_contacts(self) -> None:
+        """Each world's contacts (geom pair, world) into Warp's pool, as many as the pool holds, and
+        its count: the contact terms read them there (a trunk's contact ends a rough task's episode)."""
+        import warp as wp
+
+        sim = self.task.sim
+        pool = sim.data.contact
+        geom, world = wp.to_torch(pool.geom), wp.to_torch(pool.worldid)
+        pairs = [np.asarray(d.contact.geom[: d.ncon]).reshape(-1, 2) for d in self.datas]
+        worlds = np.concatenate([np.full(len(p), k) for k, p in enumerate(pairs)]).astype(np.int32)
+        pairs = np.concatenate(pairs).astype(np.int32)
+        n = min(len(pairs), geom.shape[0])
+        geom[:n] = torch.from_numpy(pairs[:n]).to(geom.device)
+        world[:n] = torch.from_numpy(worlds[:n]).to(world.device)
+        sim.nacon.fill_(n)
 
 
 def run_classic(task, policy_fn, steps: int, solver: dict | None = None, progress=None, command=None):
