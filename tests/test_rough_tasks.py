@@ -153,7 +153,7 @@ def test_a_world_that_leaves_its_cell_crosses_it(blind):
     finally:
         run.release()
     assert run.crossed.tolist() == [True, True, False, False]
-    count, crossed = run.shares(WORLDS)
+    count, crossed = run.shares()
     assert count.sum() == WORLDS and crossed[1, 4] == 1 and crossed[1, 2] == 1 and crossed.sum() == 2
     assert terrain_origin_of(task).held is None and task.commands.terms["velocity"].held is None
 
@@ -297,3 +297,18 @@ def test_a_trunk_on_the_ground_ends_the_episode_in_warp_and_in_classic_mujoco(bl
     classic = rough_task("a1_rough", 2)
     ClassicPhysics(classic)
     assert dropped(classic) == [True, False]
+
+
+def test_a_bad_terrain_is_refused_in_one_line():
+    from lap_warp.cli import check_task_values
+    from lap_warp.errors import LapWarpError
+    from lap_warp.registry import get_task
+
+    cfg = get_task("a1_rough").make_cfg()
+    with pytest.raises(LapWarpError, match=r"terrain.platform \(9.0 m\) must be smaller than cell_size"):
+        check_task_values(merge(cfg, {"terrain": {"platform": 9.0}}))
+    with pytest.raises(LapWarpError, match="terrain.types"):
+        check_task_values(merge(cfg, {"terrain": {"types": ["flat", "lava"]}}))
+    rod = merge(get_task("a1x2_rod").make_cfg(), {"terrain": {"rows": 2}, "env": {"num_envs": 2}})
+    with pytest.raises(LapWarpError, match="terrain is for a one-robot task"):
+        get_task("a1x2_rod").task_class(rod, "cpu")

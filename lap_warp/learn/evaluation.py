@@ -196,10 +196,10 @@ def cell_set(task, act, seed: int, cells, speed: float) -> tuple:
     run = terrain_eval.CellRun(task, *cells, speed)
     run.start()
     try:
-        base = evaluate(task, act, seed, prepare=run.prepare, track=run.track)
+        evaluate(task, act, seed, prepare=run.prepare, track=run.track)
     finally:
         run.release()  # the worlds go back to their curriculum's cells and draw their commands again
-    return run.shares(base["episodes"])
+    return run.shares()
 
 
 def terrain_sets(task, act, seed: int, speed: float, training_task=None) -> dict:

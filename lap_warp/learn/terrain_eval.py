@@ -111,7 +111,7 @@ class CellRun:
         self.placement.release()
         self.term.release()
 
-    def shares(self, episodes: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def shares(self) -> tuple[torch.Tensor, torch.Tensor]:
         """([rows, cols] episodes, [rows, cols] crossed) counted per cell (one host read)."""
         shape = self.task.terrain.origins.shape[:2]
         cell = self.rows * shape[1] + self.cols
