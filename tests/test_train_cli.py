@@ -2,6 +2,7 @@
 
 import argparse
 import importlib.util
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -9,6 +10,8 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
+
+from lap_warp.learn.progress import last_record
 
 ROOT = Path(__file__).resolve().parent.parent
 FAST = ["--device", "cpu", "--num_envs", "4", "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0"]
@@ -33,11 +36,16 @@ def test_train_checkpoint_and_resume(tmp_path, capsys):
     # One line per iteration, not rsl-rl's block
     assert [line[:8] for line in first.stdout.splitlines() if line.startswith("it ")] == ["it 0/2 |", "it 1/2 |"]
     assert "Learning iteration" not in first.stdout and "Actor Model" not in first.stdout
+    # The same progress as records, one per iteration, for a grid's scheduler (lap_warp.learn.progress)
+    records = [json.loads(line) for line in (run_dir / "progress.jsonl").read_text().splitlines()]
+    assert [(r["iteration"], r["iterations"]) for r in records] == [(0, 2), (1, 2)]
+    assert records[-1]["eta_s"] == 0 and records[0]["steps_per_s"] > 0
 
     resumed = train("--task", "a1_flat", "--max_iterations", "2", "--resume", "latest", *FAST, log_root=tmp_path)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "resumed from" in resumed.stdout and "at iteration 2" in resumed.stdout
     assert "it 3/4 | " in resumed.stdout
+    assert last_record(run_dir)["iteration"] == 3 and last_record(run_dir)["iterations"] == 4
     assert (run_dir / "model_3.pt").is_file()
     assert not list(run_dir.glob("*.tmp*"))
 

@@ -19,6 +19,7 @@ from rsl_rl.utils.logger import Logger
 from lap_warp.config import at_least, between, check_values, non_empty, one_of, positive, to_dict
 from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path, write_json
+from lap_warp.learn.progress import append_record, progress_record
 from lap_warp.learn.stopping import GracefulStop
 from lap_warp.paths import source_commit
 from lap_warp.task_cfg import RunnerCfg
@@ -192,18 +193,21 @@ class EpisodeLogger(Logger):
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float, **kwargs) -> None:
         if self.writer is not None:
             self.flush_ended()
-        if self.writer is None or self.verbose:
+        compact = self.writer is not None and not self.verbose
+        # Read before rsl-rl clears them.
+        values = {name: self._extras_mean(key) for name, key in COMPACT_TERMS.items()} if compact else {}
+        with contextlib.redirect_stdout(io.StringIO()) if compact else contextlib.nullcontext():
             super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
                         learn_time=learn_time, **kwargs)
-        else:
-            values = {name: self._extras_mean(key) for name, key in COMPACT_TERMS.items()}  # before rsl-rl clears them
-            with contextlib.redirect_stdout(io.StringIO()):
-                super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
-                            learn_time=learn_time, **kwargs)
+        if self.writer is not None:
             steps = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
+            steps_per_s = steps / max(collect_time + learn_time, 1e-9)
             done_it = it + 1 - start_it
             eta = self.tot_time / done_it * (total_it - start_it - done_it)
-            print(compact_line(it, total_it, steps / max(collect_time + learn_time, 1e-9), eta, values), flush=True)
+            if self.log_dir:  # the record a grid's scheduler follows (lap_warp.learn.progress)
+                append_record(self.log_dir, progress_record(it, total_it, steps_per_s, eta, self.tot_time))
+            if compact:
+                print(compact_line(it, total_it, steps_per_s, eta, values), flush=True)
         if self.on_iteration is not None:
             self.on_iteration(it)
 
