@@ -1,4 +1,5 @@
 """Learning: rsl-rl's runner and its adapter (``rl``), the graphed PPO update
 (``ppo``), the training loop (``training``), several GPUs (``distributed``),
-stopping on signals (``stopping``), demonstrations (``demos``) and the latent
+stopping on signals (``stopping``), progress records
+(``progress``), demonstrations (``demos``) and the latent
 action prior (``prior``)."""

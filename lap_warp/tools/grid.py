@@ -1,0 +1,328 @@
+"""Runs a grid's jobs through Ray: on a local Ray instance by default, or on a Ray cluster (``address``).
+
+A job is a process (``python <argv>``) that writes its files under the grid's
+root folder, resumes from its own checkpoint when run again, and appends its
+progress records (``lap_warp.learn.progress``) to a run folder there. Each job
+is one Ray task that asks for its share of a card (``gpu_share``: fractional
+GPUs, so that several small runs pack onto one) and ``num_cpus``; Ray places it.
+
+Where a node sees the driver's root folder (the local instance, or a cluster
+on a shared file system; told by a token file the driver writes there), a
+job reads and writes it in place. Elsewhere its files (``files``: globs under
+the root) travel with it: a cut run's checkpoints to the node, what it wrote
+back to the driver, so that the results are written where the driver runs.
+
+A job that fails (non-zero exit, or its worker or node lost) is run again
+once, from its checkpoint, and then reported, while the rest go on. ``stop``
+(a time limit, a Ctrl-C) asks each running job to stop (SIGTERM: it saves a
+checkpoint and exits) and starts no more; the next run resumes them.
+Ray is the optional ``grid`` extra (``pip install -e ".[grid]"``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+import secrets
+import shutil
+import signal
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+from lap_warp.errors import LapWarpError
+
+TOKEN_FILE = ".ray_grid_token"
+RUN, NO_NEW_STARTS, STOP = 0, 1, 2  # the grid's state, as the jobs read it from the board
+STOP_MARGIN_S = 30.0  # as the local scheduler's: stop the jobs this long before the time limit
+START_WINDOW_S = 180.0  # no job starts with less time than this left (its start-up would be lost)
+
+
+@dataclasses.dataclass(frozen=True)
+class GridJob:
+    """One job: ``python *argv``, whose paths under the grid's root are written in full."""
+
+    key: str  # unique in the grid: names the job in the lines
+    argv: tuple[str, ...]
+    log: str  # its output, appended to (a continued job's log keeps its earlier pieces); relative to the root
+    progress: str = ""  # glob of its run's progress file under the root; the newest match is followed
+    files: tuple[str, ...] = ()  # globs under the root of what it reads and writes there
+    gpu_share: float = 0.0  # of one GPU (Ray's fractional resources)
+    num_cpus: float = 1.0
+
+
+@dataclasses.dataclass
+class Outcome:
+    """What one piece of a job came to: ``done``, ``failed``, ``stopped`` or ``not started``."""
+
+    status: str
+    returncode: int | None = None
+    wall_s: float = 0.0
+    node: str = ""
+    error: str = ""
+
+
+def ray_module():
+    """Ray, or a one-line error naming the extra that brings it."""
+    try:
+        import ray
+    except ImportError:
+        raise LapWarpError('--backend ray needs Ray, the grid extra: pip install -e ".[grid]"') from None
+    return ray
+
+
+def connect(address: str | None, num_cpus: float | None = None, num_gpus: float | None = None) -> bool:
+    """Start a local Ray instance (``address`` None; of ``num_cpus`` / ``num_gpus`` where given, else the
+    machine's) or join the cluster at ``address`` (``auto``: the one started on this machine by ``ray
+    start``). Returns whether a cluster was joined, whose nodes may not see the driver's files."""
+    ray = ray_module()
+    quiet = dict(include_dashboard=False, log_to_driver=False, configure_logging=True, logging_level="warning")
+    if address is None:
+        ray.init(num_cpus=num_cpus, num_gpus=num_gpus, **quiet)
+        return False
+    try:
+        ray.init(address=address, **quiet)
+    except (ConnectionError, RuntimeError, ValueError) as e:
+        first = next((line for line in str(e).splitlines() if line.strip()), type(e).__name__)
+        raise LapWarpError(f"--address {address}: no Ray cluster there ({first.strip()}); start one with "
+                           "'ray start --head' (docs/reproducing.md)") from None
+    return True
+
+
+def pack(base: Path, globs) -> bytes:
+    """The files and folders under ``base`` that match ``globs``, as a gzipped tar (paths relative to it)."""
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
+        for pattern in globs:
+            for path in sorted(base.glob(pattern)):
+                tar.add(path, arcname=str(path.relative_to(base)))
+    return buffer.getvalue()
+
+
+def unpack(data: bytes, base: Path) -> None:
+    with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+        tar.extractall(base, filter="data")
+
+
+def input_files(argv, root: Path) -> list[str]:
+    """Files under ``root`` that the arguments name (``--x PATH``, ``key=PATH``), relative to it."""
+    found = []
+    for arg in argv:
+        for piece in str(arg).split("="):
+            path = Path(piece)
+            if path.is_absolute() and path.is_file() and path.is_relative_to(root):
+                found.append(str(path.relative_to(root)))
+    return found
+
+
+def _newest(base: Path, pattern: str) -> Path | None:
+    matches = [p for p in base.glob(pattern) if p.is_file()] if pattern else []
+    return max(matches, key=lambda p: p.stat().st_mtime) if matches else None
+
+
+def run_job(job: GridJob, root: str, token: str | None, files_in: bytes | None, board, env: dict, poll_s: float):
+    """The body of a job's Ray task, on whichever node Ray chose: runs its process to the end, forwards its
+    progress records to the board, stops it (SIGTERM) when the board says so. Returns the Outcome and, off
+    the driver's file system, the job's files as a tar."""
+    import ray
+
+    from lap_warp.learn.progress import last_record
+
+    node = ray.get_runtime_context().get_node_id()[:8]
+    if ray.get(board.state.remote()) != RUN:
+        return Outcome("not started", node=node), None
+    root_path = Path(root)
+    try:
+        shared = token is None or (bool(token) and (root_path / TOKEN_FILE).read_text() == token)
+    except OSError:
+        shared = False
+    work = root_path if shared else Path(tempfile.mkdtemp(prefix="lap_warp_grid_"))
+    argv = [sys.executable, *(a.replace(root, str(work)) for a in job.argv)] if not shared else \
+        [sys.executable, *job.argv]
+    try:
+        if not shared and files_in:
+            unpack(files_in, work)
+        log_path = work / job.log
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        board.started.remote(job.key)
+        t0, last, signalled = time.monotonic(), None, False
+        with open(log_path, "a") as log:
+            log.write(f"[grid] start {job.key} on node {node} at {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+            log.flush()
+            # A session of its own: a Ctrl-C at the driver's terminal reaches the driver alone, which stops
+            # the jobs through the board.
+            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                                    env=os.environ | env | {"PYTHONUNBUFFERED": "1"})
+            try:
+                while proc.poll() is None:
+                    time.sleep(poll_s)
+                    newest = _newest(work, job.progress)
+                    record = last_record(newest) if newest is not None else None
+                    if record is not None and record != last:
+                        board.report.remote(job.key, record)
+                        last = record
+                    if not signalled and ray.get(board.state.remote()) == STOP:
+                        os.killpg(proc.pid, signal.SIGTERM)  # it saves a checkpoint and exits
+                        signalled = True
+            except BaseException:  # the task cancelled, or its worker told to go: the job saves first
+                os.killpg(proc.pid, signal.SIGTERM)
+                proc.wait()
+                raise
+        wall = time.monotonic() - t0
+        if proc.returncode == 0:
+            outcome = Outcome("done", 0, wall, node)
+        else:
+            outcome = Outcome("stopped" if signalled else "failed", proc.returncode, wall, node)
+        return outcome, None if shared else pack(work, [job.log, *job.files])
+    finally:
+        if not shared:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+class _Board:
+    """The grid's shared state (an actor): whether jobs may start or must stop, who started, their progress."""
+
+    def __init__(self):
+        self._state, self._started, self._progress = RUN, set(), {}
+
+    def state(self) -> int:
+        return self._state
+
+    def set_state(self, state: int) -> None:
+        self._state = max(self._state, state)
+
+    def started(self, key: str) -> None:
+        self._started.add(key)
+
+    def report(self, key: str, record: dict) -> None:
+        self._progress[key] = record
+
+    def view(self) -> tuple[set, dict]:
+        return set(self._started), dict(self._progress)
+
+
+class RayGrid:
+    """The jobs through Ray: ``run`` until every job has an outcome (``done``, ``failed``, ``stopped``,
+    ``not_started``: lists of jobs), ``collect(job, outcome)`` called on the driver for each one done."""
+
+    def __init__(self, root: Path, jobs: list[GridJob], collect, time_limit_s: float | None = None, log=print,
+                 env: dict | None = None, ship: str = "never", retries: int = 1, poll_s: float = 1.0,
+                 line_s: float = 60.0):
+        """``ship``: whether each job's files travel with it: ``never`` (a local instance), ``auto`` (a
+        cluster: to the nodes that do not see ``root``), ``always``; ``retries``: runs again of a failed
+        job; ``env``: variables for the jobs' processes (e.g. the MPS daemon's)."""
+        self.root, self.jobs, self.collect, self.log = Path(root).resolve(), list(jobs), collect, log
+        self.env, self.ship, self.retries, self.poll_s, self.line_s = dict(env or {}), ship, retries, poll_s, line_s
+        self.deadline = None if time_limit_s is None else time.monotonic() + time_limit_s - STOP_MARGIN_S
+        self.done, self.failed, self.stopped, self.not_started = [], [], [], []
+        self.attempts: dict[str, int] = {}
+        self.refs: dict = {}  # Ray object ref -> job of each piece in flight
+        self.board = None
+        self.started = time.monotonic()
+
+    def _submit(self, job: GridJob) -> None:
+        self.attempts[job.key] = self.attempts.get(job.key, 0) + 1
+        files_in = None if self.ship == "never" else \
+            pack(self.root, [job.log, *job.files, *input_files(job.argv, self.root)])
+        resources = {"num_cpus": job.num_cpus, "max_retries": 0}  # a failure is retried here, from its checkpoint
+        if job.gpu_share > 0:
+            resources["num_gpus"] = min(1.0, job.gpu_share)
+        # None: the root is shared; "" matches no token file, as where the node does not see the root.
+        token = {"never": None, "always": ""}.get(self.ship, self.token)
+        task = self._task.options(name=f"grid:{job.key}", **resources)
+        self.refs[task.remote(job, str(self.root), token, files_in, self.board, self.env, self.poll_s)] = job
+
+    def _finish(self, ref) -> None:
+        ray = ray_module()
+        job = self.refs.pop(ref)
+        try:
+            outcome, files_out = ray.get(ref)
+        except ray.exceptions.TaskCancelledError:
+            self.not_started.append(job)
+            return
+        except ray.exceptions.RayError as e:  # its worker or node lost, or the task's own error
+            outcome, files_out = Outcome("failed", error=str(e).strip().splitlines()[-1][:200]), None
+        if files_out:
+            unpack(files_out, self.root)
+        if outcome.status == "done":
+            self.collect(job, outcome)
+            self.done.append(job)
+            self.log(f"[grid] done {job.key} in {outcome.wall_s:.0f} s")
+        elif outcome.status == "stopped":
+            self.stopped.append(job)
+            self.log(f"[grid] stopped {job.key} after {outcome.wall_s:.0f} s (a resumed grid continues it "
+                     "from its checkpoint)")
+        elif outcome.status == "not started":
+            self.not_started.append(job)
+        elif self.attempts[job.key] <= self.retries and self._state() == RUN:
+            self.log(f"[grid] {job.key} failed ({outcome.error or f'exit {outcome.returncode}'}): "
+                     "run again from its checkpoint")
+            self._submit(job)
+        else:
+            self.failed.append(job)
+            self.log(f"[grid] FAILED {job.key} ({outcome.error or f'exit {outcome.returncode}'}) after "
+                     f"{self.attempts[job.key]} tries: see {self.root / job.log}")
+
+    def _state(self) -> int:
+        return ray_module().get(self.board.state.remote())
+
+    def progress_line(self) -> str:
+        """``2 done, 3 running, 7 waiting | 4.0 min | a1_flat_s0 it 40/300 ETA 0:03:10, ...``: the running
+        jobs' own records."""
+        ray = ray_module()
+        started, records = ray.get(self.board.view.remote())
+        running = [j for j in self.refs.values() if j.key in started]
+        parts = []
+        for job in running:
+            r = records.get(job.key)
+            parts.append(f"{job.key} " + (f"it {r['iteration']}/{r['iterations']} ETA {r['eta_s'] / 60:.1f} min"
+                                          if r else "starting"))
+        return (f"[grid] {len(self.done)} done, {len(running)} running, {len(self.refs) - len(running)} waiting"
+                + (f", {len(self.failed)} failed" if self.failed else "")
+                + f" | {(time.monotonic() - self.started) / 60:.1f} min" + (" | " + ", ".join(parts) if parts else ""))
+
+    def run(self) -> None:
+        ray = ray_module()
+        self.token = secrets.token_hex(8)
+        self.root.mkdir(parents=True, exist_ok=True)
+        (self.root / TOKEN_FILE).write_text(self.token)
+        self.board = ray.remote(_Board).options(num_cpus=0).remote()
+        self._task = ray.remote(run_job)
+        for job in self.jobs:
+            self._submit(job)
+        last_line = time.monotonic()
+        while self.refs:
+            ready, _ = ray.wait(list(self.refs), num_returns=1, timeout=self.poll_s)
+            for ref in ready:
+                self._finish(ref)
+            now = time.monotonic()
+            if self.deadline is not None:
+                if now >= self.deadline:
+                    self.log("[grid] time limit: stopping the running jobs")
+                    self.stop()
+                    break
+                if now >= self.deadline - START_WINDOW_S and self._state() == RUN:
+                    self.log("[grid] near the time limit: no more jobs start")
+                    self.board.set_state.remote(NO_NEW_STARTS)
+            if now - last_line >= self.line_s and self.refs:
+                last_line = now
+                self.log(self.progress_line())
+
+    def stop(self) -> None:
+        """Stop every running job (each saves a checkpoint), start no more, and wait for them."""
+        if self.board is None:
+            return
+        ray = ray_module()
+        ray.get(self.board.set_state.remote(STOP))
+        started, _ = ray.get(self.board.view.remote())
+        for ref, job in self.refs.items():
+            if job.key not in started:
+                ray.cancel(ref)  # not started yet: nothing to save
+        while self.refs:
+            ready, _ = ray.wait(list(self.refs), num_returns=1, timeout=self.poll_s)
+            for ref in ready:
+                self._finish(ref)

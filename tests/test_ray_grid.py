@@ -1,0 +1,123 @@
+"""Grids on Ray (lap_warp.tools.grid) with stand-in jobs (tests/grid_standin.py), on a local Ray of 2 CPUs:
+a 4-job grid equals a sequential run; a job killed mid-way runs again from its checkpoint; a failing job is
+reported while the grid goes on; a time limit stops a job that the next grid continues."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+if os.environ.get("CI") == "true":  # .ci/run installs the grid extra: there, a missing Ray is a failure
+    import ray
+else:
+    ray = pytest.importorskip("ray", reason="the grid extra (Ray) is not installed: pip install -e '.[grid]'")
+
+from lap_warp.learn.progress import last_record  # noqa: E402
+from lap_warp.tools import grid  # noqa: E402
+
+STANDIN = Path(__file__).with_name("grid_standin.py")
+ITERATIONS = 12
+
+
+def standin(root: Path, seed: int, iterations: int = ITERATIONS, step_s: float = 0.1) -> grid.GridJob:
+    key = f"standin_s{seed}"
+    return grid.GridJob(key, (str(STANDIN), str(root / "runs" / key), "--iterations", str(iterations),
+                              "--seed", str(seed), "--step_s", str(step_s)),
+                        log=f"logs/{key}.log", progress=f"runs/{key}/progress.jsonl", files=(f"runs/{key}",))
+
+
+def result(root: Path, job: grid.GridJob) -> dict:
+    return json.loads((root / "runs" / job.key / "result.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    grid.connect(None, num_cpus=2)
+    yield
+    ray.shutdown()
+
+
+def _kill_when(run_dir: Path, iteration: int, killed: list, timeout_s: float = 120.0) -> None:
+    """SIGKILL the stand-in of ``run_dir`` once its progress shows ``iteration``: a crash, nothing saved."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        record = last_record(run_dir)
+        if record is not None and record["iteration"] >= iteration:
+            os.kill(int((run_dir / "pid").read_text()), signal.SIGKILL)
+            killed.append(record["iteration"])
+            return
+        time.sleep(0.05)
+
+
+def test_a_grid_equals_a_sequential_run_and_a_killed_job_continues_from_its_checkpoint(local_ray, tmp_path):
+    ray_root, sequential_root = tmp_path / "ray", tmp_path / "sequential"
+    jobs = [standin(ray_root, seed) for seed in range(4)]
+    killed: list[int] = []
+    victim = ray_root / "runs" / jobs[1].key
+    killer = threading.Thread(target=_kill_when, args=(victim, 3, killed), daemon=True)
+    killer.start()
+    collected, lines = [], []
+    run = grid.RayGrid(ray_root, jobs, collect=lambda job, outcome: collected.append(job.key), log=lines.append,
+                       poll_s=0.2)
+    run.run()
+    killer.join()
+    assert killed, "the stand-in was never seen at iteration 3"
+    assert sorted(j.key for j in run.done) == sorted(collected) == sorted(j.key for j in jobs)
+    assert not run.failed and run.attempts[jobs[1].key] == 2
+    assert any(f"{jobs[1].key} failed (exit -9): run again from its checkpoint" in line for line in lines)
+    # The progress the board holds is each job's own last record.
+    _, records = ray.get(run.board.view.remote())
+    assert {key: r["iteration"] for key, r in records.items()} == {j.key: ITERATIONS - 1 for j in jobs}
+
+    for job in (standin(sequential_root, seed) for seed in range(4)):
+        subprocess.run([sys.executable, *job.argv], check=True, timeout=120)
+    for seed, job in enumerate(jobs):
+        alone = result(sequential_root, standin(sequential_root, seed))
+        if job is jobs[1]:
+            cut = result(ray_root, job)
+            started_at = cut.pop("started_at")
+            # It continued from its checkpoint (at or after the iteration seen at the kill) to the full budget.
+            assert started_at[0] == 0 and killed[0] + 1 <= started_at[1] < ITERATIONS and len(started_at) == 2
+            assert cut == {k: v for k, v in alone.items() if k != "started_at"}
+        else:
+            assert result(ray_root, job) == alone  # bit for bit: the state is written as float.hex()
+
+
+def test_a_failing_job_is_run_twice_then_reported_and_files_travel_off_the_drivers_disk(local_ray, tmp_path):
+    good = standin(tmp_path, 7, iterations=3, step_s=0.01)
+    bad = grid.GridJob("bad", ("-c", "import sys; print('no good'); sys.exit(3)"), log="logs/bad.log")
+    lines = []
+    run = grid.RayGrid(tmp_path, [good, bad], collect=lambda job, outcome: None, log=lines.append, ship="always",
+                       poll_s=0.1)
+    run.run()
+    assert run.done == [good] and run.failed == [bad] and run.attempts["bad"] == 2
+    assert any("FAILED bad (exit 3) after 2 tries" in line for line in lines)
+    # Run in a scratch folder of the node, its files came back: the result, and both pieces of the log.
+    assert result(tmp_path, good)["iterations"] == 3
+    assert (tmp_path / "logs" / "bad.log").read_text().count("no good") == 2
+    ran_in = (tmp_path / good.log).read_text().split("run folder ")[1].split()[0]
+    assert not Path(ran_in).is_relative_to(tmp_path)
+
+
+def test_a_time_limit_stops_a_job_and_the_next_grid_continues_it(local_ray, tmp_path, monkeypatch):
+    monkeypatch.setattr(grid, "STOP_MARGIN_S", 0.0)
+    monkeypatch.setattr(grid, "START_WINDOW_S", 0.0)
+    job = standin(tmp_path, 3, iterations=40, step_s=0.1)
+    first = grid.RayGrid(tmp_path, [job], collect=lambda job, outcome: None, time_limit_s=4.0, log=lambda s: None,
+                         poll_s=0.2)
+    first.run()
+    assert first.stopped == [job] and not first.done
+    saved = json.loads((tmp_path / "runs" / job.key / "checkpoint.json").read_text())["next"]
+    assert 0 < saved < 40
+    second = grid.RayGrid(tmp_path, [job], collect=lambda job, outcome: None, log=lambda s: None, poll_s=0.2)
+    second.run()
+    assert second.done == [job]
+    assert result(tmp_path, job)["started_at"] == [0, saved] and result(tmp_path, job)["iterations"] == 40
