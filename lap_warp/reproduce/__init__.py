@@ -40,6 +40,7 @@ from pathlib import Path
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
 from lap_warp.reproduce import mps
+from lap_warp.tools.grid import CARD_CAPACITY
 
 
 def _on_gpu(device: str | None) -> bool:
@@ -63,7 +64,14 @@ def main(argv=None) -> Path:
     existing.add_argument("--report_only", action="store_true", help="write the report of --out and run nothing")
     parser.add_argument("--time_limit", type=float, metavar="S", help="stop cleanly before S seconds")
     parser.add_argument("--capacity", type=int, help="jobs side by side, in 512-world units "
-                        "(a 4096-world run counts 4; default 12 on a GPU, 1 on the CPU)")
+                        "(a 4096-world run counts 4; default 12 on a GPU, 1 on the CPU); with --backend ray, "
+                        "a job asks for its units over this of one GPU")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="run the jobs with this package's scheduler on this machine (local), or through Ray "
+                             "(the grid extra): a local Ray instance, or the cluster at --address")
+    parser.add_argument("--address", metavar="auto|HEAD",
+                        help="with --backend ray: the Ray cluster to run on ('auto': the one this machine is "
+                             "part of; HEAD: host:port of its head); results are written here, where this runs")
     parser.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
     parser.add_argument("--mps", choices=mps.MODES, default="auto",
                         help="run the side-by-side jobs under a private CUDA MPS daemon, whose concurrent kernels "
@@ -74,8 +82,7 @@ def main(argv=None) -> Path:
                              "(same task, seed, worlds, iterations and training overrides)")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
     from lap_warp.files import check_writable
-    from lap_warp.paths import resolve_path, source_commit
-    from lap_warp.prior import fit as prior
+    from lap_warp.paths import source_commit
     from lap_warp.reproduce import summary
     from lap_warp.reproduce.scheduler import adopt, result_path
     from lap_warp.tools.report import load as load_sweep
@@ -83,7 +90,8 @@ def main(argv=None) -> Path:
     if args.time_limit is not None and args.time_limit <= 0:
         raise LapWarpError(f"--time_limit must be > 0 s, got {args.time_limit:g}")
     check_at_least(capacity=(args.capacity, 1))
-    out = Path(args.out)
+    # Ray's workers run elsewhere (another folder, another node): they get the grid's paths in full.
+    out = Path(args.out).resolve() if args.backend == "ray" else Path(args.out)
     names = args.only or (["main"] if args.smoke else list(groups.GROUPS))
     if args.smoke and set(names) != {"main"}:
         raise LapWarpError("--smoke runs the plumbing of main only: drop --only or pass --only main")
@@ -103,8 +111,17 @@ def main(argv=None) -> Path:
             load_sweep(path)
         except LapWarpError as e:
             raise LapWarpError(f"--adopt: {e}") from None
-    if args.mps == "on" and not args.report_only:  # its error comes before anything is written
-        mps.wanted("on", _on_gpu(device), args.capacity or 12)
+    if args.address is not None and args.backend != "ray":
+        raise LapWarpError("--address names a Ray cluster: pass --backend ray with it")
+    if args.address is not None and args.mps == "on":
+        raise LapWarpError("--mps on starts a daemon on this machine only: on a cluster, start one on each node "
+                           "before 'ray start' (docs/reproducing.md) and pass --mps off")
+    if args.backend == "ray" and not args.report_only:
+        from lap_warp.tools import grid
+
+        grid.ray_module()  # a missing extra is one line, before anything is written
+    if args.mps == "on" and not args.report_only and args.address is None:  # its error comes before anything is written
+        mps.wanted("on", _on_gpu(device), args.capacity or CARD_CAPACITY)
     check_writable(out, "--out")
     todo = [j for j in jobs if not result_path(out, j).exists()]
     if len(todo) < len(jobs) and not (args.resume or args.report_only):
@@ -124,9 +141,36 @@ def main(argv=None) -> Path:
         print(f"[reproduce] report: {path}")
         return path
 
-    on_gpu = _on_gpu(device)
-    capacity = args.capacity or (12 if on_gpu else 1)
-    under_mps = mps.wanted(args.mps, on_gpu, capacity)
+    cluster = False
+    if args.backend == "ray":
+        from lap_warp.tools import grid
+
+        # A local instance gets the CPUs the jobs may use (on a GPU, Ray counts the machine's own).
+        cpus = None if args.address or _on_gpu(device) else (args.capacity or 1)
+        cluster = grid.connect(args.address, num_cpus=cpus)
+    try:
+        return _run_on_device(args, out, jobs, todo, skipped, header, device, cluster)
+    finally:
+        if args.backend == "ray":
+            import ray
+
+            ray.shutdown()
+
+
+def _run_on_device(args, out, jobs, todo, skipped, header, device, cluster) -> Path:
+    """Fits the priors the jobs need, starts the MPS daemon where wanted, and runs the jobs."""
+    from lap_warp.paths import resolve_path
+    from lap_warp.prior import fit as prior
+    from lap_warp.reproduce import groups
+
+    if cluster:  # the jobs run on the cluster's nodes, whatever this machine has
+        import ray
+
+        on_gpu = device != "cpu" and ray.cluster_resources().get("GPU", 0) > 0
+    else:
+        on_gpu = _on_gpu(device)
+    capacity = args.capacity or (CARD_CAPACITY if on_gpu else 1)
+    under_mps = not cluster and mps.wanted(args.mps, on_gpu, capacity)
     for name, why in skipped.items():
         print(f"[reproduce] skipping group {name}: {why}")
     for k in sorted({j.latent_dim for j in todo if j.latent_dim}):
@@ -147,7 +191,7 @@ def main(argv=None) -> Path:
             print(f"[reproduce] {e}: the jobs share the GPU by time slices instead", flush=True)
             under_mps = False
     try:
-        return _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps)
+        return _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps, cluster)
     finally:  # a stop, a crash or the normal end: the jobs have exited, so the daemon can go
         daemon.stop()
 
@@ -173,21 +217,22 @@ def _stale_prior(path: Path, latent_dim: int) -> str:
     return ""
 
 
-def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps) -> Path:
+def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under_mps, cluster) -> Path:
     """Runs the jobs (under the daemon where ``under_mps``) and writes the report."""
     from lap_warp.reproduce import summary
-    from lap_warp.reproduce.scheduler import Scheduler, result_path
+    from lap_warp.reproduce.scheduler import result_path
 
     ran_on = {"device": "cuda" if on_gpu else "cpu", "mps": under_mps, "capacity": capacity}
-    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True),
-                          under_mps=under_mps, ran_on=ran_on, finished_jobs=[j for j in jobs if j not in todo])
-    expected = scheduler.expected_left_s()
-    print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
-          f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}: expected {expected / 60:.0f} min"
-          + (" (the table's rates are a GPU's; the progress lines follow the runs' own ETAs)"
-             if not on_gpu and not scheduler.finished else ""),
-          flush=True)
-    if on_gpu and capacity > 1 and not under_mps and args.mps == "auto" and not mps.available():
+    where = f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}"
+    if args.backend == "ray":
+        scheduler = _ray_grid(args, out, todo, capacity, device, on_gpu, under_mps, cluster, ran_on)
+        share = f"a unit asks for 1/{capacity} of a GPU" if on_gpu else f"{capacity} CPUs"
+        print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run through Ray "
+              f"({'the cluster at ' + args.address if cluster else 'a local instance on ' + where}), {share}",
+              flush=True)
+    else:
+        scheduler = _local_scheduler(args, out, jobs, todo, capacity, device, on_gpu, under_mps, ran_on, where)
+    if on_gpu and capacity > 1 and not under_mps and not cluster and args.mps == "auto" and not mps.available():
         print(f"[reproduce] {mps.CONTROL} not found: the jobs share the GPU by time slices, which is slower",
               flush=True)
 
@@ -208,3 +253,32 @@ def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under
     if scheduler.failed:
         raise LapWarpError(f"{len(scheduler.failed)} jobs failed: their logs are under {out / 'logs'}")
     return path
+
+
+def _local_scheduler(args, out, jobs, todo, capacity, device, on_gpu, under_mps, ran_on, where):
+    from lap_warp.reproduce.scheduler import Scheduler
+
+    scheduler = Scheduler(out, todo, capacity, device, args.time_limit, log=lambda s: print(s, flush=True),
+                          under_mps=under_mps, ran_on=ran_on, finished_jobs=[j for j in jobs if j not in todo])
+    expected = scheduler.expected_left_s()
+    print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run, {capacity} units side by side on "
+          f"{where}: expected {expected / 60:.0f} min"
+          + (" (the table's rates are a GPU's; the progress lines follow the runs' own ETAs)"
+             if not on_gpu and not scheduler.finished else ""),
+          flush=True)
+    return scheduler
+
+
+def _ray_grid(args, out, todo, capacity, device, on_gpu, under_mps, cluster, ran_on):
+    """The jobs as Ray tasks (``lap_warp.tools.grid``); each one done is collected here, where this runs."""
+    import os
+
+    from lap_warp.reproduce.scheduler import collect, grid_job
+    from lap_warp.tools import grid
+
+    by_key = {job.key: job for job in todo}
+    env = {k: os.environ[k] for k in mps.Daemon.VARIABLES if k in os.environ} if under_mps else {}
+    return grid.RayGrid(out, [grid_job(job, out, device, capacity, on_gpu) for job in todo],
+                        collect=lambda spec, outcome: collect(by_key[spec.key], out, outcome.wall_s, ran_on),
+                        time_limit_s=args.time_limit, log=lambda s: print(s, flush=True), env=env,
+                        ship="auto" if cluster else "never")

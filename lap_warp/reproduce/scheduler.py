@@ -24,6 +24,7 @@ from lap_warp.files import write_json
 from lap_warp.learn.evaluation import read_evals
 from lap_warp.paths import source_commit
 from lap_warp.reproduce.groups import Job
+from lap_warp.tools import grid
 from lap_warp.tools.report import load as load_sweep
 from lap_warp.tools.sweep import cut_run
 
@@ -47,8 +48,8 @@ def result_path(out: Path, job: Job) -> Path:
 
 
 def weight(job: Job) -> int:
-    """The job's share of the card: a 4096-world run counts as 4 of 512 worlds."""
-    return 1 if job.learner == "bc" else max(1, math.ceil(job.num_envs / 1024))
+    """The job's share of the card: a 4096-world run counts as 4 of 512 worlds (``grid.world_units``)."""
+    return 1 if job.learner == "bc" else grid.world_units(job.num_envs)
 
 
 def job_kind(job: Job) -> tuple:
@@ -129,6 +130,25 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
     if device:
         cmd += ["--device", device]
     return cmd
+
+
+def run_folders(job: Job) -> str:
+    """Glob of the job's run folders under the grid's folder (a cloning job's folder holds its one run)."""
+    if job.learner == "bc":
+        return f"logs/{job.group}/{job.budget}/{job.label}_s{job.seed}"
+    return f"logs/{job.group}/{job.budget}/{job.label}/{job.task}/*_sweep_s{job.seed}_n{job.num_envs}"
+
+
+def grid_job(job: Job, out: Path, device: str | None, capacity: int, on_gpu: bool) -> grid.GridJob:
+    """The job as Ray runs it (``lap_warp.tools.grid``): its process, files and resources. On a GPU it asks
+    for its units over ``capacity`` of a card and one CPU; on the CPU, its units of ``capacity`` CPUs."""
+    runs = run_folders(job)
+    files = (runs,) if job.learner == "bc" else (runs, f"work/{job.key}.json")
+    units = weight(job)
+    return grid.GridJob(job.key, tuple(command(job, out, device)[1:]), log=f"logs/{job.key}.log",
+                        progress=f"{runs}/progress.jsonl" if job.learner != "bc" else "", files=files,
+                        gpu_share=grid.gpu_share(units, capacity) if on_gpu else 0.0,
+                        num_cpus=1.0 if on_gpu else float(min(units, capacity)))
 
 
 def collect(job: Job, out: Path, wall_s: float, ran_on: dict | None = None) -> bool:

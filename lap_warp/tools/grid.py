@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 import os
 import secrets
 import shutil
@@ -35,6 +36,23 @@ import time
 from pathlib import Path
 
 from lap_warp.errors import LapWarpError
+
+# The packing measured on one card: 12 runs of 512 worlds side by side (the 2M grid of docs/results.md, on
+# an H200 in 557 s), a run of N worlds counting as ceil(N / 1024) of them (3 runs of 4096 worlds on an H100).
+# A job asks Ray for its units over the card's capacity, of one GPU.
+CARD_CAPACITY = 12
+WORLDS_PER_UNIT = 1024
+
+
+def world_units(num_envs: int) -> int:
+    """A run's share of a card in small-run units: 1 up to 1024 worlds (16, 64 or 512 alike), then one per 1024."""
+    return max(1, math.ceil(num_envs / WORLDS_PER_UNIT))
+
+
+def gpu_share(units: int, capacity: int = CARD_CAPACITY) -> float:
+    """The fraction of one GPU that a job of ``units`` asks for (a whole card at most)."""
+    return min(1.0, units / capacity)
+
 
 TOKEN_FILE = ".ray_grid_token"
 RUN, NO_NEW_STARTS, STOP = 0, 1, 2  # the grid's state, as the jobs read it from the board

@@ -18,6 +18,7 @@ file is never overwritten without ``--resume`` or ``--overwrite``).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import json
 import math
@@ -109,8 +110,21 @@ def main(argv=None) -> None:
     existing = parser.add_mutually_exclusive_group()
     existing.add_argument("--resume", action="store_true", help="keep the runs already in --out, run the rest")
     existing.add_argument("--overwrite", action="store_true", help="start --out afresh")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="run the grid in this process, one run after another (local), or each run as a job "
+                             "through Ray (the grid extra): side by side on a local Ray instance, or on --address")
+    parser.add_argument("--address", metavar="auto|HEAD",
+                        help="with --backend ray: the Ray cluster to run on; --out is written here")
+    parser.add_argument("--capacity", type=int, help="with --backend ray: runs side by side, in 512-world units "
+                        "(a run of N worlds counts ceil(N / 1024)); default 12 on a GPU, 1 on the CPU")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
-    check_at_least(num_envs=(args.num_envs, 1), max_iterations=(args.max_iterations, 1))
+    check_at_least(num_envs=(args.num_envs, 1), max_iterations=(args.max_iterations, 1), capacity=(args.capacity, 1))
+    if args.backend != "ray" and (args.address is not None or args.capacity is not None):
+        raise LapWarpError("--address and --capacity are --backend ray's: pass it with them")
+    if args.backend == "ray":
+        from lap_warp.tools import grid
+
+        grid.ray_module()  # a missing extra is one line, before anything is written
     if args.env_steps is not None and not 0 < args.env_steps < math.inf:
         raise LapWarpError(f"--env_steps must be a positive number, got {args.env_steps:g}")
     for flag, values in (("--tasks", args.tasks), ("--seeds", args.seeds)):
@@ -132,6 +146,9 @@ def main(argv=None) -> None:
             "set": args.set, "date": time.strftime("%Y-%m-%d %H:%M")}
     results = {"meta": meta, "runs": previous_runs(out, meta, args.resume, args.overwrite)}
     done = {(r["task"], r["seed"]) for r in results["runs"]}
+    if args.backend == "ray":
+        _run_on_ray(args, out, results, done, steps_per_env)
+        return
     commit = source_commit()  # per run: a resumed grid may hold runs of several versions
     # Seeds outermost: a grid cut short still has every task at its first seeds.
     for seed in args.seeds:
@@ -169,6 +186,73 @@ def main(argv=None) -> None:
             write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one
             print(f"[sweep] {name} seed {seed} done in {time.time() - started:.0f} s", flush=True)
+
+
+def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) -> None:
+    """Each run of the grid as a job through Ray (``lap_warp.tools.grid``): a sweep of that one run, writing
+    its own file under ``--log_root``, whose run joins ``--out`` here as it ends. A cut run continues from
+    its checkpoint (each job's sweep runs with ``--resume``)."""
+    import signal
+
+    import ray
+
+    from lap_warp.errors import Interrupted
+    from lap_warp.tools import grid
+
+    root = Path(args.log_root).resolve()
+    parts = Path(".sweep_parts") / out.stem  # under the root: the jobs' files travel with them on a cluster
+    budget = ["--env_steps", f"{args.env_steps:g}"] if args.env_steps is not None else \
+        ["--max_iterations", str(args.max_iterations)]
+    jobs = []
+    for seed in args.seeds:
+        for name in args.tasks:
+            if (name, seed) in done:
+                print(f"[sweep] {name} seed {seed}: in {out} already", flush=True)
+                continue
+            part = parts / f"{name}_s{seed}"
+            argv = ["-m", "lap_warp.tools.sweep", "--tasks", name, "--seeds", str(seed), "--num_envs",
+                    str(args.num_envs), *budget, "--log_root", str(root), "--out", str(root / f"{part}.json"),
+                    "--resume"] + (["--set", *args.set] if args.set else []) + \
+                (["--device", args.device] if args.device else [])
+            runs = f"{name}/*_sweep_s{seed}_n{args.num_envs}"
+            jobs.append(grid.GridJob(f"{name}_s{seed}", tuple(argv), log=f"{part}.log",
+                                     progress=f"{runs}/progress.jsonl", files=(runs, f"{part}.json")))
+    cluster = grid.connect(args.address, num_cpus=None if args.address or _on_gpu(args.device) else
+                           (args.capacity or 1))
+    try:
+        on_gpu = args.device != "cpu" and ray.cluster_resources().get("GPU", 0) > 0
+        capacity = args.capacity or (grid.CARD_CAPACITY if on_gpu else 1)
+        units = grid.world_units(args.num_envs)
+        jobs = [dataclasses.replace(job, gpu_share=grid.gpu_share(units, capacity) if on_gpu else 0.0,
+                                    num_cpus=1.0 if on_gpu else float(min(units, capacity))) for job in jobs]
+
+        def collect(job, outcome):
+            run = json.loads((root / parts / f"{job.key}.json").read_text())["runs"][0]
+            results["runs"].append(run)
+            write_json(out, results, indent=None)
+
+        runner = grid.RayGrid(root, jobs, collect, log=lambda s: print(s.replace("[grid]", "[sweep]"), flush=True),
+                              ship="auto" if cluster else "never")
+        print(f"[sweep] {len(jobs)} runs through Ray "
+              f"({'the cluster at ' + args.address if cluster else 'a local instance'})", flush=True)
+
+        def stop(signum, frame):
+            runner.stop()
+            raise Interrupted(f"stopped; --resume continues the cut runs from their checkpoints ({out})", signum)
+
+        signal.signal(signal.SIGINT, stop)
+        signal.signal(signal.SIGTERM, stop)
+        runner.run()
+    finally:
+        ray.shutdown()
+    if runner.failed:
+        raise LapWarpError(f"{len(runner.failed)} runs failed: their logs are under {root / parts}")
+
+
+def _on_gpu(device: str | None) -> bool:
+    import torch
+
+    return (device or ("cuda" if torch.cuda.is_available() else "cpu")).startswith("cuda")
 
 
 if __name__ == "__main__":
