@@ -1,6 +1,7 @@
-"""Grids on Ray (lap_warp.tools.grid) with stand-in jobs (tests/grid_standin.py), on a local Ray of 2 CPUs:
-a 4-job grid equals a sequential run; a job killed mid-way runs again from its checkpoint; a failing job is
-reported while the grid goes on; a time limit stops a job that the next grid continues."""
+"""Grids on Ray (lap_warp.tools.grid) on a local Ray of 2 CPUs: the reproduce smoke through Ray; with
+stand-in jobs (tests/grid_standin.py), a 4-job grid equals a sequential run, a job killed mid-way runs
+again from its checkpoint, a failing job is reported while the grid goes on, and a time limit stops a job
+that the next grid continues."""
 
 from __future__ import annotations
 
@@ -36,6 +37,38 @@ def standin(root: Path, seed: int, iterations: int = ITERATIONS, step_s: float =
 
 def result(root: Path, job: grid.GridJob) -> dict:
     return json.loads((root / "runs" / job.key / "result.json").read_text())
+
+
+TIMING_CURVES = ("total_fps", "collection_s", "learning_s")
+
+
+def _learnt(run: dict) -> tuple:
+    """What a run learnt: its curves but the timings, its evaluations' returns and falls."""
+    curves = {k: v for k, v in run["curves"].items() if k not in TIMING_CURVES}
+    evals = [(e["iteration"], e["task_return"], e.get("fall_share")) for e in run["evals"]]
+    return curves, evals
+
+
+# First in the file: it starts and stops a Ray instance of its own, before the fixture's is up.
+def test_the_smoke_grid_through_ray_learns_what_the_same_job_learns_alone(tmp_path, monkeypatch):
+    """``python -m lap_warp.reproduce --backend ray`` on a local instance of 2 CPUs: two of its 4096 x 300
+    smoke jobs (tiny CPU trainings) run side by side, are collected into OUT/runs, and the report has them;
+    a job run alone, as its ordinary command, learns the same, curve for curve."""
+    from lap_warp.reproduce import groups, main, scheduler
+
+    smoke = groups.smoke
+    monkeypatch.setattr(groups, "smoke", lambda jobs: smoke(jobs)[:2])  # two of the four: one round on 2 CPUs
+    out = tmp_path / "grid"
+    main(["--out", str(out), "--smoke", "--budgets", "4096x300", "--backend", "ray", "--capacity", "2"])
+    assert not ray.is_initialized()  # the local instance is shut down with the grid
+    jobs = groups.smoke([j for j in groups.group_jobs("main", out.resolve()) if j.budget == "4096x300"])
+    assert len(jobs) == 2 and all(scheduler.result_path(out, j).exists() for j in jobs)
+    assert "0 of 2 jobs left." in (out / "report.md").read_text()
+    alone_out = tmp_path / "alone"
+    subprocess.run(scheduler.command(jobs[0], alone_out, "cpu"), check=True, timeout=600, capture_output=True)
+    alone = json.loads((alone_out / "work" / f"{jobs[0].key}.json").read_text())["runs"][0]
+    through_ray = json.loads(scheduler.result_path(out, jobs[0]).read_text())["runs"][0]
+    assert _learnt(through_ray) == _learnt(alone) and alone["evals"]
 
 
 @pytest.fixture(scope="module")

@@ -351,3 +351,44 @@ def test_crowded_groups_get_a_figure_per_system_target_or_setting():
     assert sets["sensitivity"] == {"w": ["w=0", "w=0.3"], "latent": ["latent=1"]}
     assert sets["gym"] == {"halfcheetah": ["halfcheetah", "halfcheetah_latent_style"], "ant": ["ant_latent"]}
     assert sets["main"] == {"": ["a1_flat", "a1_flat_latent"]}
+
+
+def test_a_job_asks_ray_for_its_share_of_a_card_at_any_world_count(tmp_path):
+    """Through Ray, a job asks for its world units over the card's capacity of one GPU (12 small runs a card,
+    the packing measured), whatever its worlds: 16, 64 and 512 alike, 4096 as 4, more than a card as one."""
+    def share(num_envs, capacity=12, learner="ppo"):
+        job = groups.Job("g", "b", "x", "a1_flat", 0, num_envs, max_iterations=10, learner=learner)
+        return scheduler.grid_job(job, tmp_path, None, capacity, on_gpu=True)
+
+    assert [share(n).gpu_share for n in (16, 64, 512, 1024)] == [pytest.approx(1 / 12)] * 4
+    assert share(4096).gpu_share == pytest.approx(4 / 12) and share(4096, capacity=8).gpu_share == 0.5
+    assert share(65536).gpu_share == 1.0 and share(512, learner="bc").gpu_share == pytest.approx(1 / 12)
+    assert share(4096).num_cpus == 1.0
+    cpu = scheduler.grid_job(groups.Job("g", "b", "x", "a1_flat", 0, 4096, max_iterations=10), tmp_path, "cpu", 2,
+                             on_gpu=False)
+    assert cpu.gpu_share == 0.0 and cpu.num_cpus == 2.0
+
+
+def test_a_ray_jobs_globs_find_the_run_folder_its_sweep_makes(tmp_path):
+    """The progress file and the files that travel with a job are found where its sweep's run writes them."""
+    job = groups.Job("sensitivity", "2M", "w=0.5", "a1_flat_latent", 2, 512, env_steps=2e6,
+                     overrides=("actions.full_action_weight=0.5",))
+    spec = scheduler.grid_job(job, tmp_path, None, 12, on_gpu=True)
+    argv = spec.argv
+    log_root = Path(argv[argv.index("--log_root") + 1])
+    run_dir = log_root / job.task / "2026-12-24_01-02-03_sweep_s2_n512"
+    run_dir.mkdir(parents=True)
+    (run_dir / "progress.jsonl").write_text("{}\n")
+    (log_root / job.task / "2026-12-24_01-02-03_sweep_s1_n512").mkdir()  # another seed's
+    assert [p.parent for p in tmp_path.glob(spec.progress)] == [run_dir]
+    assert [p for pattern in spec.files for p in tmp_path.glob(pattern)] == [run_dir]  # work/ has no file yet
+    assert spec.log == f"logs/{job.key}.log" and argv[:2] == ("-m", "lap_warp.tools.sweep")
+
+
+def test_an_address_needs_the_ray_backend_and_a_cluster_no_private_daemon(tmp_path):
+    out = tmp_path / "grid"
+    with pytest.raises(LapWarpError, match="pass --backend ray"):
+        main(["--out", str(out), "--address", "auto"])
+    with pytest.raises(LapWarpError, match="on each node"):
+        main(["--out", str(out), "--backend", "ray", "--address", "auto", "--mps", "on"])
+    assert not out.exists()
