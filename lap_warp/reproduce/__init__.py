@@ -28,6 +28,11 @@ end, and after every piece, OUT/report.md holds the tables, plots (OUT/img)
 and the claims table of whatever has finished, and what is left;
 OUT/summary.json is the grid's compact record (``lap_warp.reproduce.summary``);
 OUT/bundle.tar.gz carries them and the results.
+
+``--backend ray`` runs the same jobs through Ray (the ``grid`` extra;
+``lap_warp.tools.grid``): a local instance that packs them onto the card
+with fractional GPU requests, or with ``--address`` a Ray cluster, the
+results written here. The local scheduler stays the default.
 """
 
 from __future__ import annotations

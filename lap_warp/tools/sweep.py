@@ -13,6 +13,8 @@ keeps every run it finished; ``--resume`` runs only what such a file lacks,
 continuing a run that was cut short from its last checkpoint (an existing
 file is never overwritten without ``--resume`` or ``--overwrite``).
 ``python -m lap_warp.tools.report`` turns the JSON into tables and plots.
+With ``--backend ray`` (the ``grid`` extra) each run is a job of its own
+through Ray, side by side on a local instance or on a cluster (``--address``).
 """
 
 from __future__ import annotations
