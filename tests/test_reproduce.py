@@ -261,15 +261,21 @@ def test_a_cut_run_is_expected_to_need_only_its_rest(tmp_path):
 
 def test_running_jobs_own_etas_replace_the_tables_guess(tmp_path):
     """On a device the table does not know (the CPU), the estimate follows the runs' own ETAs: a
-    running job's time left is its log's last ETA, and a waiting job like it takes what it projects."""
+    running job's time left is its newest run folder's last progress record, and a waiting job like it
+    takes what it projects."""
+    from lap_warp.learn.progress import PROGRESS_FILE, append_record, progress_record
+
     running, waiting = (groups.Job("gym", "4096x30", "ant", "ant", s, 4096, max_iterations=30) for s in (0, 1))
-    log = tmp_path / "logs" / f"{running.key}.log"
-    log.parent.mkdir(parents=True)
-    log.write_text("[reproduce] start\nit  3/30 | 1,127 steps/s | ETA 0:37:25 | task -0.191\n"
-                   "it  4/30 | 1,114 steps/s | ETA 1 day, 0:36:08 | task -0.149\n"
-                   "eval it 4: task return -39.1\n")
-    assert scheduler.log_eta_s(log) == 86400 + 36 * 60 + 8
-    assert scheduler.log_eta_s(tmp_path / "none.log") is None
+    assert scheduler.record_eta_s(tmp_path, running) is None  # no run folder yet
+    runs = tmp_path / "logs/gym/4096x30/ant/ant"
+    older, newer = runs / "2026-12-23_10-00-00_sweep_s0_n4096", runs / "2026-12-24_10-00-00_sweep_s0_n4096"
+    for folder in (older, newer, runs / "2026-12-25_10-00-00_sweep_s1_n4096"):  # the last: another seed's
+        folder.mkdir(parents=True)
+    append_record(older, progress_record(29, 30, 1000.0, 1.0, 60.0))  # a cut piece's
+    append_record(runs / "2026-12-25_10-00-00_sweep_s1_n4096", progress_record(0, 30, 1000.0, 5.0, 1.0))
+    for it, eta in ((3, 37 * 60 + 25.0), (4, 86400 + 36 * 60 + 8.0)):
+        append_record(newer, progress_record(it, 30, 1114.0, eta, 10.0))
+    assert scheduler.record_eta_s(tmp_path, running) == 86400 + 36 * 60 + 8
     run = scheduler.Scheduler(tmp_path, [running, waiting], capacity=8, device=None, time_limit_s=None,
                               log=lambda s: None)
     guess = run.expected_job_s(waiting)
@@ -280,7 +286,7 @@ def test_running_jobs_own_etas_replace_the_tables_guess(tmp_path):
     eta = 86400 + 36 * 60 + 8
     assert run.expected_job_s(waiting) == pytest.approx(600.0 + eta) and guess < 600.0 + eta
     assert run.expected_left_s(now) == pytest.approx((eta + 600.0 + eta) * 4 / 8)
-    log.write_text("[reproduce] start\n")  # no progress line yet: back to the guess
+    (newer / PROGRESS_FILE).unlink()  # the newest run has no record yet (the older one's is not its): the guess
     run.read_estimates(now)
     assert run.expected_job_s(waiting) == pytest.approx(guess)
 

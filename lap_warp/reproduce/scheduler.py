@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -39,8 +38,6 @@ SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
 # runs on an H200 (docs/results.md), the heaviest task measured so far, rounded up.
 SECONDS_PER_MILLION_MPS = {512: 100.0, 4096: 15.0}
 BC_SECONDS = 60.0
-# The trainer's progress line (lap_warp.learn.rl): "... | ETA 0:04:31 | ..." (a timedelta: "1 day, 2:03:04").
-_ETA = re.compile(r"ETA (?:(\d+) days?, )?(\d+):(\d\d):(\d\d)")
 
 
 def result_path(out: Path, job: Job) -> Path:
@@ -74,20 +71,14 @@ def expected_s(job: Job, finished: dict[tuple, list[float]], under_mps: bool = F
     return job.steps() / 1e6 * per_million
 
 
-def log_eta_s(path: Path) -> float | None:
-    """The run's own estimate of its training time left: the last ``ETA`` in the tail of its log."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(0, os.SEEK_END)
-            f.seek(max(0, f.tell() - 8192))
-            tail = f.read().decode(errors="replace")
-    except OSError:
-        return None
-    found = _ETA.findall(tail)
-    if not found:
-        return None
-    days, hours, minutes, seconds = found[-1]
-    return float(((int(days or 0) * 24 + int(hours)) * 60 + int(minutes)) * 60 + int(seconds))
+def record_eta_s(out: Path, job: Job) -> float | None:
+    """The run's own estimate of its training time left: the last progress record (``lap_warp.learn.progress``)
+    of its newest run folder, None before its first iteration (or for a cloning job, which keeps none)."""
+    from lap_warp.learn.progress import last_record
+
+    folders = sorted(out.glob(run_folders(job))) if job.learner != "bc" else []
+    record = last_record(folders[-1]) if folders else None
+    return None if record is None else float(record["eta_s"])
 
 
 def job_iterations(job: Job) -> int:
@@ -231,13 +222,13 @@ class Scheduler:
         self.projected: dict[tuple, list[float]] = {}  # whole wall times those estimates imply, by job kind
 
     def read_estimates(self, now: float | None = None) -> None:
-        """Take the running jobs' own ETAs from their logs. Until a job like it has finished, a waiting
+        """Take the running jobs' own ETAs from their progress records. Until a job like it has finished, a waiting
         job is expected to take what a running one like it projects (the table's rates are a guess,
         and a GPU's: on the CPU they are far off)."""
         now = time.monotonic() if now is None else now
         self.eta_s, self.projected = {}, {}
         for job, (_, t0, _) in self.running.items():
-            eta = log_eta_s(self.out / "logs" / f"{job.key}.log")
+            eta = record_eta_s(self.out, job)
             if eta is None:
                 continue
             self.eta_s[job] = eta
@@ -251,7 +242,7 @@ class Scheduler:
 
     def expected_left_s(self, now: float | None = None) -> float:
         """The expected time of the waiting jobs and of the rest of the running ones, at full load
-        (their sum over the card's capacity); a running job's own ETA, where its log has one."""
+        (their sum over the card's capacity); a running job's own ETA, where it has recorded one."""
         now = time.monotonic() if now is None else now
         waiting = sum(self.expected_job_s(j) * weight(j) for j in self.pending)
         running = sum(self.eta_s.get(j, max(0.0, self.expected_job_s(j) - (now - t0))) * weight(j)
