@@ -276,3 +276,13 @@ def test_report_draws_a_reference_line_and_refuses_a_bad_one_before_writing(tmp_
     report.main([str(path), "--plot", str(tmp_path / "good.png"), "--reference", "expert (8996)=8996.0"])
     assert (tmp_path / "good.png").stat().st_size > 0
     assert drawn[0] == [("expert (8996)", 8996.0)] and all(r == [] for r in drawn[1:])
+
+
+def test_sweep_takes_ray_flags_only_with_the_ray_backend(tmp_path):
+    from lap_warp.tools import sweep
+
+    for flags in (["--address", "auto"], ["--capacity", "4"]):
+        with pytest.raises(LapWarpError, match="--backend ray"):
+            sweep.main(["--tasks", "a1_flat", "--num_envs", "4", "--max_iterations", "1",
+                        "--out", str(tmp_path / "g.json"), *flags])
+    assert not (tmp_path / "g.json").exists()

@@ -142,6 +142,13 @@ def _newest(base: Path, pattern: str) -> Path | None:
     return max(matches, key=lambda p: p.stat().st_mtime) if matches else None
 
 
+def _terminate(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:  # it has just ended
+        pass
+
+
 def run_job(job: GridJob, root: str, token: str | None, files_in: bytes | None, board, env: dict, poll_s: float):
     """The body of a job's Ray task, on whichever node Ray chose: runs its process to the end, forwards its
     progress records to the board, stops it (SIGTERM) when the board says so. Returns the Outcome and, off
@@ -184,10 +191,10 @@ def run_job(job: GridJob, root: str, token: str | None, files_in: bytes | None, 
                         board.report.remote(job.key, record)
                         last = record
                     if not signalled and ray.get(board.state.remote()) == STOP:
-                        os.killpg(proc.pid, signal.SIGTERM)  # it saves a checkpoint and exits
+                        _terminate(proc)  # it saves a checkpoint and exits
                         signalled = True
             except BaseException:  # the task cancelled, or its worker told to go: the job saves first
-                os.killpg(proc.pid, signal.SIGTERM)
+                _terminate(proc)
                 proc.wait()
                 raise
         wall = time.monotonic() - t0
