@@ -281,7 +281,7 @@ def test_report_draws_a_reference_line_and_refuses_a_bad_one_before_writing(tmp_
 def test_sweep_takes_ray_flags_only_with_the_ray_backend(tmp_path):
     from lap_warp.tools import sweep
 
-    for flags in (["--address", "auto"], ["--capacity", "4"]):
+    for flags in (["--address", "auto"], ["--capacity", "4"], ["--mps", "on"]):
         with pytest.raises(LapWarpError, match="--backend ray"):
             sweep.main(["--tasks", "a1_flat", "--num_envs", "4", "--max_iterations", "1",
                         "--out", str(tmp_path / "g.json"), *flags])

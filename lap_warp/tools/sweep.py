@@ -119,10 +119,16 @@ def main(argv=None) -> None:
                         help="with --backend ray: the Ray cluster to run on; --out is written here")
     parser.add_argument("--capacity", type=int, help="with --backend ray: runs side by side, in 512-world units "
                         "(a run of N worlds counts ceil(N / 1024)); default 12 on a GPU, 1 on the CPU")
+    parser.add_argument("--mps", choices=("auto", "on", "off"),
+                        help="with --backend ray on this machine's GPU: run the jobs under a private CUDA MPS "
+                             "daemon (as lap_warp.reproduce does; default auto: where the driver has one)")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
     check_at_least(num_envs=(args.num_envs, 1), max_iterations=(args.max_iterations, 1), capacity=(args.capacity, 1))
-    if args.backend != "ray" and (args.address is not None or args.capacity is not None):
-        raise LapWarpError("--address and --capacity are --backend ray's: pass it with them")
+    if args.backend != "ray" and (args.address is not None or args.capacity is not None or args.mps is not None):
+        raise LapWarpError("--address, --capacity and --mps are --backend ray's: pass it with them")
+    if args.address is not None and args.mps == "on":
+        raise LapWarpError("--mps on starts a daemon on this machine only: on a cluster, start one on each node "
+                           "before 'ray start' (docs/reproducing.md)")
     if args.backend == "ray":
         from lap_warp.tools import grid
 
@@ -194,6 +200,7 @@ def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) 
     """Each run of the grid as a job through Ray (``lap_warp.tools.grid``): a sweep of that one run, writing
     its own file under ``--log_root``, whose run joins ``--out`` here as it ends. A cut run continues from
     its checkpoint (each job's sweep runs with ``--resume``)."""
+    import os
     import signal
 
     import ray
@@ -233,10 +240,24 @@ def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) 
             results["runs"].append(run)
             write_json(out, results, indent=None)
 
+        from lap_warp.reproduce import mps
+
+        under_mps = not cluster and mps.wanted(args.mps or "auto", on_gpu, capacity)
+        daemon = mps.Daemon()
+        if under_mps:
+            try:
+                daemon.start()
+            except LapWarpError as e:
+                if args.mps == "on":
+                    raise
+                print(f"[sweep] {e}: the jobs share the GPU by time slices instead", flush=True)
+                under_mps = False
+        env = {k: os.environ[k] for k in mps.Daemon.VARIABLES if k in os.environ} if under_mps else {}
         runner = grid.RayGrid(root, jobs, collect, log=lambda s: print(s.replace("[grid]", "[sweep]"), flush=True),
-                              ship="auto" if cluster else "never")
+                              env=env, ship="auto" if cluster else "never")
         print(f"[sweep] {len(jobs)} runs through Ray "
-              f"({'the cluster at ' + args.address if cluster else 'a local instance'})", flush=True)
+              f"({'the cluster at ' + args.address if cluster else 'a local instance'}"
+              f"{', under MPS' if under_mps else ''})", flush=True)
 
         def stop(signum, frame):
             runner.stop()
@@ -244,7 +265,10 @@ def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) 
 
         signal.signal(signal.SIGINT, stop)
         signal.signal(signal.SIGTERM, stop)
-        runner.run()
+        try:
+            runner.run()
+        finally:  # the jobs have ended: the daemon can go
+            daemon.stop()
     finally:
         ray.shutdown()
     if runner.failed:
