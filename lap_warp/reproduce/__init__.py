@@ -147,7 +147,8 @@ def main(argv=None) -> Path:
         return path
 
     cluster = False
-    if args.backend == "ray":
+    ray_up = args.backend == "ray" and bool(todo)  # nothing to run: no Ray to start
+    if ray_up:
         from lap_warp.tools import grid
 
         # A local instance gets the CPUs the jobs may use (on a GPU, Ray counts the machine's own).
@@ -156,7 +157,7 @@ def main(argv=None) -> Path:
     try:
         return _run_on_device(args, out, jobs, todo, skipped, header, device, cluster)
     finally:
-        if args.backend == "ray":
+        if ray_up:
             import ray
 
             ray.shutdown()
@@ -229,7 +230,7 @@ def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under
 
     ran_on = {"device": "cuda" if on_gpu else "cpu", "mps": under_mps, "capacity": capacity}
     where = f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}"
-    if args.backend == "ray":
+    if args.backend == "ray" and todo:
         scheduler = _ray_grid(args, out, todo, capacity, device, on_gpu, under_mps, cluster, ran_on)
         share = f"a unit asks for 1/{capacity} of a GPU" if on_gpu else f"{capacity} CPUs"
         print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run through Ray "

@@ -27,8 +27,8 @@ from lap_warp.tools import grid
 from lap_warp.tools.report import load as load_sweep
 from lap_warp.tools.sweep import cut_run
 
-STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
-START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
+STOP_MARGIN_S = grid.STOP_MARGIN_S  # stop running jobs this long before the time limit: they save, exit, are collected
+START_WINDOW_S = grid.START_WINDOW_S  # with less time than this left, start only jobs expected to end in it
 # Expected wall time per million env steps of one job while the card runs a full load of such jobs,
 # start-up and evaluations included; finished jobs replace it with their own times. 512 worlds: the
 # 2M grid of docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds: its

@@ -56,7 +56,7 @@ def gpu_share(units: int, capacity: int = CARD_CAPACITY) -> float:
 
 TOKEN_FILE = ".ray_grid_token"
 RUN, NO_NEW_STARTS, STOP = 0, 1, 2  # the grid's state, as the jobs read it from the board
-STOP_MARGIN_S = 30.0  # as the local scheduler's: stop the jobs this long before the time limit
+STOP_MARGIN_S = 30.0  # stop the jobs this long before the time limit: they save, exit and are collected
 START_WINDOW_S = 180.0  # no job starts with less time than this left (its start-up would be lost)
 
 
@@ -311,6 +311,8 @@ class RayGrid:
                 + f" | {(time.monotonic() - self.started) / 60:.1f} min" + (" | " + ", ".join(parts) if parts else ""))
 
     def run(self) -> None:
+        if not self.jobs:
+            return
         ray = ray_module()
         self.token = secrets.token_hex(8)
         self.root.mkdir(parents=True, exist_ok=True)

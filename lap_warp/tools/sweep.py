@@ -226,6 +226,8 @@ def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) 
             runs = f"{name}/*_sweep_s{seed}_n{args.num_envs}"
             jobs.append(grid.GridJob(f"{name}_s{seed}", tuple(argv), log=f"{part}.log",
                                      progress=f"{runs}/progress.jsonl", files=(runs, f"{part}.json")))
+    if not jobs:
+        return
     cluster = grid.connect(args.address, num_cpus=None if args.address or _on_gpu(args.device) else
                            (args.capacity or 1))
     try:
