@@ -19,7 +19,6 @@ from lap_warp.config import (
     check_values,
     each,
     load_yaml,
-    merge,
     parse_overrides,
     positive,
 )
@@ -100,11 +99,14 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
     ``notify`` takes the notices (such as the CPU's smaller world count), so that a
     caller with more inputs to check can hold them back until those pass. ``evaluates``: the
     caller evaluates the policy, and the CPU caps the evaluation worlds as it caps the training's."""
+    from lap_warp.task_cfg import configured
+
     entry = get_task(select_task(args))
     cfg = entry.make_cfg()
-    updates = [load_yaml(path) for path in args.config] + [parse_overrides(args.set)]
-    for update in updates:
-        cfg = merge(cfg, update)
+    preset = getattr(args, "preset", None)  # train.py's --preset: runner.preset, under --config and --set
+    updates = ([{"runner": {"preset": preset}}] if preset is not None else []) \
+        + [load_yaml(path) for path in args.config] + [parse_overrides(args.set)]
+    cfg = configured(cfg, updates)
     device = args.device or default_device()
     check_device(device)
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from lap_warp.config import merge
+from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionsCfg
 from lap_warp.sim import SimCfg
 from lap_warp.sim.robot import RobotCfg
@@ -175,6 +177,18 @@ class RunnerCfg:
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
     init_at_random_ep_len: bool = True
+    # Where rsl-rl's PPO and stable-baselines3's differ, rsl-rl's way by default (the paper preset
+    # sets stable-baselines3's; docs/training.md lists what no setting changes).
+    privileged_critic: bool = True  # the critic sees the "critic" group (the actor's + privileged terms); False: the actor's
+    clipped_value_loss: bool = True  # the value loss clipped about the rollout's values, as the surrogate is
+    advantage_per_minibatch: bool = False  # advantages normalised per minibatch, not once per rollout
+    log_std: bool = False  # the action std learnt as its log, not itself
+    orthogonal_init: bool = False  # orthogonal weights (gain sqrt 2, the actor's output 0.01, the critic's 1), zero biases
+    adam_eps: float = 1e-8  # lap_warp.learn.ppo's update only (graph_update or sync_free_update)
+    # A learner preset (PRESETS below): its values lie under the config's and the command line's,
+    # which still win. "" : the task's own settings.
+    preset: str = ""
+    paper_rollout: int = 4096  # the paper preset's transitions per update (its table: A1 2 x 2048, H1 and rod 4 x 2048)
     # rsl-rl's PPO update reads the device four times a minibatch; lap_warp.learn.ppo's
     # update, the same algorithm, reads it once an update.
     sync_free_update: bool = False
@@ -223,3 +237,48 @@ class TaskCfg:
     curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
     eval: EvalCfg = field(default_factory=EvalCfg)
+
+
+PAPER_WORLDS, PAPER_MINIBATCH = 16, 64
+
+
+def paper_preset(cfg: TaskCfg) -> dict:
+    """stable-baselines3's PPO defaults as the paper ran them: ``paper_rollout`` transitions per
+    update (16 worlds x paper_rollout / 16 steps), 10 epochs of minibatches of 64, Adam at a
+    constant 3e-4 (eps 1e-5), clip 0.2, GAE 0.95, gamma 0.99, no entropy bonus, value
+    coefficient 0.5, gradient norm 0.5, tanh, normalised observations, a critic that sees what
+    the actor sees, orthogonal initialisation, a learnt log-std from std 1, episodes started at
+    step 0. The network sizes stay the task's (the paper's for the A1, H1 and rod tasks)."""
+    rollout = cfg.runner.paper_rollout
+    return {
+        "env": {"num_envs": PAPER_WORLDS},
+        "runner": {
+            "num_steps_per_env": max(1, rollout // PAPER_WORLDS), "num_mini_batches": max(1, rollout // PAPER_MINIBATCH),
+            "num_learning_epochs": 10, "learning_rate": 3e-4, "schedule": "fixed", "clip_param": 0.2,
+            "lam": 0.95, "gamma": 0.99, "entropy_coef": 0.0, "value_loss_coef": 0.5, "max_grad_norm": 0.5,
+            "activation": "tanh", "obs_normalization": True, "init_std": 1.0, "privileged_critic": False,
+            "clipped_value_loss": False, "advantage_per_minibatch": True, "log_std": True, "orthogonal_init": True,
+            "adam_eps": 1e-5, "init_at_random_ep_len": False,
+        },
+    }
+
+
+PRESETS = {"paper": paper_preset}
+
+
+def configured(cfg: TaskCfg, updates: list[dict]) -> TaskCfg:
+    """``cfg`` with ``updates`` merged in order, over the values of the preset that the result names
+    (``runner.preset``): the preset fills what the updates leave, so a value set by hand wins."""
+    merged = cfg
+    for update in updates:
+        merged = merge(merged, update)
+    name = merged.runner.preset
+    if not name:
+        return merged
+    if name not in PRESETS:
+        raise LapWarpError(f"unknown runner.preset '{name}': valid presets are {sorted(PRESETS)} "
+                           "(or '' for the task's own settings)")
+    out = merge(cfg, PRESETS[name](merged))
+    for update in updates:
+        out = merge(out, update)
+    return out

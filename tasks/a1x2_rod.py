@@ -184,5 +184,5 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         commands=velocity_command() | {"target": CommandTermCfg("tasks.a1x2_rod:rod_target", {
             "distance": TARGET_DISTANCE, "angle": TARGET_ANGLE})},
         terminations=terminations,
-        runner=RunnerCfg(hidden_dims=(362, 362)),
+        runner=RunnerCfg(hidden_dims=(362, 362), paper_rollout=8192),
     )

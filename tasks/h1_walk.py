@@ -91,7 +91,7 @@ def h1_walk_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         monitor=("style",),
         style=StyleCfg(demo=DEMO),
         terminations=h1_terminations(),
-        runner=RunnerCfg(hidden_dims=(512, 512)),
+        runner=RunnerCfg(hidden_dims=(512, 512), paper_rollout=8192),
     )
 
 

@@ -14,7 +14,7 @@ from lap_warp.errors import LapWarpError
 from lap_warp.learn import ppo as ppo_module
 from lap_warp.learn.ppo import GraphedPPO, SyncFreePPO
 from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
-from lap_warp.task_cfg import RunnerCfg
+from lap_warp.task_cfg import RunnerCfg, configured
 from tests.conftest import make_task
 
 
@@ -321,3 +321,63 @@ def test_tf32_matmul_follows_each_runs_config(env):
             assert torch.backends.cuda.matmul.allow_tf32 is wanted
     finally:
         torch.backends.cuda.matmul.allow_tf32 = False
+
+
+def paper_runner(env, sync_free: bool, graphed: bool):
+    """A runner of the paper preset (small networks, a short rollout of 4 minibatches of 8)."""
+    small = {"preset": "paper", "hidden_dims": [32, 32], "num_steps_per_env": 8, "num_mini_batches": 4,
+             "sync_free_update": sync_free, "graph_update": graphed}
+    cfg = configured(env.task.cfg, [{"runner": small}]).runner
+    torch.manual_seed(0)
+    return Runner(env, runner_dict(cfg), log_dir=None, device="cpu")
+
+
+@pytest.mark.parametrize("graphed", [False, True])
+def test_the_paper_presets_updates_are_rsl_rls_with_its_settings(env, graphed):
+    """The paper preset reaches rsl-rl's PPO (no value clipping, advantages per minibatch, a fixed rate,
+    a log std, the critic on the actor's observations), and lap_warp's two update paths compute
+    rsl-rl's update with it, over two updates."""
+    theirs, ours = paper_runner(env, False, False), paper_runner(env, True, graphed)
+    assert type(theirs.alg) is PPO and type(ours.alg) is (GraphedPPO if graphed else SyncFreePPO)
+    for alg in (theirs.alg, ours.alg):
+        assert not alg.use_clipped_value_loss and alg.normalize_advantage_per_mini_batch
+        assert alg.schedule == "fixed" and alg.learning_rate == pytest.approx(3e-4)
+        assert (alg.num_learning_epochs, alg.entropy_coef, alg.value_loss_coef, alg.max_grad_norm) == (10, 0.0, 0.5, 0.5)
+        assert alg.actor.distribution.std_type == "log" and hasattr(alg.actor.distribution, "log_std_param")
+        assert alg.critic.obs_groups == alg.actor.obs_groups == ["policy"]
+        assert isinstance(alg.actor.mlp[1], torch.nn.Tanh)
+    assert ours.alg.device_update and ours.alg.optimizer.param_groups[0]["eps"] == pytest.approx(1e-5)
+    for group in theirs.alg.optimizer.param_groups:  # rsl-rl's own update keeps torch's epsilon: matched by hand
+        assert group["eps"] == pytest.approx(1e-8)
+        group["eps"] = 1e-5
+    assert torch.equal(params(theirs.alg), params(ours.alg))
+    start = params(theirs.alg)
+    for k in range(2):
+        collect(theirs)
+        ours.alg.storage = copy.deepcopy(theirs.alg.storage)
+        torch.manual_seed(20 + k)
+        their_losses = theirs.alg.update()
+        torch.manual_seed(20 + k)
+        our_losses = ours.alg.update()
+        torch.testing.assert_close(params(ours.alg), params(theirs.alg), rtol=1e-4, atol=1e-5)
+        for key, value in their_losses.items():
+            assert our_losses[key] == pytest.approx(value, rel=1e-4, abs=1e-6), key
+    assert not torch.allclose(params(theirs.alg), start)
+    assert ours.alg.learning_rate == pytest.approx(3e-4)  # constant
+
+
+def test_the_paper_preset_initialises_as_stable_baselines3(env):
+    """Orthogonal weights: hidden layers of gain sqrt 2, the actor's output 0.01, the critic's 1; zero
+    biases; std 1. The task's default networks are not re-initialised."""
+    runner = paper_runner(env, True, False)
+    for model, out_gain in ((runner.alg.actor, 0.01), (runner.alg.critic, 1.0)):
+        linears = [m for m in model.mlp if isinstance(m, torch.nn.Linear)]
+        for i, layer in enumerate(linears):
+            w, gain = layer.weight.detach(), out_gain if i == len(linears) - 1 else 2 ** 0.5
+            small = min(w.shape)
+            gram = w @ w.T if w.shape[0] == small else w.T @ w  # orthogonal rows or columns, scaled by the gain
+            torch.testing.assert_close(gram, gain ** 2 * torch.eye(small), atol=1e-5, rtol=1e-4)
+            assert torch.count_nonzero(layer.bias) == 0
+    torch.testing.assert_close(runner.alg.actor.distribution.log_std_param.detach().exp(), torch.ones(env.num_actions))
+    default = make_runner(env, True)
+    assert torch.count_nonzero(default.alg.actor.mlp[0].bias) > 0  # torch's own initialisation

@@ -34,7 +34,8 @@ from lap_warp.errors import LapWarpError
 class SyncFreePPO(PPO):
     """``rsl_rl.algorithms.PPO`` whose ``update`` reads the device once, at its end."""
 
-    def __init__(self, *args, optimizer: str = "adam", **kwargs):
+    def __init__(self, *args, optimizer: str = "adam", adam_eps: float = 1e-8, **kwargs):
+        """``adam_eps``: the fused Adam's epsilon (rsl-rl's own update keeps torch's 1e-8)."""
         super().__init__(*args, optimizer=optimizer, **kwargs)
         self.device_update = (
             optimizer.lower() == "adam"
@@ -46,9 +47,12 @@ class SyncFreePPO(PPO):
             # Adam reads it there (the for-each and loop versions need a float). A step
             # captured in a CUDA graph also needs Adam's step count on the device.
             params = chain(self.actor.parameters(), self.critic.parameters())
-            self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), fused=True,
+            self.optimizer = torch.optim.Adam(params, lr=float(self.learning_rate), eps=adam_eps, fused=True,
                                               capturable=self._captures_step())
             self._own_learning_rate()
+        elif optimizer.lower() == "adam":  # rsl-rl's own update (several GPUs, RND...), with this epsilon too
+            for group in self.optimizer.param_groups:
+                group["eps"] = adam_eps
 
     def _captures_step(self) -> bool:
         """Whether the minibatch step is replayed as a CUDA graph (``GraphedPPO``)."""

@@ -78,7 +78,10 @@ RUNNER_RULES = {
     "entropy_coef": at_least(0.0),
     "value_loss_coef": at_least(0.0),
     "max_grad_norm": positive(),
+    "adam_eps": positive(),
+    "paper_rollout": at_least(1),
 }
+RSL_RL_ADAM_EPS = 1e-8  # torch's default, which rsl-rl's own update keeps
 
 
 def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
@@ -87,6 +90,9 @@ def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
     if num_envs * cfg.num_steps_per_env < cfg.num_mini_batches:
         raise LapWarpError(f"runner.num_mini_batches {cfg.num_mini_batches} is more than the {num_envs} x "
                            f"{cfg.num_steps_per_env} samples of a rollout (env.num_envs x runner.num_steps_per_env)")
+    if cfg.adam_eps != RSL_RL_ADAM_EPS and _algorithm_class(cfg) == "rsl_rl.algorithms.PPO":
+        raise LapWarpError(f"runner.adam_eps {cfg.adam_eps:g} needs lap_warp's update (runner.graph_update or "
+                           f"runner.sync_free_update true): rsl-rl's own keeps Adam's {RSL_RL_ADAM_EPS:g}")
 
 
 def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
@@ -107,10 +113,11 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
         # is reset before its observation and its reward is zeroed.
         "check_for_nan": False,
         "tf32_matmul": cfg.tf32_matmul,
-        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "actor": model
-        | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
+        "obs_groups": {"actor": ["policy"], "critic": ["critic" if cfg.privileged_critic else "policy"]},
+        "actor": model | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution",
+                                               "init_std": cfg.init_std, "std_type": "log" if cfg.log_std else "scalar"}},
         "critic": dict(model),
+        "orthogonal_init": cfg.orthogonal_init,  # read by Runner, not rsl-rl
         "algorithm": {
             "class_name": _algorithm_class(cfg),
             "learning_rate": cfg.learning_rate,
@@ -124,7 +131,9 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
             "entropy_coef": cfg.entropy_coef,
             "value_loss_coef": cfg.value_loss_coef,
             "max_grad_norm": cfg.max_grad_norm,
-        },
+            "use_clipped_value_loss": cfg.clipped_value_loss,
+            "normalize_advantage_per_mini_batch": cfg.advantage_per_minibatch,
+        } | ({} if _algorithm_class(cfg) == "rsl_rl.algorithms.PPO" else {"adam_eps": cfg.adam_eps}),
     }
 
 
@@ -249,6 +258,9 @@ class Runner(OnPolicyRunner):
         # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
         with contextlib.nullcontext() if verbose else contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        if train_cfg.get("orthogonal_init"):
+            orthogonal_init(self.alg.actor.mlp, output_gain=0.01)
+            orthogonal_init(self.alg.critic.mlp, output_gain=1.0)
         self.logger = EpisodeLogger(
             log_dir=log_dir, cfg=self.cfg, env_cfg=self.env.cfg, num_envs=self.env.num_envs,
             is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
@@ -347,6 +359,15 @@ class Runner(OnPolicyRunner):
         return self.train_time_before_s + float(self.logger.tot_time)
 
 
+def orthogonal_init(mlp: torch.nn.Module, output_gain: float) -> None:
+    """stable-baselines3's initialisation of a policy's network, in place: orthogonal weights of
+    gain sqrt 2 in the hidden layers and ``output_gain`` in the last, zero biases."""
+    linears = [m for m in mlp.modules() if isinstance(m, torch.nn.Linear)]
+    for i, layer in enumerate(linears):
+        torch.nn.init.orthogonal_(layer.weight, gain=output_gain if i == len(linears) - 1 else 2 ** 0.5)
+        torch.nn.init.zeros_(layer.bias)
+
+
 class _StopNow(Exception):
     """Raised after an iteration's log, when a stop was asked for, to leave rsl-rl's loop."""
 
@@ -404,7 +425,8 @@ def new_run_dir(parent: Path, name: str) -> Path:
     raise LapWarpError(f"no free run folder for {name} under {parent} (999 taken)")
 
 
-NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
+# What shapes the networks and their checkpoint (the critic's inputs, the std's parameter).
+NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization", "privileged_critic", "log_std")
 
 
 def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:

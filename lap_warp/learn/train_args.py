@@ -17,6 +17,9 @@ def parse_args(argv=None, description: str = __doc__):
     budget.add_argument("--until", type=int, metavar="N",
                         help="with --resume: train until the run has N iterations in all, evaluated at the "
                              "points of those N (a run cut short, finished as if it never was)")
+    parser.add_argument("--preset", metavar="NAME",
+                        help="learner preset, runner.preset: 'paper' (stable-baselines3's PPO as the paper ran it, "
+                             "docs/training.md); --config and --set still win")
     parser.add_argument("--resume", metavar="CKPT", help="checkpoint file, run folder, or 'latest' of this task")
     parser.add_argument("--run_name", default="", help="suffix of the run folder name")
     parser.add_argument("--log_root", default="logs", help="folder holding logs/<task>/<run>")

@@ -91,9 +91,11 @@ def log_eta_s(path: Path) -> float | None:
 
 def job_iterations(job: Job) -> int:
     """The PPO iterations of a training job: its own, or those its env-step budget takes."""
+    from lap_warp.config import parse_overrides
     from lap_warp.registry import get_task
+    from lap_warp.task_cfg import configured
 
-    steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
+    steps_per_env = configured(get_task(job.task).make_cfg(), [parse_overrides(job.overrides)]).runner.num_steps_per_env
     return job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
 
 

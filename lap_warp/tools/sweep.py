@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from lap_warp.cli_args import check_at_least, run_main
-from lap_warp.config import merge, parse_overrides
+from lap_warp.config import parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file, write_json
 from lap_warp.paths import source_commit
@@ -120,11 +120,13 @@ def main(argv=None) -> None:
     from lap_warp.learn.evaluation import read_evals
     from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
     from lap_warp.registry import get_task
+    from lap_warp.task_cfg import configured
 
     # Each task's rollout length as its runs will see it; a bad task name or
     # override fails here, before the first run, not after hours.
     overrides = parse_overrides(args.set)
-    steps_per_env = {name: merge(get_task(name).make_cfg(), overrides).runner.num_steps_per_env for name in args.tasks}
+    steps_per_env = {name: configured(get_task(name).make_cfg(), [overrides]).runner.num_steps_per_env
+                     for name in args.tasks}
 
     out = Path(args.out)
     check_output_file(out, "--out")
