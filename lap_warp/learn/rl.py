@@ -90,6 +90,9 @@ def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
     if num_envs * cfg.num_steps_per_env < cfg.num_mini_batches:
         raise LapWarpError(f"runner.num_mini_batches {cfg.num_mini_batches} is more than the {num_envs} x "
                            f"{cfg.num_steps_per_env} samples of a rollout (env.num_envs x runner.num_steps_per_env)")
+    if cfg.advantage_per_minibatch and num_envs * cfg.num_steps_per_env < 2 * cfg.num_mini_batches:
+        raise LapWarpError(f"runner.advantage_per_minibatch needs 2 samples a minibatch at least (their std): "
+                           f"{num_envs} x {cfg.num_steps_per_env} samples in {cfg.num_mini_batches} minibatches")
     if cfg.adam_eps != RSL_RL_ADAM_EPS and _algorithm_class(cfg) == "rsl_rl.algorithms.PPO":
         raise LapWarpError(f"runner.adam_eps {cfg.adam_eps:g} needs lap_warp's update (runner.graph_update or "
                            f"runner.sync_free_update true): rsl-rl's own keeps Adam's {RSL_RL_ADAM_EPS:g}")
