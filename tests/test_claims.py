@@ -213,3 +213,71 @@ def test_without_scipy_the_grid_report_says_so_and_summary_report_refuses(tmp_pa
     with pytest.raises(LapWarpError, match="need scipy"):
         summary.main(["report", "docs/results/paper_grid.json", "--out", str(tmp_path / "out")])
     assert not (tmp_path / "out").exists()  # nothing written
+
+
+def _c2_runs(source, gap, seeds=range(5), commit="abc1234"):
+    """PPO's and latent's runs at one C2 setting of the untangling groups, latent ``gap`` above PPO."""
+    group, budget, latent, ppo = source
+    runs = [_run(ppo, s, 500 + s, group, budget) for s in seeds] + \
+        [_run(latent, s, 500 + gap + s, group, budget) for s in seeds]
+    for r in runs:
+        r["commit"] = commit
+    return runs
+
+
+def test_the_untangling_groups_say_which_factor_changes_c2():
+    """Latent beats PPO by 200 at every number of worlds for 2M steps, loses by 200 with the paper's
+    optimiser, and ties at 29.5M steps: the optimiser changes C2, the worlds do not, the budget is
+    undecided (a level inconclusive)."""
+    src = claims.C2_SOURCES
+    runs = _c2_runs(src["512 worlds"], 200, seeds=range(10))
+    for level in ("16 worlds", "64 worlds", "4096 worlds"):
+        runs += _c2_runs(src[level], 200)
+    runs += _c2_runs(src["paper preset"], -200)
+    tie = _c2_runs(src["29.5M steps (4096x300)"], 0)
+    for r in tie:
+        r["evals"][-1]["task_return"] += 300 * (r["seed"] % 2) * (1 if r["task"].startswith("a1_flat_latent") else -1)
+    decided = claims.decide(_tables(runs + tie))
+    levels = decided.levels
+    assert levels["512 worlds"] is next(r for r in decided.seeds if r.claim == "C2 latent beats PPO (A1), seeds"
+                                        and r.budget == "2M")  # one row, one test
+    assert (levels["512 worlds"].test.a.n, levels["512 worlds"].test.b.n) == (10, 10)
+    assert levels["16 worlds"].verdict == "confirmed" and levels["paper preset"].verdict == "contradicted"
+    assert levels["29.5M steps (4096x300)"].verdict == "inconclusive"
+    factors = {f.factor: f for f in decided.factors}
+    assert factors["optimiser"].verdict.startswith("changes C2")
+    assert factors["worlds"].verdict == "does not change C2 (confirmed at every level)"
+    assert factors["budget"].verdict.startswith("undecided")
+    change = factors["optimiser"].cells()[3]
+    assert change.startswith("paper preset: -400.0 [")  # (-200) - (+200), with its CI
+    # Every distinct setting is one test of the family: the six C2 settings (512 and 29.5M are the seeds rows).
+    tested = [r for r in decided.family if not np.isnan(r.p_holm)]
+    assert len(tested) == 6
+    assert "not run" in [r.verdict for r in decided.seeds]  # the H1's, the rod's, the style rows: no runs
+    page = claims.tables_of(_tables(runs + tie))
+    assert "| optimiser | 2M env steps, 16 worlds | rsl-rl's settings: +200.0" in page["what changes C2"]
+
+
+def test_an_untangling_row_does_not_pool_two_code_versions():
+    src = claims.C2_SOURCES
+    runs = _c2_runs(src["16 worlds"], 200) + _c2_runs(src["paper preset"], -200)
+    runs[0]["commit"] = "def5678"  # one PPO seed at 16 worlds from another version
+    runs[-1]["commit"] = "abc1234 + abc1234+changes"  # a continued run: each piece's version counts
+    decided = claims.decide(_tables(runs))
+    sixteen, paper = decided.levels["16 worlds"], decided.levels["paper preset"]
+    assert sixteen.verdict == "not decided: runs of 2 code versions (abc1234, def5678)"
+    assert paper.verdict.startswith("not decided: runs of 2 code versions")
+    assert np.isnan(sixteen.p_holm) and all(r is not sixteen for r in decided.family if not np.isnan(r.p_holm))
+    assert sixteen.cells()[6] == "-"
+    assert {f.factor: f for f in decided.factors}["optimiser"].verdict.startswith("not decided")
+    # A run that records no version cannot be checked either.
+    for r in runs:
+        r.pop("commit")
+    assert claims.decide(_tables(runs)).levels["16 worlds"].mixed
+
+
+def test_without_runs_the_untangling_rows_say_not_run():
+    decided = claims.decide({})
+    assert {r.verdict for r in decided.seeds} == {"not run"}
+    assert {r.verdict for r in decided.levels.values()} == {"not run"}
+    assert all(f.verdict.startswith("not run (") for f in decided.factors)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import tarfile
 import time
@@ -20,9 +21,12 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     jobs = [j for name in groups.GROUPS for j in groups.group_jobs(name, tmp_path)]
     keys = [j.key for j in jobs]
     assert len(keys) == len(set(keys))
-    # The same setting is never run by two groups: (task, overrides, budget, seed, learner) is unique.
-    settings = [(j.task, j.overrides, j.num_envs, j.env_steps, j.max_iterations, j.seed, j.learner) for j in jobs]
-    assert len(settings) == len(set(settings))
+    # The same setting is never run by two of the paper's groups, nor by two of the untangling groups
+    # (which rerun the paper's in one code version): (task, overrides, budget, seed, learner) is unique.
+    for family in ([n for n in groups.GROUPS if n not in groups.UNTANGLING], groups.UNTANGLING):
+        settings = [(j.task, j.overrides, j.num_envs, j.env_steps, j.max_iterations, j.seed, j.learner)
+                    for j in jobs if j.group in family]
+        assert len(settings) == len(set(settings))
     assert {j.task for j in jobs} <= set(task_names())
     count = {name: len(groups.group_jobs(name, tmp_path)) for name in groups.GROUPS}
     # main: 7 methods x 5 seeds at 2M, the first 4 x 3 seeds at 4096 x 300.
@@ -33,6 +37,9 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     assert count["position"] == 2 * 3
     assert count["h1"] == count["rod"] == 4 * 3 * 2
     assert count["gym"] == 3 * 3 * 3 * 2  # the three systems' three methods, 3 seeds, two budgets
+    # seeds: the A1's four methods at 2M x 10 seeds and at 4096 x 300 x 5; the H1's and rod's four x 5.
+    assert count["seeds"] == 4 * 10 + 4 * 5 + 4 * 5 + 4 * 5
+    assert count["optimiser"] == 2 * 5 and count["worlds"] == 2 * 3 * 5
     sizes = {j.latent_dim for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim}
     assert sizes == {1, 2, 4, 8, 12}
     assert all(str(tmp_path) in o for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim
@@ -351,3 +358,52 @@ def test_crowded_groups_get_a_figure_per_system_target_or_setting():
     assert sets["sensitivity"] == {"w": ["w=0", "w=0.3"], "latent": ["latent=1"]}
     assert sets["gym"] == {"halfcheetah": ["halfcheetah", "halfcheetah_latent_style"], "ant": ["ant_latent"]}
     assert sets["main"] == {"": ["a1_flat", "a1_flat_latent"]}
+
+
+def test_the_untangling_groups_hold_all_but_one_factor():
+    """seeds: the paper grid's settings with more seeds; worlds: PPO and latent at 2M on 16, 64 and
+    4096 worlds, today's settings; optimiser: the same at the paper preset's 16 worlds. Each job's
+    iterations follow its own rollout (the preset's 256 steps), and the claims find every row they read."""
+    from lap_warp.reproduce import claims
+
+    by = {name: groups.group_jobs(name, Path("/tmp")) for name in groups.UNTANGLING}
+    seeds = {(j.budget, j.task): [] for j in by["seeds"]}
+    for j in by["seeds"]:
+        seeds[(j.budget, j.task)].append(j)
+    for (budget, task), jobs in seeds.items():
+        want = {"2M": (512, 2e6, 10), "4096x300": (4096, None, 5), "5M": (512, 5e6, 5), "3M": (512, 3e6, 5)}[budget]
+        assert {(j.num_envs, j.env_steps) for j in jobs} == {want[:2]} and sorted(j.seed for j in jobs) == \
+            list(range(want[2])), (budget, task)
+        assert all(j.overrides in ((), (groups.EVAL_AT_50,)) for j in jobs)  # training as the paper grid's
+    assert {t for b, t in seeds if b == "5M"} == {"h1_walk" + s for s in groups.METHOD_SUFFIXES}
+    assert {t for b, t in seeds if b == "3M"} == {"a1x2_rod" + s for s in groups.METHOD_SUFFIXES}
+    assert all((j.task in groups.C2_TASKS, j.num_envs, j.env_steps, j.overrides) == (True, 16, 2e6, (groups.PAPER_PRESET,))
+               for j in by["optimiser"]) and len({j.task for j in by["optimiser"]}) == 2
+    for j in {j.task: j for j in by["optimiser"]}.values():
+        assert scheduler.job_iterations(j) == math.ceil(2e6 / (16 * 256))  # the preset's rollout, 4,096
+        cmd = scheduler.command(j, Path("/tmp/out"), None)
+        assert cmd[cmd.index("--num_envs") + 1] == "16" and cmd[cmd.index("--set") + 1] == "runner.preset=paper"
+    assert {(j.task, j.num_envs) for j in by["worlds"]} == {(t, n) for t in groups.C2_TASKS for n in (16, 64, 4096)}
+    assert all(j.overrides == () and j.env_steps == 2e6 for j in by["worlds"])
+    for j in {(j.task, j.num_envs): j for j in by["worlds"]}.values():  # one job of each kind: make_cfg is slow
+        assert scheduler.job_iterations(j) == math.ceil(2e6 / (j.num_envs * 24))
+        assert scheduler.expected_s(j, {}) == pytest.approx(2 * scheduler.SECONDS_PER_MILLION[j.num_envs])
+    labels = {(j.group, j.budget, j.label) for name in groups.UNTANGLING for j in by[name]}
+    for group, budget, latent, ppo in claims.C2_SOURCES.values():
+        assert {(group, budget, latent), (group, budget, ppo)} <= labels
+
+
+def test_a_finished_jobs_summary_records_the_commit_that_trained_it(tmp_path):
+    """Each run of a group keeps its code version in the compact summary (a continued run, each
+    piece's): what lets the claims refuse to pool two versions."""
+    jobs = groups.group_jobs("optimiser", tmp_path)[:2]
+    for job, commit in zip(jobs, ("abc1234", "abc1234 + def5678")):
+        work = tmp_path / "work" / f"{job.key}.json"
+        work.parent.mkdir(parents=True, exist_ok=True)
+        run = {"task": job.task, "seed": job.seed, "num_envs": 16, "iterations": 489, "steps_per_iteration": 4096,
+               "commit": commit, "evals": [{"iteration": 488, "task_return": 100.0}]}
+        work.write_text(json.dumps({"meta": {"num_envs": 16, "set": list(job.overrides)}, "runs": [run]}))
+        scheduler.collect(job, tmp_path, 1.0)
+    records = summary.compact(tmp_path, jobs)["runs"]
+    assert [r["commit"] for r in records] == ["abc1234", "abc1234 + def5678"]
+    assert [r["group"] for r in records] == ["optimiser", "optimiser"]

@@ -83,6 +83,7 @@ class Row:
     b_values: list[float]
     sign: int = 1
     spec: str = ".1f"
+    versions: tuple[str, ...] = ()  # the code versions of the runs, where the row must come from one (untangling)
     test: stats.Comparison | None = field(default=None, init=False)
     p_holm: float = field(default=float("nan"), init=False)
 
@@ -90,9 +91,16 @@ class Row:
         self.test = stats.compare(self.a_values, self.b_values)
 
     @property
+    def mixed(self) -> bool:
+        """Runs of more than one code version (or of one not recorded): not tested, not in the family."""
+        return len(self.versions) > 1 or "unknown" in self.versions
+
+    @property
     def verdict(self) -> str:
         if self.test is None:
             return "not run"
+        if self.mixed:
+            return f"not decided: runs of {len(self.versions)} code versions ({', '.join(self.versions)})"
         if self.sign:
             return stats.verdict(self.test.diff, self.p_holm, self.sign)
         # C6: a significant difference beyond the band contradicts; the difference's CI inside the band
@@ -110,8 +118,9 @@ class Row:
         if t is None:
             return [self.claim, self.budget, a, b, "-", "-", "-", self.verdict]
         diff = f"{t.diff:+{s}}" + ("" if math.isnan(t.ci[0]) else f" {stats.fmt_ci(t.ci, s)}")
-        return [self.claim, self.budget, a, b, diff,
-                f"{stats.fmt_p(t.p)} (≥ {stats.fmt_p(t.p_min)})", stats.fmt_p(self.p_holm), self.verdict]
+        holm = "-" if self.mixed else stats.fmt_p(self.p_holm)
+        return [self.claim, self.budget, a, b, diff, f"{stats.fmt_p(t.p)} (≥ {stats.fmt_p(t.p_min)})", holm,
+                self.verdict]
 
 
 COMPARISON_HEAD = ["| claim | budget | a: mean ± sd (seeds) | b: mean ± sd (seeds) | a − b [95 % CI] | "
@@ -271,17 +280,132 @@ def pca_rows() -> list[str]:
     return rows
 
 
+def run_versions(runs: list[dict]) -> tuple[str, ...]:
+    """The code versions that trained ``runs`` (each piece's of a continued run; 'unknown' where one
+    did not record it)."""
+    return tuple(sorted({part.strip() for r in runs for part in str(r.get("commit") or "unknown").split(" + ")}))
+
+
+# Where C2's runs are in the untangling groups: (group, budget, latent's label, PPO's label), by setting
+# (the seeds group's are its own C2 rows).
+C2_SOURCES = {
+    "16 worlds": ("worlds", "2M", "a1_flat_latent n=16", "a1_flat n=16"),
+    "64 worlds": ("worlds", "2M", "a1_flat_latent n=64", "a1_flat n=64"),
+    "512 worlds": ("seeds", "2M", "a1_flat_latent", "a1_flat"),
+    "4096 worlds": ("worlds", "2M", "a1_flat_latent n=4096", "a1_flat n=4096"),
+    "29.5M steps (4096x300)": ("seeds", "4096x300", "a1_flat_latent", "a1_flat"),
+    "paper preset": ("optimiser", "2M", "a1_flat_latent paper", "a1_flat paper"),
+}
+# One factor at a time, the others held: its levels (keys of C2_SOURCES; the first is the reference).
+FACTORS = (("worlds", "2M env steps, rsl-rl's settings", ("512 worlds", "16 worlds", "64 worlds", "4096 worlds")),
+           ("budget", "4096 worlds, rsl-rl's settings", ("4096 worlds", "29.5M steps (4096x300)")),
+           ("optimiser", "2M env steps, 16 worlds", ("16 worlds", "paper preset")))
+LEVEL_NAMES = {"4096 worlds": "2M steps", "16 worlds": "rsl-rl's settings"}  # a level's name in a factor other than worlds
+
+
+def _versioned(claim: str, budget: str, tables: dict, group: str, label_a: str, label_b: str, name_a: str,
+               name_b: str, key: str = "task_return", scale: float = 1.0) -> Row:
+    """a's runs against b's, both of one group and budget, with the code versions that made them."""
+    versions = run_versions(runs_of(tables, group, budget, label_a) + runs_of(tables, group, budget, label_b))
+    return Row(claim, budget, name_a, name_b, final_values(tables, group, budget, label_a, key, scale),
+               final_values(tables, group, budget, label_b, key, scale), versions=versions)
+
+
+def seeds_rows(tables: dict) -> list[Row]:
+    """C2, C3 and C5 again on the seeds group's runs: 10 seeds for the A1 at 2M, 5 elsewhere, one code version."""
+    rows = []
+    for robot, base, budgets in ((" (A1)", "a1_flat", ("2M", "4096x300")), (" (H1)", "h1_walk", ("5M",))):
+        for budget in budgets:
+            for claim, a, b in (("C2 latent beats PPO", "_latent", ""),
+                                ("C3 style improves latent", "_latent_style", "_latent"),
+                                ("C3 style improves PPO", "_style", "")):
+                rows.append(_versioned(f"{claim}{robot}, seeds", budget, tables, "seeds", base + a, base + b,
+                                       METHOD_NAMES[a], METHOD_NAMES[b]))
+    for other in ("", "_style", "_latent"):
+        rows.append(_versioned(f"C5 only latent+style succeeds (rod, success %, vs {METHOD_NAMES[other]}), seeds",
+                               "3M", tables, "seeds", "a1x2_rod_latent_style", "a1x2_rod" + other, "latent+style",
+                               METHOD_NAMES[other], "success_share", 100.0))
+    return rows
+
+
+def c2_levels(tables: dict, seeds: list[Row]) -> dict[str, Row]:
+    """C2 (latent against PPO, A1) at each setting of C2_SOURCES; the 512-world one is the seeds group's row."""
+    seeds_c2 = {r.budget: r for r in seeds if r.claim == "C2 latent beats PPO (A1), seeds"}
+    return {level: seeds_c2[budget] if group == "seeds" else
+            _versioned(f"C2 latent beats PPO (A1), {level}", budget, tables, group, latent, ppo, "latent", "PPO")
+            for level, (group, budget, latent, ppo) in C2_SOURCES.items()}
+
+
+@dataclass
+class FactorRow:
+    """Whether one factor changes C2: C2's verdict at each of its levels (the others held), and the
+    change of latent - PPO from the first level to each other, with its bootstrap CI."""
+
+    factor: str
+    held: str
+    levels: list[tuple[str, Row]]
+
+    @property
+    def versions(self) -> tuple[str, ...]:
+        return tuple(sorted({v for _, row in self.levels for v in row.versions}))
+
+    @property
+    def verdict(self) -> str:
+        missing = [name for name, row in self.levels if row.test is None]
+        if missing:
+            return f"not run ({', '.join(missing)})"
+        if len(self.versions) > 1 or "unknown" in self.versions:
+            return f"not decided: runs of {len(self.versions)} code versions"
+        verdicts = {row.verdict for _, row in self.levels}
+        if {"confirmed", "contradicted"} <= verdicts:
+            return "changes C2 (confirmed at one level, contradicted at another)"
+        if len(verdicts) == 1 and verdicts != {"inconclusive"}:
+            return f"does not change C2 ({verdicts.pop()} at every level)"
+        return "undecided (C2 inconclusive at some level)"
+
+    def cells(self) -> list[str]:
+        at, changes = [], []
+        (_, ref), *others = self.levels
+        for name, row in self.levels:
+            t = row.test
+            at.append(f"{name}: " + ("not run" if t is None else
+                                     f"{t.diff:+.1f} {stats.fmt_ci(t.ci)} ({t.a.n} v {t.b.n}), {row.verdict}"))
+        for name, row in others:
+            if ref.test is None or row.test is None:
+                changes.append(f"{name}: -")
+                continue
+            change, ci = stats.change_of_difference(ref.a_values, ref.b_values, row.a_values, row.b_values)
+            changes.append(f"{name}: {change:+.1f} {stats.fmt_ci(ci)}")
+        return [self.factor, self.held, "; ".join(at), "; ".join(changes), self.verdict]
+
+
+FACTOR_HEAD = ["| factor | held fixed | C2 at each level: latent − PPO [95 % CI] (seeds), verdict | "
+               "change of latent − PPO from the first level [95 % CI] | verdict |", "|---|---|---|---|---|"]
+
+
+def factor_rows(levels: dict[str, Row]) -> list[FactorRow]:
+    return [FactorRow(factor, held, [(name if factor == "worlds" else LEVEL_NAMES.get(name, name), levels[name])
+                                     for name in names]) for factor, held, names in FACTORS]
+
+
 @dataclass
 class Claims:
     final: list[Row]
     speed: list[Row]
     caps: list[CapRow]
+    seeds: list[Row] = field(default_factory=list)
+    levels: dict[str, Row] = field(default_factory=dict)
+
+    @property
+    def factors(self) -> list[FactorRow]:
+        return factor_rows(self.levels)
 
     @property
     def family(self) -> list[Row]:
-        """Every distinct comparison, once (C7's latent rows are C2's)."""
+        """Every distinct comparison, once (C7's latent rows are C2's; a C2 setting shared by two factors,
+        or the seeds group's, is one row)."""
         seen, out = set(), []
-        for row in [*self.final, *self.speed, *(c.versus_ppo for c in self.caps)]:
+        for row in [*self.final, *self.speed, *(c.versus_ppo for c in self.caps), *self.seeds, *self.levels.values()]:
             if id(row) not in seen:
                 seen.add(id(row))
                 out.append(row)
@@ -290,9 +414,9 @@ class Claims:
 
 def decide(tables: dict) -> Claims:
     """Every claim's rows, their p-values Holm-corrected as one family."""
-    final = final_rows(tables)
-    claims = Claims(final, speed_rows(tables), cap_rows(tables, final))
-    tested = [r for r in claims.family if r.test is not None and not math.isnan(r.test.p)]
+    final, seeds = final_rows(tables), seeds_rows(tables)
+    claims = Claims(final, speed_rows(tables), cap_rows(tables, final), seeds, c2_levels(tables, seeds))
+    tested = [r for r in claims.family if r.test is not None and not math.isnan(r.test.p) and not r.mixed]
     for row, p in zip(tested, stats.holm([r.test.p for r in tested]) if tested else []):
         row.p_holm = float(p)
     return claims
@@ -307,9 +431,11 @@ def tables_of(tables: dict) -> dict[str, str]:
     (with the number of tests in the family)."""
     claims = decide(tables)
     family = sum(1 for r in claims.family if not math.isnan(r.p_holm))
+    levels = [row for row in claims.levels.values() if all(row is not s for s in claims.seeds)]
     return {"C1": "\n".join(pca_rows()), "claims": _table(COMPARISON_HEAD, claims.final),
             "learning speed": _table(COMPARISON_HEAD, claims.speed), "C7": _table(CAP_HEAD, claims.caps),
-            "rules": RULES.format(family=family)}
+            "seeds": _table(COMPARISON_HEAD, claims.seeds), "C2 settings": _table(COMPARISON_HEAD, levels),
+            "what changes C2": _table(FACTOR_HEAD, claims.factors), "rules": RULES.format(family=family)}
 
 
 def method_table(tables: dict, rows_of) -> str:
@@ -326,6 +452,17 @@ def method_table(tables: dict, rows_of) -> str:
             lines.append(f"| {robot} | {budget} | {label} | {s.n} | {sd} | {stats.fmt_ci(s.ci)} | {s.iqm:.1f} | "
                          f"{stats.fmt_ci(s.iqm_ci)} |")
     return "\n".join(lines)
+
+
+UNTANGLING = """\
+The seeds, worlds and optimiser groups untangle what changed C2 (`lap_warp.reproduce.groups`): the
+A1's PPO and latent at 2M env steps on 16, 64, 512 and 4096 worlds (rsl-rl's settings), at 4096
+worlds for 2M and 29.5M steps, and at 16 worlds with rsl-rl's settings and the paper's
+(stable-baselines3's, the `paper` preset). A row decides only on runs of one code version; its tests
+join the family of the rows above. A factor *changes C2* where C2 is confirmed at one of its levels
+and contradicted at another, *does not change C2* where every level has the same decided verdict;
+otherwise it is *undecided*. The change of latent − PPO between levels, with its bootstrap CI, is a
+description, not a test."""
 
 
 RULES = f"""\
@@ -349,4 +486,7 @@ def section(tables: dict) -> str:
     return (f"C1, few components explain the demo's torques (the prior's PCA reports):\n\n{t['C1']}\n\n"
             f"C2 to C6, final evaluations:\n\n{t['claims']}\n\nLearning speed, C2's sample-efficiency half "
             f"(latent against PPO):\n\n{t['learning speed']}\n\nC7, the prior does not cap the agent at its "
-            f"expert's return:\n\n{t['C7']}\n\n{t['rules']}")
+            f"expert's return:\n\n{t['C7']}\n\n{UNTANGLING}\n\nC2, C3 and C5 on the seeds group (10 seeds for "
+            f"the A1 at 2M, 5 elsewhere):\n\n{t['seeds']}\n\nC2 on the A1 at the other settings of the worlds, "
+            f"budget and optimiser groups:\n\n{t['C2 settings']}\n\nWhat changes C2:\n\n{t['what changes C2']}"
+            f"\n\n{t['rules']}")

@@ -1,8 +1,18 @@
 """The paper's grid as jobs: one training (or cloning) run per job, grouped as the paper's results are.
 
-Groups do not overlap: a setting that another group already runs (the default
-w = 0.1 and latent size 6, the default style weight 0.33) is run once, by
-``main``, and the other group's tables read it from there.
+The paper's groups do not overlap: a setting that another group already runs
+(the default w = 0.1 and latent size 6, the default style weight 0.33) is run
+once, by ``main``, and the other group's tables read it from there.
+
+Three groups untangle what changed the paper's C2 (docs/results.md), and are
+meant to run together, in one code version: ``seeds`` runs the methods of
+``main`` (its four A1 methods), ``h1`` and ``rod`` again with more seeds, so
+that no verdict pools runs of two versions of the code; ``worlds`` runs the
+A1's PPO and latent at 2M env steps on other numbers of worlds (512 is
+``seeds``'s); ``optimiser`` runs them with the paper's learner (the ``paper``
+preset, lap_warp.task_cfg) at 16 worlds, where ``worlds`` has today's. The
+claims read each comparison's runs from these groups and refuse to pool runs
+of two commits (lap_warp.reproduce.claims).
 """
 
 from __future__ import annotations
@@ -12,7 +22,8 @@ from pathlib import Path
 
 from lap_warp.paths import resolve_path
 
-GROUPS = ("main", "transfer", "sensitivity", "style", "position", "h1", "rod", "gym")
+GROUPS = ("main", "transfer", "sensitivity", "style", "position", "h1", "rod", "gym", "seeds", "optimiser", "worlds")
+UNTANGLING = ("seeds", "optimiser", "worlds")  # the groups that rerun the paper's, in one code version
 
 # The budgets: the paper's env steps at 512 worlds (the A1's 2M, the H1's 5M, the rod's 3M),
 # and the trainer's defaults (4096 worlds x 300 iterations).
@@ -32,9 +43,19 @@ STYLE_WEIGHTS = (0.1, 0.33, 0.5, 0.7)
 DEFAULT_STYLE_WEIGHT = 0.33
 A1_DEMO = "robots/a1/trot_demo.npz"
 GYM_SYSTEMS = ("halfcheetah", "ant", "humanoid")  # at 4096 x 300 and a tenth of it (4096 x 30)
+MORE_SEEDS = tuple(range(10))  # seeds: the A1 at 2M
+FIVE_SEEDS = tuple(range(5))  # seeds: the A1 at 4096 x 300, the H1 at 5M, the rod at 3M; optimiser; worlds
+C2_TASKS = ("a1_flat", "a1_flat_latent")  # PPO and latent: C2's two methods
+WORLDS = (16, 64, 4096)  # worlds at the A1's 2M besides the paper grid's 512 (seeds's)
+PAPER_PRESET = "runner.preset=paper"
+PAPER_PRESET_WORLDS = 16  # the preset's own (lap_warp.task_cfg.PAPER_WORLDS)
+# The eval points of main's A1 4096 x 300 runs: their 4096 x 50 prefix is a table of the docs.
+EVAL_AT_50 = "eval.at=[0.1,0.1667,0.25,0.5,1.0]"
 
 # What a group needs that a command makes; a group whose files are missing is skipped with this advice.
 NEEDS = {
+    "seeds": (("robots/h1/walk_demo.npz", "robots/h1/prior_decoder.pt", "robots/a1/trot_demo.npz",
+               "robots/a1/prior_decoder.pt"), "the H1 and A1 demos and priors (README)"),
     "h1": (("robots/h1/walk_demo.npz", "robots/h1/prior_decoder.pt"),
            "the H1 expert's demo and prior (README: python -m robots.h1.expert, then lap_warp.prior)"),
     "rod": (("robots/a1/trot_demo.npz", "robots/a1/prior_decoder.pt"), "the A1 demo and prior"),
@@ -96,7 +117,7 @@ def group_jobs(group: str, out: Path) -> list[Job]:
         jobs += [Job(group, "2M", "bc", BC_TASK, s, PAPER_WORLDS, learner="bc") for s in MAIN_SEEDS]
         for task in A1_METHODS:
             # Also evaluated after 50 iterations: the 4096 x 50 grid of the docs is these runs' prefix.
-            jobs += _defaults(group, task, task, SEEDS, overrides=("eval.at=[0.1,0.1667,0.25,0.5,1.0]",))
+            jobs += _defaults(group, task, task, SEEDS, overrides=(EVAL_AT_50,))
     elif group == "transfer":
         for base in TRANSFER:
             for suffix in METHOD_SUFFIXES:
@@ -135,6 +156,21 @@ def group_jobs(group: str, out: Path) -> list[Job]:
                 jobs += _defaults(group, system + suffix, system + suffix, SEEDS)
                 jobs += [Job(group, "4096x30", system + suffix, system + suffix, s, num_envs=4096, max_iterations=30)
                          for s in SEEDS]
+    elif group == "seeds":
+        for task in A1_METHODS:
+            jobs += _paper(group, task, task, MORE_SEEDS, 2e6)
+            jobs += _defaults(group, task, task, FIVE_SEEDS, overrides=(EVAL_AT_50,))
+        for base, env_steps in (("h1_walk", 5e6), ("a1x2_rod", 3e6)):
+            for suffix in METHOD_SUFFIXES:
+                jobs += _paper(group, base + suffix, base + suffix, FIVE_SEEDS, env_steps)
+    elif group == "optimiser":
+        for task in C2_TASKS:
+            jobs += [Job(group, "2M", f"{task} paper", task, s, PAPER_PRESET_WORLDS, env_steps=2e6,
+                         overrides=(PAPER_PRESET,)) for s in FIVE_SEEDS]
+    elif group == "worlds":
+        for n in WORLDS:
+            for task in C2_TASKS:
+                jobs += [Job(group, "2M", f"{task} n={n}", task, s, n, env_steps=2e6) for s in FIVE_SEEDS]
     else:
         raise ValueError(group)
     return jobs

@@ -33,10 +33,12 @@ START_WINDOW_S = 180.0  # with less time than this left, start only jobs expecte
 # start-up and evaluations included; finished jobs replace it with their own times. 512 worlds: the
 # 2M grid of docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds: its
 # 4096 x 300 grid (3 runs side by side on an H100: the slowest method's rate, rounded up).
-SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
+# 16 and 64 worlds (the worlds and optimiser groups): not measured yet, a guess of a step bound by
+# launches, not worlds (about 3 ms a control step at 16 worlds); the jobs' own ETAs replace it at once.
+SECONDS_PER_MILLION = {16: 250.0, 64: 80.0, 512: 280.0, 4096: 15.0}
 # The same under the MPS daemon. 512 worlds: the rod's 3M jobs, 4 side by side with two 4096-world
 # runs on an H200 (docs/results.md), the heaviest task measured so far, rounded up.
-SECONDS_PER_MILLION_MPS = {512: 100.0, 4096: 15.0}
+SECONDS_PER_MILLION_MPS = {16: 250.0, 64: 80.0, 512: 100.0, 4096: 15.0}
 BC_SECONDS = 60.0
 # The trainer's progress line (lap_warp.learn.rl): "... | ETA 0:04:31 | ..." (a timedelta: "1 day, 2:03:04").
 _ETA = re.compile(r"ETA (?:(\d+) days?, )?(\d+):(\d\d):(\d\d)")

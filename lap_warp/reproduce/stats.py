@@ -141,6 +141,20 @@ def compare(a, b) -> Comparison | None:
                       smallest_p(len(a), len(b)))
 
 
+def _change_of_diff(a1, b1, a2, b2, axis=-1):
+    return _mean_diff(a2, b2, axis) - _mean_diff(a1, b1, axis)
+
+
+def change_of_difference(a1, b1, a2, b2) -> tuple[float, tuple[float, float]]:
+    """How much a - b changes from one setting (a1, b1) to another (a2, b2): the change of the
+    difference of means, and its 95 % bootstrap CI (each of the four resampled on its own); a
+    description, not a test."""
+    samples = tuple(clean(x) for x in (a1, b1, a2, b2))
+    if min(len(x) for x in samples) < 1:
+        return float("nan"), NAN_CI
+    return float(_change_of_diff(*samples)), _bootstrap(samples, _change_of_diff)
+
+
 def holm(pvalues) -> np.ndarray:
     """Holm's step-down adjustment: the k-th smallest of m p-values times (m - k + 1), kept
     monotone and at most 1; the adjusted p is below alpha exactly where Holm's test rejects."""
