@@ -4,7 +4,7 @@
     python -m lap_warp.reproduce --out results/paper --only main transfer --time_limit 540 --resume
     python -m lap_warp.reproduce --out /tmp/smoke --smoke              # the plumbing of main, on the CPU
 
-Groups (they do not overlap; see ``lap_warp.reproduce.groups``):
+Groups (the paper's do not overlap, nor do the last three; see ``lap_warp.reproduce.groups``):
   main         the A1's seven methods (PPO, + style, latent, latent + style, refTorques + style,
                resRL + style, behavioural cloning) at 2M env steps, 5 seeds; the first four also
                at 4096 worlds x 300 iterations, 3 seeds
@@ -15,6 +15,10 @@ Groups (they do not overlap; see ``lap_warp.reproduce.groups``):
   h1, rod      the H1 (5M) and rod (3M) tasks' four methods, and at 4096 x 300 (3 seeds)
   gym          the Gymnasium systems whose demo and prior are made (half-cheetah, ant, humanoid):
                PPO, latent, latent + style at 4096 x 300 and at a tenth of it, 3 seeds
+  seeds        main's four A1 methods at 2M (10 seeds) and 4096 x 300, h1's at 5M, rod's at 3M (5 seeds),
+               rerun in one code version
+  worlds       a1_flat and a1_flat_latent at 2M on 16, 64 and 4096 worlds, today's settings, 5 seeds
+  optimiser    the same two at 2M with the paper preset (stable-baselines3's PPO, 16 worlds), 5 seeds
 
 Every job is one ordinary training run (its folder under OUT/logs); it runs
 side by side with others on the card and writes OUT/runs/<job>.json when it
