@@ -136,8 +136,13 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
             "max_grad_norm": cfg.max_grad_norm,
             "use_clipped_value_loss": cfg.clipped_value_loss,
             "normalize_advantage_per_mini_batch": cfg.advantage_per_minibatch,
-        } | ({} if _algorithm_class(cfg) == "rsl_rl.algorithms.PPO" else {"adam_eps": cfg.adam_eps}),
+        # lap_warp's update alone takes an epsilon (check_runner_cfg refuses another for rsl-rl's own).
+        } | ({"adam_eps": cfg.adam_eps} if _takes_adam_eps(cfg) else {}),
     }
+
+
+def _takes_adam_eps(cfg: RunnerCfg) -> bool:
+    return cfg.adam_eps != RSL_RL_ADAM_EPS and _algorithm_class(cfg) != "rsl_rl.algorithms.PPO"
 
 
 def _algorithm_class(cfg: RunnerCfg) -> str:
