@@ -6,6 +6,21 @@ theme:
   features:
     - content.code.copy
     - navigation.sections
+plugins:
+  - search
+  # The API page reads the docstrings from the source (static analysis: nothing is imported).
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            docstring_style: google
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
 markdown_extensions:
   - admonition
   - tables
@@ -25,10 +40,12 @@ nav:
   - The tasks' MDPs: task-mdps.md
   - A task of your own: task-of-your-own.md
   - A robot of your own: robot-of-your-own.md
+  - Rough terrain: terrain.md
   - The latent action prior and the style reward: latent-prior.md
   - Playing, exporting and sim-to-sim: play-export.md
   - Reproducing the paper: reproducing.md
   - Benchmarks: benchmarks.md
   - Results: results.md
   - The grid's full report: results/report.md
+  - API reference: api.md
   - Changelog: changelog.md

@@ -8,12 +8,14 @@ is made.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 from lap_warp.config import merge
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionsCfg
+from lap_warp.mdp.start_state import start_state
 from lap_warp.sim import SimCfg
 from lap_warp.sim.robot import RobotCfg
 
@@ -24,23 +26,11 @@ class EnvCfg:
     episode_length: int = 1000  # control steps per episode (time-out)
     seed: int = 0
     capacity_check_interval: int = 200  # control steps between checks of the contact / row capacities
-    # Control steps of one gait cycle where no demonstration sets the phase (an expert's
-    # own clock); a style demo's length overrides it. 0: no phase.
-    phase_cycle: int = 0
 
-
-@dataclass
-class InitStateCfg:
-    """Randomised start states: the standing pose plus uniform noise."""
-
-    joint_pos_noise: float = 0.1  # rad, +-
-    joint_vel_noise: float = 0.1  # rad/s, +-
-    height_noise: float = 0.01  # m, +-
-    rpy_noise: float = 0.05  # rad, +- roll and pitch
-    yaw_range: float = 0.0  # rad, +- yaw of the start heading
-    lin_vel_noise: float = 0.05  # m/s, +-
-    ang_vel_noise: float = 0.05  # rad/s, +-
-    from_demo_prob: float = 0.0  # chance that a reset starts from a demonstration state instead
+    # Keys of 0.1.0 that moved: a config naming one is refused with where it went.
+    moved_fields: ClassVar[dict[str, str]] = {
+        "phase_cycle": "commands.phase, a phase_clock command term (--set commands.phase.func=phase_clock "
+                       "commands.phase.params.cycle=80; phase_clock_command(80) in Python)"}
 
 
 @dataclass
@@ -61,6 +51,12 @@ def velocity_command(speed: float = 0.0, direction: float = 0.0, any_direction: 
                                                            "any_direction": any_direction})}
 
 
+def phase_clock_command(cycle: int) -> dict:
+    """A gait clock of ``cycle`` control steps (``commands.phase``), for a task whose phase no
+    demonstration drives (an expert's)."""
+    return {"phase": CommandTermCfg("phase_clock", {"cycle": cycle})}
+
+
 @dataclass
 class ObsTermCfg:
     """One observation term: a function of ``lap_warp.mdp.observations`` by name, or ``module:attr``."""
@@ -70,7 +66,8 @@ class ObsTermCfg:
     params: dict[str, Any] = field(default_factory=dict)
     scale: float = 1.0
     clip: float | None = None  # +- after the scale and noise
-    noise: float = 0.0  # uniform, +-, after the scale
+    noise: float = 0.0  # after the scale: uniform in +- noise, or a gaussian's standard deviation
+    noise_type: Literal["uniform", "gaussian"] = "uniform"
 
 
 def legged_policy_terms() -> dict[str, ObsTermCfg]:
@@ -144,14 +141,27 @@ class CurriculumTermCfg:
 
 @dataclass
 class EventTermCfg:
-    """An event term: a class of ``lap_warp.mdp.events`` by name, or ``module:attr``, and its
-    parameters; applied at every reset (``mode`` "reset") or after a time drawn from
-    ``interval_s`` (s), per world (``mode`` "interval")."""
+    """An event term: a class of ``lap_warp.mdp.events`` (or ``lap_warp.mdp.randomization``) by
+    name, or ``module:attr``, and its parameters; applied at every reset (``mode`` "reset"), after
+    a time drawn from ``interval_s`` (s), per world (``mode`` "interval"), or once for every world
+    when the task is made (``mode`` "startup")."""
 
     func: str = ""
     mode: str = "reset"
     interval_s: tuple[float, float] | None = None
     params: dict[str, Any] = field(default_factory=dict)
+
+
+def start_state_event(**params) -> dict:
+    """The events of a task that starts each episode from the standing pose plus noise
+    (``events.start_state``, ``lap_warp.mdp.start_state``): every parameter, the defaults
+    but for ``params``, so that the saved config holds them all."""
+    defaults = {name: p.default for name, p in inspect.signature(start_state).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise LapWarpError(f"start_state_event: unknown parameters {unknown}; its parameters: {sorted(defaults)}")
+    return {"start_state": EventTermCfg("start_state", params=defaults | params)}
 
 
 @dataclass
@@ -212,6 +222,13 @@ class EvalCfg:
     at: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0)  # fractions of the run's iterations
     every: int = 0  # also after every k-th iteration (train.py --eval_every)
     seed_offset: int = 10_000  # the evaluation worlds draw their starts with env.seed + this
+    # Tasks with a command term that holds a command (lap_warp.learn.velocity_eval): the
+    # command grid's tracking, falls with randomisation off and on, pushes, energy, at the
+    # last evaluation point ("final"), at every one ("all") or never ("off").
+    velocity: str = "final"
+    velocity_skip_s: float = 1.0  # s of each episode's start left out of the tracking and energy
+    push_velocity: float = 1.0  # m/s, +- on each planar axis, of the push test's kicks
+    push_interval_s: float = 5.0  # s between the push test's kicks
 
 
 @dataclass
@@ -222,21 +239,51 @@ class TaskCfg:
     # Several robots in one world instead (each model attached with the prefix "<name>/"):
     # the task's robots by name; ``robot`` is then unused.
     robots: dict[str, RobotCfg] = field(default_factory=dict)
-    init_state: InitStateCfg = field(default_factory=InitStateCfg)
     commands: dict[str, CommandTermCfg] = field(default_factory=velocity_command)
     actions: ActionsCfg = field(default_factory=ActionsCfg)
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
     rewards: dict[str, RewardTermCfg] = field(default_factory=dict)  # term name -> term (a bare number: its weight)
     monitor: tuple[str, ...] = ()  # reward terms evaluated and logged for every episode, their weight 0 or not
+    # The step's summed reward clipped at 0 from below (legged_gym's only_positive_rewards): where
+    # penalties outweigh the task terms (a policy that cannot walk yet), ending the episode early
+    # would pay otherwise.
+    positive_reward: bool = False
     terminations: dict[str, TermCfg] = field(default_factory=dict)  # falls: any term true ends the episode
     style: StyleCfg = field(default_factory=StyleCfg)
-    # Randomisation and the like, e.g. {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),
-    # "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 0.5})}.
-    events: dict[str, EventTermCfg] = field(default_factory=dict)
+    # The start state (``start_state_event``) and randomisation, e.g. start_state_event() |
+    # {"friction": EventTermCfg("foot_friction", params={"scale_range": [0.7, 1.3]}),
+    #  "push": EventTermCfg("push_base", "interval", (10.0, 15.0), {"velocity": 0.5})}.
+    events: dict[str, EventTermCfg] = field(default_factory=start_state_event)
     # e.g. {"speed": CurriculumTermCfg("command_range", {"start": 0.33})}: the command's range widens with tracking.
     curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
     runner: RunnerCfg = field(default_factory=RunnerCfg)
     eval: EvalCfg = field(default_factory=EvalCfg)
+
+    moved_fields: ClassVar[dict[str, str]] = {
+        "init_state": "events.start_state.params, the start state's event term (e.g. "
+                      "--set events.start_state.params.joint_pos_noise=0.05; start_state_event(...) in Python)"}
+
+
+def randomization_events(position: bool = False) -> dict[str, EventTermCfg]:
+    """The randomisation of a velocity task (``lap_warp.mdp.randomization``; docs/training.md,
+    "Randomisation", says whose each default is): contact friction, added base mass and a
+    centre-of-mass offset drawn once per world at start-up; motor strength (torque tasks)
+    or PD gains (``position``) and an action latency of 0 to 2 control steps drawn at every
+    reset; a push of up to 1 m/s every 8 to 15 s."""
+    events = {
+        "friction": EventTermCfg("contact_friction", "startup", params={"friction_range": [0.5, 1.25]}),
+        "base_mass": EventTermCfg("base_mass", "startup", params={"added_range": [-1.0, 1.0]}),
+        "base_com": EventTermCfg("base_com", "startup",
+                                 params={"offset_range": [[-0.025, 0.025], [-0.025, 0.025], [-0.03, 0.03]]}),
+    }
+    if position:
+        events["pd_gains"] = EventTermCfg("pd_gains", params={"kp_scale_range": [0.9, 1.1],
+                                                              "kd_scale_range": [0.9, 1.1]})
+    else:
+        events["motor_strength"] = EventTermCfg("motor_strength", params={"scale_range": [0.9, 1.1]})
+    events["latency"] = EventTermCfg("action_latency", params={"steps_range": [0, 2]})
+    events["push"] = EventTermCfg("push_base", "interval", (8.0, 15.0), {"velocity": 1.0})
+    return events
 
 
 PAPER_WORLDS, PAPER_MINIBATCH = 16, 64
