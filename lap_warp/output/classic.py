@@ -14,8 +14,11 @@ of convergence, and the C engine's unconverged answer is not Warp's: at
 5 / 10 iterations a policy that walks in Warp falls in classic MuJoCo.
 
 Per control step (``LeggedTask.step`` with the classic physics):
-  1. the exported network maps the "policy" observation to the command;
-  2. the task clips it (a torque action term) and writes it to ``ctrl``;
+  1. the exported network maps the "policy" observation to the command and the
+     raw action; the task takes the raw action as the policy's (``last_action``
+     and the action rate read it) and the command as its action term's output
+     (an export without the raw action: the command stands for both);
+  2. the command goes through the task's events (latency, motor strength) to ``ctrl``;
   3. each world where an episode starts takes the task's start state;
      ``decimation`` calls of ``mujoco.mj_step`` with that ``ctrl``;
   4. qpos, qvel, time and the derived quantities the task may read
@@ -33,7 +36,7 @@ import numpy as np
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.mdp.actions import CommandAction
+from lap_warp.mdp.actions import ActionTerm
 from lap_warp.output.rollout import OBS_GROUP, run_rollout
 
 # Task state views that mirror classic MjData fields of the same meaning.
@@ -62,6 +65,22 @@ def solver_settings(mjm: mujoco.MjModel) -> dict:
             "cone": mujoco.mjtCone(o.cone).name.removeprefix("mjCONE_").lower(), "impratio": float(o.impratio)}
 
 
+class ExportedCommand(ActionTerm):
+    """The action term of a task driven by an exported network: its output is the command
+    the network gave for the step (``give``), whatever the raw action it is handed."""
+
+    def __init__(self, action_dim: int, raw_dim: int):
+        super().__init__()
+        self.action_dim, self.raw_dim = action_dim, raw_dim
+        self.command = None
+
+    def give(self, command: torch.Tensor) -> None:
+        self.command = command
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return raw if self.command is None else self.command
+
+
 class ClassicPhysics:
     """Classic MuJoCo in place of a task's Warp physics step (one MjData per world),
     with the solver of ``reference_solver`` (``solver``: its arguments)."""
@@ -81,8 +100,7 @@ class ClassicPhysics:
         self._warnings = np.zeros(mujoco.mjtWarning.mjNWARNING.value, dtype=np.int64)
         self.decimation = sim.cfg.decimation
         # The exported network already outputs the command, clipped to ctrlrange: it goes to ctrl as it is.
-        task.action_term = CommandAction(task.num_joints)
-        task.num_actions = task.num_joints
+        task.action_term = ExportedCommand(task.num_joints, task.num_actions)
         sim.use_physics(self)  # the task's steps now run classic MuJoCo
         # Hinged bases read body kinematics, which the task refreshes after each step and reset:
         # from classic MuJoCo's state too, so that every observation is the classic engine's.
@@ -169,15 +187,22 @@ class ClassicPhysics:
 
 
 def run_classic(task, policy_fn, steps: int, solver: dict | None = None, progress=None, command=None):
-    """Roll ``task`` out in classic MuJoCo driven by ``policy_fn(obs [B, obs_dim]) -> command``
-    (the exported network); returns the recorder and the physics (its solver and
-    warnings). ``task`` must be on the CPU; ``progress`` and ``command`` as ``run_rollout``'s."""
+    """Roll ``task`` out in classic MuJoCo driven by ``policy_fn(obs [B, obs_dim]) -> (command,
+    raw action or None)`` (the exported network); returns the recorder and the physics (its
+    solver and warnings). ``task`` must be on the CPU; ``progress`` and ``command`` as
+    ``run_rollout``'s. The record's ``raw_action`` is the network's where it gives one."""
     physics = ClassicPhysics(task, solver)
     task.reset_all()
+    term = task.action_term
+    with_action = []
 
     def act(obs):
-        return policy_fn(obs[OBS_GROUP])
+        command_, action = policy_fn(obs[OBS_GROUP])
+        with_action.append(action is not None)
+        term.give(command_)
+        return command_ if action is None else action  # without the raw action, the command stands for it
 
     recorder = run_rollout(task, act, steps, refresh=physics.refresh, progress=progress, command=command)
-    recorder.steps.pop("raw_action", None)  # the exported network's output is the command itself
+    if not all(with_action):
+        recorder.steps.pop("raw_action", None)  # the exported network's output is the command itself
     return recorder, physics

@@ -1,13 +1,19 @@
 """Velocity commands from the command line or a schedule file, for play.py and the export.
 
-Today's tasks command a fixed planar velocity in the world frame, which the
-policy reads through the ``command_velocity`` observation term (``vx_w``,
-``vy_w``, m/s). ``play.py --command VX VY [YAW]`` holds one command;
-``--command_schedule FILE`` changes it over time. The file holds one command
-a line, ``time_s vx vy [yaw]``, times ascending from 0, ``#`` starting a
-comment; the command at control step t is that of the last line whose time is
-at most t x control_dt. A yaw rate is accepted only by a task that has one.
-The same file drives ``lap_warp/tools/deploy_mujoco.py``.
+A policy reads its velocity command through one of two observation terms:
+
+- ``command_velocity``: a planar velocity in the world frame (``vx_w``, ``vy_w``, m/s),
+  the paper's tasks' fixed command; no yaw rate;
+- ``velocity_command``: a ``body_velocity`` command term's body-frame command (``vx_b``,
+  ``vy_b`` m/s, ``wz`` rad/s, the yaw rate), the velocity tasks'; a command given here
+  is held through the term's ``hold``, so that it draws no command of its own.
+
+``play.py --command VX VY [YAW]`` holds one command; ``--command_schedule FILE``
+changes it over time. The file holds one command a line, ``time_s vx vy [yaw]``,
+times ascending from 0, ``#`` starting a comment; the command at control step t
+is that of the last line whose time is at most t x control_dt. A yaw rate is
+accepted only by a task that has one (VX VY alone: a yaw rate of 0). The same
+file drives ``lap_warp/tools/deploy_mujoco``.
 """
 
 from __future__ import annotations
@@ -20,13 +26,31 @@ import torch
 
 from lap_warp.errors import LapWarpError
 
-VELOCITY_TERM = "command_velocity"  # the observation function that reads the velocity command
+VELOCITY_TERM = "command_velocity"  # the observation function that reads the world-frame command
 VELOCITY_NAMES = ("vx_w", "vy_w")  # m/s, world frame
+BODY_VELOCITY_TERM = "velocity_command"  # the observation function that reads a body_velocity term
+BODY_VELOCITY_NAMES = ("vx_b", "vy_b", "wz")  # m/s, m/s, rad/s: body frame
+
+
+def body_command_term(task):
+    """The ``body_velocity`` command term the policy's ``velocity_command`` observation
+    reads, or None where it reads none."""
+    for _, _, _, cfg in task.obs_policy.terms:
+        if cfg.func.split(":")[-1] == BODY_VELOCITY_TERM:
+            term = task.commands.terms.get(cfg.params.get("command", "velocity"))
+            if term is not None and hasattr(term, "hold"):
+                return term
+    return None
 
 
 def command_spec(task) -> tuple[list[str], list[list[float]]]:
     """The task's command: (names, [low, high] of each), as the metadata gives them;
-    ([], []) where the policy observes none."""
+    ([], []) where the policy observes none. A body-frame command's ranges are its
+    term's full ones (a curriculum's narrower start not counted)."""
+    body = body_command_term(task)
+    if body is not None:
+        return list(BODY_VELOCITY_NAMES), [[float(lo), float(hi)] for lo, hi in zip(body.low.tolist(),
+                                                                                 body.high.tolist())]
     if not task.obs_policy.uses(VELOCITY_TERM):
         return [], []
     c = task.commands.velocity
@@ -74,7 +98,7 @@ def check_command(values, names: list[str], task_name: str) -> list[float]:
             raise LapWarpError(f"task {task_name} takes no yaw-rate command (its command: {' '.join(names)}, "
                                "m/s in the world frame): give VX VY, or a yaw of 0")
         values = values[: len(names)]
-    return values
+    return values + [0.0] * (len(names) - len(values))  # VX VY to a task with a yaw rate: none
 
 
 class CommandSchedule:
@@ -110,7 +134,12 @@ class CommandSchedule:
 
     def apply(self, task, step: int) -> None:
         """Give every world of ``task`` the command of control step ``step``: the
-        commanded velocity the policy and the rewards read, and its direction."""
+        commanded velocity the policy and the rewards read (a body-frame command
+        held in its term), and its direction."""
+        body = body_command_term(task)
+        if body is not None:
+            body.hold([float(v) for v in self.at(step)])
+            return
         vx, vy = (float(v) for v in self.at(step))
         task.command_vel_w = torch.tensor([vx, vy], dtype=torch.float32, device=task.device).expand(
             task.num_envs, 2).clone()

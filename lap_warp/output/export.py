@@ -9,9 +9,14 @@ group and the motor command, so a deployment needs no rsl-rl and no lap-warp:
         -> clip to the actuators' ctrlrange -> command [B, J]
 
 The command is the normalised torque (torque / gear) that the task writes to
-MuJoCo's ``ctrl``. Both files (TorchScript ``policy.pt`` and ``policy.onnx``)
-are checked against the torch pipeline (the runner's inference policy, then
-the task's action term) before they are put in place.
+MuJoCo's ``ctrl``. Beside it, the network gives the actor's raw output, the
+``action`` [B, A] the task's ``last_action`` observation reads back: ONNX's
+second output, TorchScript's ``command_and_action(obs)`` (its ``forward`` stays
+the command alone). Both files (TorchScript ``policy.pt`` and ``policy.onnx``)
+are checked, both outputs, against the torch pipeline (the runner's inference
+policy, then the task's action term) before they are put in place. An export
+written before the ``action`` output existed has the command alone: its
+metadata has no ``policy_outputs``.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from lap_warp.output.rollout import OBS_GROUP, ctrl_limits
 
 CHECK_TOL = 1e-5  # largest |exported - torch pipeline| accepted
 CHECK_SAMPLES = 512  # random observations in the export check
+POLICY_OUTPUTS = ("command", "action")  # the ONNX file's outputs, in order (the metadata's policy_outputs)
 
 
 class PolicyCommand(nn.Module):
@@ -42,8 +48,25 @@ class PolicyCommand(nn.Module):
         self.register_buffer("ctrl_high", ctrl_high)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        command = self.action(self.actor(obs))
-        return torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low)
+        return self.command_and_action(obs)[0]
+
+    @torch.jit.export
+    def command_and_action(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The command [B, J] and the actor's raw action [B, A] it came from."""
+        action = self.actor(obs)
+        command = self.action(action)
+        return torch.maximum(torch.minimum(command, self.ctrl_high), self.ctrl_low), action
+
+
+class _BothOutputs(nn.Module):
+    """What goes into ONNX: the command and the raw action, as two outputs."""
+
+    def __init__(self, module: PolicyCommand):
+        super().__init__()
+        self.module = module
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.module.command_and_action(obs)
 
 
 def build_policy_command(policy, task) -> PolicyCommand:
@@ -65,13 +88,14 @@ def build_policy_command(policy, task) -> PolicyCommand:
     return module.eval()
 
 
-def pipeline_command(policy, task, obs: torch.Tensor) -> torch.Tensor:
-    """The reference: runner's inference policy, the task's action term, MuJoCo's ctrl clip."""
+def pipeline_command(policy, task, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The reference: runner's inference policy, the task's action term, MuJoCo's ctrl clip;
+    returns the command and the raw action."""
     low, high = (t.to(obs.device) for t in ctrl_limits(task))
     with torch.inference_mode():
         raw = policy(TensorDict({OBS_GROUP: obs}, batch_size=[obs.shape[0]]))
         command = task.action_term(raw)
-    return torch.maximum(torch.minimum(command, high), low)
+    return torch.maximum(torch.minimum(command, high), low), raw
 
 
 def check_observations(policy, task, count: int = CHECK_SAMPLES) -> torch.Tensor:
@@ -109,23 +133,27 @@ def export_policy(policy, task, out_dir: Path, metadata: dict[str, str] | None =
     the pipeline by more than ``CHECK_TOL``."""
     module = build_policy_command(policy, task)
     obs = check_observations(policy, task)
-    want = pipeline_command(policy, task, obs)
+    want, want_action = pipeline_command(policy, task, obs)
     obs_cpu = obs.cpu()
     report = {"check_samples": int(obs.shape[0]), "tolerance": CHECK_TOL}
 
     scripted = torch.jit.script(module)
     with atomic_path(out_dir / "policy.pt") as tmp:
         scripted.save(str(tmp), _extra_files=dict(metadata or {}))
-        got = torch.jit.load(str(tmp))(obs_cpu)
-        report["torchscript_max_abs_error"] = _check("policy.pt", got, want)
+        loaded = torch.jit.load(str(tmp))
+        got, got_action = loaded.command_and_action(obs_cpu)
+        report["torchscript_max_abs_error"] = max(_check("policy.pt", loaded(obs_cpu), want),
+                                                  _check("policy.pt", got, want),
+                                                  _check("policy.pt's action", got_action, want_action))
 
     with atomic_path(out_dir / "policy.onnx") as tmp:
-        _onnx_export(module, obs_cpu[:1], tmp, metadata or {})
+        _onnx_export(_BothOutputs(module), obs_cpu[:1], tmp, metadata or {})
         session = _onnx_session(tmp)
-        got = torch.from_numpy(session.run(["command"], {"obs": obs_cpu.numpy()})[0])
-        report["onnx_max_abs_error"] = _check("policy.onnx", got, want)
-    report |= {"obs_dim": int(obs.shape[1]), "command_dim": int(want.shape[1]),
-               "inputs": ["obs"], "outputs": ["command"]}
+        got, got_action = (torch.from_numpy(a) for a in session.run(list(POLICY_OUTPUTS), {"obs": obs_cpu.numpy()}))
+        report["onnx_max_abs_error"] = max(_check("policy.onnx", got, want),
+                                           _check("policy.onnx's action", got_action, want_action))
+    report |= {"obs_dim": int(obs.shape[1]), "command_dim": int(want.shape[1]), "action_dim": int(want_action.shape[1]),
+               "inputs": ["obs"], "outputs": list(POLICY_OUTPUTS)}
     return report
 
 
@@ -149,8 +177,8 @@ def _onnx_export(module: nn.Module, example: torch.Tensor, path: Path, metadata:
         (example,),
         str(path),
         input_names=["obs"],
-        output_names=["command"],
-        dynamic_axes={"obs": {0: "batch"}, "command": {0: "batch"}},
+        output_names=list(POLICY_OUTPUTS),
+        dynamic_axes={"obs": {0: "batch"}} | {name: {0: "batch"} for name in POLICY_OUTPUTS},
         opset_version=18,
         dynamo=False,
     )
@@ -179,23 +207,37 @@ def read_metadata(path) -> dict:
 
 
 def load_torchscript(path) -> torch.jit.ScriptModule:
-    """The exported command network (CPU, eval)."""
+    """The exported command network (CPU, eval): ``net(obs)`` is the command; an export
+    with the raw action has ``net.command_and_action(obs)`` besides."""
     path = Path(path)
     if not path.is_file():
         raise LapWarpError(f"exported policy not found: {path}")
     return torch.jit.load(str(path), map_location="cpu").eval()
 
 
-def load_onnx(path):
+def load_onnx(path, with_action: bool = False):
     """The exported command network in onnxruntime, as a function of a torch
-    observation batch [B, obs_dim] (returns a CPU tensor)."""
+    observation batch [B, obs_dim] that returns the command (a CPU tensor), or with
+    ``with_action`` (command, raw action), the action None in an export without one."""
     path = Path(path)
     if not path.is_file():
         raise LapWarpError(f"exported policy not found: {path}")
     session = _onnx_session(path)
+    names = [o.name for o in session.get_outputs()]
+    wanted = list(POLICY_OUTPUTS) if "action" in names else ["command"]
 
-    def run(obs: torch.Tensor) -> torch.Tensor:
+    def run(obs: torch.Tensor):
         batch = obs.detach().cpu().float().numpy()
-        return torch.from_numpy(session.run(["command"], {"obs": batch})[0])
+        outputs = [torch.from_numpy(a) for a in session.run(wanted, {"obs": batch})]
+        if not with_action:
+            return outputs[0]
+        return outputs[0], (outputs[1] if len(outputs) > 1 else None)
 
     return run
+
+
+def torchscript_policy(net: torch.jit.ScriptModule):
+    """``load_onnx(..., with_action=True)``'s function for a TorchScript export."""
+    if hasattr(net, "command_and_action"):
+        return lambda obs: net.command_and_action(obs.cpu())
+    return lambda obs: (net(obs.cpu()), None)

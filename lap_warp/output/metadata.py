@@ -21,7 +21,9 @@ files), one entry per key, each value JSON. The keys of the table:
                        points in the base's yaw frame, their order, what a value means)
   command_names,       the velocity command the policy reads, and the range of each (a fixed
   command_ranges       command: low == high); empty where it reads none
-  latency_steps        [low, high] control steps of action latency trained with
+  latency_steps        [low, high] control steps of action latency trained with (``action_latency``)
+  policy_outputs       the network's outputs in order: the command, then the raw ``action`` (the
+                       ``last_action`` term's value); an export without it outputs the command alone
   task, model_sha256,  the task's name, the sha256 of ``scene.xml``, the library's version
   lap_warp_version
 
@@ -48,12 +50,14 @@ import torch
 
 from lap_warp import __version__
 from lap_warp.mdp.height_scan import scan_layout
+from lap_warp.mdp.randomization import action_latency
 from lap_warp.output.commands import command_spec
+from lap_warp.output.export import POLICY_OUTPUTS
 from lap_warp.sim.core import motor_torque_limits
 
 TABLE_KEYS = ("joint_names", "default_joint_pos", "action_type", "action_scale", "action_offset", "torque_limits",
               "kp", "kd", "control_dt", "physics_dt", "observation_terms", "command_names", "command_ranges",
-              "latency_steps", "task", "model_sha256", "lap_warp_version")
+              "latency_steps", "policy_outputs", "task", "model_sha256", "lap_warp_version")
 CONTEXT_KEYS = ("robots", "joined_root", "phase_cycle_steps", "phase_features")
 
 
@@ -129,6 +133,14 @@ def phase_features(task) -> list | None:
         task.phase = saved
 
 
+def latency_steps(task) -> list[int]:
+    """[low, high] of the task's ``action_latency`` event; [0, 0] without one (the command acts at once)."""
+    for event in task.events.terms.values():
+        if isinstance(event, action_latency):
+            return [event.low, event.high]
+    return [0, 0]
+
+
 def deploy_metadata(task, task_name: str, model_sha256: str) -> dict:
     """Every key of the table and of the runner's context, as Python values."""
     names, ranges = command_spec(task)
@@ -138,8 +150,8 @@ def deploy_metadata(task, task_name: str, model_sha256: str) -> dict:
         "observation_terms": observation_terms(task),
         "command_names": names,
         "command_ranges": ranges,
-        # Today's action terms act at once: the command of a step is applied in that step.
-        "latency_steps": [0, 0],
+        "latency_steps": latency_steps(task),
+        "policy_outputs": list(POLICY_OUTPUTS),
         "task": task_name,
         "model_sha256": model_sha256,
         "lap_warp_version": __version__,

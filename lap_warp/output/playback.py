@@ -17,7 +17,7 @@ from lap_warp.learn.evaluation import fall_causes_text
 from lap_warp.learn.rl import apply_run_networks, check_checkpoint_task, find_checkpoint, load_runner
 from lap_warp.output.classic import reference_solver, run_classic, solver_settings
 from lap_warp.output.commands import CommandSchedule
-from lap_warp.output.export import export_policy, load_onnx, load_torchscript
+from lap_warp.output.export import export_policy, load_onnx, load_torchscript, torchscript_policy
 from lap_warp.output.metadata import deploy_metadata, encode
 from lap_warp.output.render import GL_PACKAGES, GlChoice, render_video
 from lap_warp.output.rollout import (
@@ -79,13 +79,15 @@ def record_classic(task_class, cfg, device: str, args, solver: dict, out: Path, 
     task = task_class(cfg, device)
     task.set_training_progress(1.0)
     if args.mujoco_policy == "onnx":
-        policy = load_onnx(out / "policy.onnx")
+        policy = load_onnx(out / "policy.onnx", with_action=True)
     else:
-        net = load_torchscript(out / "policy.pt")
-        policy = lambda obs: net(obs.cpu())  # noqa: E731
+        policy = torchscript_policy(load_torchscript(out / "policy.pt"))
     progress = Progress(f"mujoco rollout of {task.num_envs} worlds", args.steps)
-    recorder, physics = run_classic(task, lambda obs: policy(obs).to(task.device), args.steps, solver, progress,
-                                    command)
+
+    def on_device(obs):
+        return tuple(None if t is None else t.to(task.device) for t in policy(obs))
+
+    recorder, physics = run_classic(task, on_device, args.steps, solver, progress, command)
     policy_file = "policy.onnx" if args.mujoco_policy == "onnx" else "policy.pt"
     record = recorder.arrays(meta | {"engine": "mujoco", "policy_file": policy_file})
     save_record(out / "rollout_mujoco.npz", record)
