@@ -118,6 +118,7 @@ class LeggedTask:
                                "again: keep the start_state term (start_state_event() | the other events)")
         self.raw_action = torch.zeros(n, self.num_actions, device=dev)
         self.applied_action = torch.zeros(n, self.num_joints, device=dev)
+        self.actuated = self.applied_action  # [N, J] what went to ctrl: after the latency and motor strength
         self.terminated = torch.zeros(n, dtype=torch.bool, device=dev)
         self.time_out = torch.zeros(n, dtype=torch.bool, device=dev)
         self.nonfinite = torch.zeros(n, dtype=torch.bool, device=dev)
@@ -251,7 +252,8 @@ class LeggedTask:
             inputs = {"phase": self.phase, "joint_pos": robot.joint_pos, "joint_vel": robot.joint_vel}
             term.set_inputs(**{name: inputs[name] for name in term.inputs})
         self.applied_action = self.action_term(raw_action)
-        self.sim.ctrl.copy_(self.events.actuate(self.applied_action))  # through latency, motor strength
+        self.actuated = self.events.actuate(self.applied_action)  # through latency, motor strength
+        self.sim.ctrl.copy_(self.actuated)
         self.sim.step()
         self._refresh_bodies()
 

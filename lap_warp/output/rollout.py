@@ -10,9 +10,10 @@ Arrays in ``rollout.npz`` (T steps, N worlds, J joints):
   qpos [T, N, nq], qvel [T, N, nv]
   xpos_w [T, N, nbody, 3]     body positions of s_t (from a forward pass on qpos)
   obs [T, N, obs_dim]         the "policy" observation of s_t
-  raw_action [T, N, A]        the policy's output (Warp engine only; the exported policy outputs the command)
-  command [T, N, J]           what was written to ctrl (task.applied_action): the normalised torque
-                              command, or the joint targets (rad) of position actions
+  raw_action [T, N, A]        the policy's output (classic MuJoCo: the exported network's raw action, where it has one)
+  command [T, N, J]           what was written to ctrl: the action term's output (task.applied_action), the
+                              normalised torque command or the joint targets (rad) of position actions, after
+                              the events' action latency and motor strength where the task has them
   torque [T, N, J]            the joint torque in N m: clip(command, ctrlrange) * gear, or for
                               position actions the PD torque averaged over the step's sub-steps
   reward [T, N]               the weighted sum the learner gets; reward_<term> [T, N] each term, unweighted
@@ -143,7 +144,7 @@ class Recorder:
         t = self.task
         if raw_action is not None:
             self._add("raw_action", raw_action)
-        command = t.applied_action
+        command = t.actuated  # what went to ctrl: the action term's output after latency and motor strength
         self._add("command", command)
         if t.sim.track_force:  # a force that changes within the step: its mean over the sub-steps
             self._add("torque", t.sim.force_mean * self.gear)
