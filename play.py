@@ -20,8 +20,9 @@ file atomically (an export that fails half-way is removed):
 with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
 --mujoco_iterations / --mujoco_ls_iterations say otherwise).
 --command VX VY [YAW] or --command_schedule FILE sets the velocity command of a
-task whose policy reads one (refused where it reads none).
-lap_warp/tools/deploy_mujoco.py runs policy.onnx and scene.xml with nothing else.
+task whose policy reads one (refused where it reads none): world frame for the paper's
+tasks, body frame with a yaw rate for the velocity tasks.
+lap_warp/tools/deploy_mujoco/ runs policy.onnx and scene.xml with nothing else.
 Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
 OSMesa; where none loads, the video is skipped and the rest is still written.
 Every argument, the output folder and the checkpoint are checked before
@@ -55,8 +56,8 @@ def parse_args(argv=None):
     parser.add_argument("--mujoco_policy", choices=("torchscript", "onnx"), default="torchscript",
                         help="exported file that drives classic MuJoCo")
     parser.add_argument("--command", type=float, nargs="+", metavar="V",
-                        help="velocity command VX VY [YAW] (m/s world frame, rad/s) held for the whole rollout, "
-                             "for tasks whose policy reads one")
+                        help="velocity command VX VY [YAW] (m/s, rad/s; the frame the task's command has) held "
+                             "for the whole rollout, for tasks whose policy reads one")
     parser.add_argument("--command_schedule", metavar="FILE",
                         help="commands over time: lines 'time_s vx vy [yaw]', times from 0 (# comments)")
     parser.add_argument("--no_video", action="store_true", help="skip rollout.mp4")

@@ -1,5 +1,5 @@
 """Exports a deployment stack can use: the metadata, scene.xml, and the runner that
-needs only the files (lap_warp/tools/deploy_mujoco.py), against play.py --engine mujoco."""
+needs only the files (lap_warp/tools/deploy_mujoco/), against play.py --engine mujoco."""
 
 from __future__ import annotations
 
@@ -21,18 +21,22 @@ from lap_warp.output.metadata import CONTEXT_KEYS, TABLE_KEYS
 from lap_warp.registry import get_task
 
 ROOT = Path(__file__).resolve().parent.parent
-RUNNER = ROOT / "lap_warp" / "tools" / "deploy_mujoco.py"
+RUNNER = ROOT / "lap_warp" / "tools" / "deploy_mujoco"
 STEPS = 50
 TOL = 1e-5
-TASKS = ("a1_flat_latent", "h1_walk_latent_style", "a1x2_rod_latent_style")
-# The A1 export runs a schedule: the commands change within the compared steps.
+TASKS = ("a1_flat_latent", "h1_walk_latent_style", "a1x2_rod_latent_style", "a1_velocity")
+# The A1 exports run a schedule: the commands change within the compared steps (the velocity task's
+# body-frame command, yaw rate included, held in its term).
 SCHEDULE = "# time vx vy\n0.0 0.23 0.0\n0.2 0.4 0.1\n"
+BODY_SCHEDULE = "# time vx vy wz\n0.0 0.5 0.1 0.3\n0.2 -0.3 0.2 -0.5\n"
+# The velocity task's latency, fixed so that both runs have the same; the runner takes the metadata's.
+LATENCY = 2
 # Runs the runner with lap-warp, the built-in tasks and robots, and torch made unimportable.
 BLOCKED = ("lap_warp", "tasks", "robots", "torch")
 LAUNCH = ("import runpy, sys\n"
           f"for name in {BLOCKED!r}: sys.modules[name] = None\n"
-          "sys.argv = ['deploy_mujoco.py', *sys.argv[1:]]\n"
-          "runpy.run_path('deploy_mujoco.py', run_name='__main__')\n")
+          "sys.argv = ['deploy_mujoco', *sys.argv[1:]]\n"
+          "runpy.run_path('deploy_mujoco', run_name='__main__')\n")
 
 
 def _run(*args, cwd=ROOT):
@@ -48,23 +52,34 @@ def _never_falls(task: str) -> list[str]:
     return [f"terminations.{name}=null" for name in cfg.terminations]  # null removes a term
 
 
+def _nominal(task: str) -> list[str]:
+    """--set overrides that make the velocity task's worlds alike and the runner's: no randomisation
+    (a fixed latency instead), no observation noise; in training too (the critic sees the draws)."""
+    cfg = get_task(task).make_cfg()
+    drawn = [f"events.{name}=null" for name in cfg.events if name not in ("start_state", "latency")]
+    if "latency" in cfg.events:
+        drawn.append(f"events.latency.params.steps_range=[{LATENCY}, {LATENCY}]")
+    quiet = [f"observations.policy.{name}.noise=0" for name, term in cfg.observations.policy.items() if term.noise]
+    return drawn + quiet
+
+
 @pytest.fixture(scope="module", params=TASKS)
 def export(request, tmp_path_factory):
     """A one-iteration training with tiny settings, then play.py --engine mujoco with its ONNX file."""
     task = request.param
     base = tmp_path_factory.mktemp(task)
     r = _run("train.py", "--task", task, "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
-             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0",
+             "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[32, 32]", "eval.num_envs=0", *_nominal(task),
              "--log_root", base / "logs")
     assert r.returncode == 0, r.stderr[-3000:]
     out = base / "export"
     extra = []
-    if task == "a1_flat_latent":
-        (base / "schedule.txt").write_text(SCHEDULE)
+    if task in ("a1_flat_latent", "a1_velocity"):
+        (base / "schedule.txt").write_text(BODY_SCHEDULE if task == "a1_velocity" else SCHEDULE)
         extra = ["--command_schedule", base / "schedule.txt"]
     r = _run("play.py", "--task", task, "--device", "cpu", "--checkpoint", "latest", "--log_root", base / "logs",
              "--num_envs", "2", "--steps", str(STEPS), "--out", out, "--engine", "mujoco", "--mujoco_envs", "2",
-             "--mujoco_policy", "onnx", "--no_video", *extra, "--set", *_never_falls(task))
+             "--mujoco_policy", "onnx", "--no_video", *extra, "--set", *_never_falls(task), *_nominal(task))
     assert r.returncode == 0, r.stderr[-3000:]
     return task, out, extra
 
@@ -74,7 +89,7 @@ def _deploy(export_dir: Path, work: Path, *args):
     work.mkdir(parents=True, exist_ok=True)
     for name in ("policy.onnx", "scene.xml", "rollout_mujoco.npz"):
         shutil.copy(export_dir / name, work / name)
-    shutil.copy(RUNNER, work / RUNNER.name)
+    shutil.copytree(RUNNER, work / RUNNER.name, ignore=shutil.ignore_patterns("__pycache__"), dirs_exist_ok=True)
     return _run("-c", LAUNCH, *args, cwd=work)
 
 
@@ -96,14 +111,19 @@ def test_runner_reproduces_play(export, tmp_path):
     mine = np.load(tmp_path / "deploy" / "rollout.npz")
     assert not play["done"].any()  # every world in its first episode
     gear = mujoco.MjModel.from_xml_path(str(out / "scene.xml")).actuator_gear[:, 0]
-    for key in ("qpos", "qvel", "obs", "command", "xpos_w", "phase", "command_vel_w", "forward_speed"):
+    keys = ("qpos", "qvel", "obs", "command", "xpos_w", "phase", "command_vel_w", "forward_speed")
+    if "raw_action" in play:  # the export's raw action (the velocity task's last_action reads it)
+        keys += ("raw_action",)
+    for key in keys:
         assert mine[key].shape == play[key].shape, key
         error = float(np.abs(mine[key].astype(np.float64) - play[key]).max())
         assert error <= TOL, f"{task} {key}: {error:.3g}"
     torque_error = np.abs((mine["torque"] - play["torque"]) / gear).max()
     assert torque_error <= TOL, f"{task} torque / gear: {torque_error:.3g}"
-    if extra:  # the schedule's second command from 0.2 s on, in both
+    if task == "a1_flat_latent":  # the schedule's second command from 0.2 s on, in both
         assert np.allclose(play["command_vel_w"][25], [0.4, 0.1]) and np.allclose(play["command_vel_w"][0], [0.23, 0])
+    if task == "a1_velocity":
+        _check_body_command(out, play, mine)
     summary = json.loads((tmp_path / "deploy" / "summary.json").read_text())
     assert summary["steps"] == STEPS and summary["num_envs"] == 2 and summary["mujoco"]["solver"]["iterations"] == 100
     # The velocity figures: the power is |torque x joint velocity| with the state after each step (the next
@@ -125,6 +145,43 @@ def test_runner_reproduces_play(export, tmp_path):
         assert v["track_rms"]["vx_w"] == pytest.approx(float(np.sqrt((error[..., 0] ** 2).mean())), rel=1e-4)
 
 
+def _slice(meta: dict, function: str) -> slice:
+    term = next(t for t in meta["observation_terms"] if t["function"] == function)
+    return slice(*term["slice"])
+
+
+def _check_body_command(out: Path, play: dict, mine: dict) -> None:
+    """The velocity task's body-frame command: held from the schedule in both engines and the runner,
+    turned into the world frame by the base's yaw; its last_action and its latency as the trainer's."""
+    import onnxruntime
+
+    meta = _metadata(out / "policy.onnx")
+    first = round(0.2 / meta["control_dt"])  # the schedule's second line
+    want = np.array([[0.5, 0.1, 0.3]] * first + [[-0.3, 0.2, -0.5]] * (STEPS - first), dtype=np.float32)
+    warp = np.load(out / "rollout.npz")
+    for record in (warp, play, mine):
+        np.testing.assert_array_equal(record["obs"][..., _slice(meta, "velocity_command")],
+                                      np.broadcast_to(want[:, None], (STEPS, 2, 3)))
+    np.testing.assert_allclose(mine["command_dir"], play["command_dir"], atol=1e-5)  # the base's yaw
+    w, x, y, z = np.moveaxis(play["qpos"][..., 3:7].astype(np.float64), -1, 0)
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    vx, vy = want[:, None, 0], want[:, None, 1]
+    np.testing.assert_allclose(play["command_vel_w"], np.stack((np.cos(yaw) * vx - np.sin(yaw) * vy,
+                                                                np.sin(yaw) * vx + np.cos(yaw) * vy), -1), atol=1e-5)
+    # last_action: zero at the episode's start, then the export's raw action of the step before.
+    acted = play["obs"][..., _slice(meta, "last_action")]
+    assert not acted[0].any() and acted[1:].any()
+    np.testing.assert_array_equal(acted[1:], play["raw_action"][:-1])
+    # The trainer's latency: the first command held for LATENCY steps, then each one LATENCY steps late.
+    session = onnxruntime.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
+    sent = np.stack([session.run(["command"], {"obs": play["obs"][t]})[0] for t in range(STEPS)])
+    for record in (play, mine):
+        np.testing.assert_allclose(record["command"][:LATENCY + 1], np.broadcast_to(sent[0], (LATENCY + 1, *sent[0].shape)),
+                                   atol=1e-6)
+        np.testing.assert_allclose(record["command"][LATENCY:], sent[:STEPS - LATENCY], atol=1e-6)
+    assert not np.allclose(sent[1], sent[0])  # a test that can fail: the commands change
+
+
 def test_metadata_in_both_files(export):
     task, out, _ = export
     from lap_warp.output.export import read_metadata
@@ -138,9 +195,14 @@ def test_metadata_in_both_files(export):
     assert all(a["slice"][1] == b["slice"][0] for a, b in zip(terms, terms[1:]))
     model = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
     assert len(onnx_meta["default_joint_pos"]) == len(onnx_meta["torque_limits"]) == model.nu
-    assert onnx_meta["physics_dt"] == model.opt.timestep and onnx_meta["latency_steps"] == [0, 0]
+    latency = [LATENCY, LATENCY] if task == "a1_velocity" else [0, 0]  # the task's action_latency, as set
+    assert onnx_meta["physics_dt"] == model.opt.timestep and onnx_meta["latency_steps"] == latency
+    assert onnx_meta["policy_outputs"] == ["command", "action"]
     if task == "a1x2_rod_latent_style":
         assert onnx_meta["command_names"] == [] and onnx_meta["joined_root"] == "rod"
+    elif task == "a1_velocity":  # the body_velocity term's names and ranges
+        assert onnx_meta["command_names"] == ["vx_b", "vy_b", "wz"] and onnx_meta["joined_root"] is None
+        assert onnx_meta["command_ranges"] == [[-1.0, 1.0], [-0.5, 0.5], [-1.0, 1.0]]
     else:
         assert onnx_meta["command_names"] == ["vx_w", "vy_w"] and onnx_meta["joined_root"] is None
 
@@ -170,8 +232,68 @@ def test_runner_latency_delays_the_command(export, tmp_path):
     assert "outside the trained range [0, 0]" in r.stdout
     mine = np.load(tmp_path / "deploy" / "rollout.npz")
     session = onnxruntime.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
-    first = session.run(None, {"obs": mine["obs"][0]})[0]
-    assert not mine["command"][:2].any() and np.array_equal(mine["command"][2], first)
+    sent = [session.run(["command"], {"obs": mine["obs"][t]})[0] for t in range(2)]
+    # As the trainer's action_latency: the first command held for two steps, then each two steps late.
+    for t in range(3):
+        np.testing.assert_array_equal(mine["command"][t], sent[0])
+    np.testing.assert_array_equal(mine["command"][3], sent[1])
+    assert not np.array_equal(sent[0], sent[1])
+
+
+def _old_export(out: Path, folder: Path) -> Path:
+    """``out`` as an export written before the raw action was an output: the command alone, no
+    policy_outputs in the metadata."""
+    import onnx
+
+    folder.mkdir()
+    for name in ("scene.xml", "rollout_mujoco.npz"):
+        shutil.copy(out / name, folder / name)
+    model = onnx.load(str(out / "policy.onnx"))
+    assert [o.name for o in model.graph.output] == ["command", "action"]
+    del model.graph.output[1]
+    props = {p.key: p.value for p in model.metadata_props if p.key != "policy_outputs"}
+    del model.metadata_props[:]
+    onnx.helper.set_model_props(model, props)
+    onnx.save(model, str(folder / "policy.onnx"))
+    return folder
+
+
+def test_an_old_export_runs_as_before_or_is_refused(export, tmp_path):
+    """An export with the command alone: the paper's A1 runs to the same rollout; a policy that reads
+    its last action is refused in one line."""
+    task, out, extra = export
+    if task not in ("a1_flat_latent", "a1_velocity"):
+        pytest.skip("one task of each kind is enough")
+    old = _old_export(out, tmp_path / "old")
+    shutil.copy(extra[1], tmp_path / "schedule.txt")
+    args = ("--steps", "5", "--start", "rollout_mujoco.npz", "--command_schedule", "schedule.txt")
+    r = _deploy(old, tmp_path / "run_old", ".", *args)
+    if task == "a1_velocity":
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "no raw action" in r.stderr
+        return
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = _deploy(out, tmp_path / "run_new", ".", *args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    before, now = (np.load(tmp_path / f / "deploy" / "rollout.npz") for f in ("run_old", "run_new"))
+    assert "raw_action" not in before and "raw_action" in now
+    for key in ("qpos", "obs", "command", "torque"):
+        np.testing.assert_array_equal(before[key], now[key])
+
+
+def test_play_holds_a_command_on_the_velocity_task(export, tmp_path):
+    """play.py --command VX VY on the body-frame task: held in every world, a yaw rate of 0."""
+    task, out, _ = export
+    if task != "a1_velocity":
+        pytest.skip("the body-frame command's task")
+    r = _run("play.py", "--task", task, "--device", "cpu", "--log_root", out.parent / "logs", "--num_envs", "2",
+             "--steps", "3", "--out", tmp_path / "o", "--no_video", "--command", "0.3", "-0.2", "--set",
+             *_nominal(task))
+    assert r.returncode == 0, r.stderr[-3000:]
+    record = np.load(tmp_path / "o" / "rollout.npz")
+    held = record["obs"][..., _slice(_metadata(tmp_path / "o" / "policy.onnx"), "velocity_command")]
+    np.testing.assert_array_equal(held, np.broadcast_to(np.float32([0.3, -0.2, 0.0]), held.shape))
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["command_schedule"] == [[0.0, 0.3, -0.2, 0.0]]
 
 
 def test_runner_refuses_what_it_does_not_know(export, tmp_path):
@@ -213,10 +335,16 @@ def test_play_refuses_a_command_where_the_task_takes_none(export, tmp_path):
 
 
 def test_runner_imports_only_numpy_mujoco_onnxruntime():
+    """Every module of the runner's folder: those three, Python's own, and its own modules (relative)."""
     allowed = {"numpy", "mujoco", "onnxruntime", "__future__"} | set(sys.stdlib_module_names)
-    tree = ast.parse(RUNNER.read_text())
-    names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    files = sorted(RUNNER.glob("*.py"))
+    assert len(files) > 3 and (RUNNER / "__main__.py") in files
+    names = set()
+    for path in files:
+        tree = ast.parse(path.read_text())
+        names |= {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {n.module.split(".")[0] for n in ast.walk(tree)
+                  if isinstance(n, ast.ImportFrom) and n.module and not n.level}
     assert names <= allowed, names - allowed
     assert {"numpy", "mujoco", "onnxruntime"} <= names
 
