@@ -265,8 +265,7 @@ def test_an_old_export_runs_as_before_or_is_refused(export, tmp_path):
     if task not in ("a1_flat_latent", "a1_velocity"):
         pytest.skip("one task of each kind is enough")
     old = _old_export(out, tmp_path / "old")
-    shutil.copy(extra[1], tmp_path / "schedule.txt")
-    args = ("--steps", "5", "--start", "rollout_mujoco.npz", "--command_schedule", "schedule.txt")
+    args = ("--steps", "5", "--start", "rollout_mujoco.npz", "--command_schedule", str(extra[1]))
     r = _deploy(old, tmp_path / "run_old", ".", *args)
     if task == "a1_velocity":
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "no raw action" in r.stderr

@@ -176,9 +176,13 @@ def test_classic_engine_is_driven_by_the_export(played):
     assert (summary["mujoco"]["solver"]["iterations"], summary["mujoco"]["solver"]["ls_iterations"]) == (100, 50)
     assert summary["mujoco"]["mujoco_warnings"] == {}  # a stable rollout raises none
     rec = np.load(played / "rollout_mujoco.npz")
-    assert rec["qpos"].shape[:2] == (STEPS, 2) and "raw_action" not in rec.files
+    assert rec["qpos"].shape[:2] == (STEPS, 2)
     net = torch.jit.load(str(played / "policy.pt"))
     np.testing.assert_allclose(net(torch.from_numpy(rec["obs"][5])).numpy(), rec["command"][5], atol=1e-6)
+    # The export's raw action beside it: what the task took as the policy's (last_action, the action rate).
+    command, action = net.command_and_action(torch.from_numpy(rec["obs"][5]))
+    np.testing.assert_allclose(command.numpy(), rec["command"][5], atol=1e-6)
+    np.testing.assert_allclose(action.numpy(), rec["raw_action"][5], atol=1e-6)
     # Not a copy of the Warp rollout: its own physics, its own start states.
     assert np.all(np.isfinite(rec["qpos"]))
 
