@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import tarfile
 import time
@@ -20,9 +21,12 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     jobs = [j for name in groups.GROUPS for j in groups.group_jobs(name, tmp_path)]
     keys = [j.key for j in jobs]
     assert len(keys) == len(set(keys))
-    # The same setting is never run by two groups: (task, overrides, budget, seed, learner) is unique.
-    settings = [(j.task, j.overrides, j.num_envs, j.env_steps, j.max_iterations, j.seed, j.learner) for j in jobs]
-    assert len(settings) == len(set(settings))
+    # The same setting is never run by two of the paper's groups, nor by two of the untangling groups
+    # (which rerun the paper's in one code version): (task, overrides, budget, seed, learner) is unique.
+    for family in ([n for n in groups.GROUPS if n not in groups.UNTANGLING], groups.UNTANGLING):
+        settings = [(j.task, j.overrides, j.num_envs, j.env_steps, j.max_iterations, j.seed, j.learner)
+                    for j in jobs if j.group in family]
+        assert len(settings) == len(set(settings))
     assert {j.task for j in jobs} <= set(task_names())
     count = {name: len(groups.group_jobs(name, tmp_path)) for name in groups.GROUPS}
     # main: 7 methods x 5 seeds at 2M, the first 4 x 3 seeds at 4096 x 300.
@@ -33,6 +37,9 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     assert count["position"] == 2 * 3
     assert count["h1"] == count["rod"] == 4 * 3 * 2
     assert count["gym"] == 3 * 3 * 3 * 2  # the three systems' three methods, 3 seeds, two budgets
+    # seeds: the A1's four methods at 2M x 10 seeds and at 4096 x 300 x 5; the H1's and rod's four x 5.
+    assert count["seeds"] == 4 * 10 + 4 * 5 + 4 * 5 + 4 * 5
+    assert count["optimiser"] == 2 * 5 and count["worlds"] == 2 * 3 * 5
     sizes = {j.latent_dim for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim}
     assert sizes == {1, 2, 4, 8, 12}
     assert all(str(tmp_path) in o for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim
@@ -261,15 +268,21 @@ def test_a_cut_run_is_expected_to_need_only_its_rest(tmp_path):
 
 def test_running_jobs_own_etas_replace_the_tables_guess(tmp_path):
     """On a device the table does not know (the CPU), the estimate follows the runs' own ETAs: a
-    running job's time left is its log's last ETA, and a waiting job like it takes what it projects."""
+    running job's time left is its newest run folder's last progress record, and a waiting job like it
+    takes what it projects."""
+    from lap_warp.learn.progress import PROGRESS_FILE, append_record, progress_record
+
     running, waiting = (groups.Job("gym", "4096x30", "ant", "ant", s, 4096, max_iterations=30) for s in (0, 1))
-    log = tmp_path / "logs" / f"{running.key}.log"
-    log.parent.mkdir(parents=True)
-    log.write_text("[reproduce] start\nit  3/30 | 1,127 steps/s | ETA 0:37:25 | task -0.191\n"
-                   "it  4/30 | 1,114 steps/s | ETA 1 day, 0:36:08 | task -0.149\n"
-                   "eval it 4: task return -39.1\n")
-    assert scheduler.log_eta_s(log) == 86400 + 36 * 60 + 8
-    assert scheduler.log_eta_s(tmp_path / "none.log") is None
+    assert scheduler.record_eta_s(tmp_path, running) is None  # no run folder yet
+    runs = tmp_path / "logs/gym/4096x30/ant/ant"
+    older, newer = runs / "2026-12-23_10-00-00_sweep_s0_n4096", runs / "2026-12-24_10-00-00_sweep_s0_n4096"
+    for folder in (older, newer, runs / "2026-12-25_10-00-00_sweep_s1_n4096"):  # the last: another seed's
+        folder.mkdir(parents=True)
+    append_record(older, progress_record(29, 30, 1000.0, 1.0, 60.0))  # a cut piece's
+    append_record(runs / "2026-12-25_10-00-00_sweep_s1_n4096", progress_record(0, 30, 1000.0, 5.0, 1.0))
+    for it, eta in ((3, 37 * 60 + 25.0), (4, 86400 + 36 * 60 + 8.0)):
+        append_record(newer, progress_record(it, 30, 1114.0, eta, 10.0))
+    assert scheduler.record_eta_s(tmp_path, running) == 86400 + 36 * 60 + 8
     run = scheduler.Scheduler(tmp_path, [running, waiting], capacity=8, device=None, time_limit_s=None,
                               log=lambda s: None)
     guess = run.expected_job_s(waiting)
@@ -280,7 +293,7 @@ def test_running_jobs_own_etas_replace_the_tables_guess(tmp_path):
     eta = 86400 + 36 * 60 + 8
     assert run.expected_job_s(waiting) == pytest.approx(600.0 + eta) and guess < 600.0 + eta
     assert run.expected_left_s(now) == pytest.approx((eta + 600.0 + eta) * 4 / 8)
-    log.write_text("[reproduce] start\n")  # no progress line yet: back to the guess
+    (newer / PROGRESS_FILE).unlink()  # the newest run has no record yet (the older one's is not its): the guess
     run.read_estimates(now)
     assert run.expected_job_s(waiting) == pytest.approx(guess)
 
@@ -351,3 +364,93 @@ def test_crowded_groups_get_a_figure_per_system_target_or_setting():
     assert sets["sensitivity"] == {"w": ["w=0", "w=0.3"], "latent": ["latent=1"]}
     assert sets["gym"] == {"halfcheetah": ["halfcheetah", "halfcheetah_latent_style"], "ant": ["ant_latent"]}
     assert sets["main"] == {"": ["a1_flat", "a1_flat_latent"]}
+
+
+def test_a_job_asks_ray_for_its_share_of_a_card_at_any_world_count(tmp_path):
+    """Through Ray, a job asks for its world units over the card's capacity of one GPU (12 small runs a card,
+    the packing measured), whatever its worlds: 16, 64 and 512 alike, 4096 as 4, more than a card as one."""
+    def share(num_envs, capacity=12, learner="ppo"):
+        job = groups.Job("g", "b", "x", "a1_flat", 0, num_envs, max_iterations=10, learner=learner)
+        return scheduler.grid_job(job, tmp_path, None, capacity, on_gpu=True)
+
+    assert [share(n).gpu_share for n in (16, 64, 512, 1024)] == [pytest.approx(1 / 12)] * 4
+    assert share(4096).gpu_share == pytest.approx(4 / 12) and share(4096, capacity=8).gpu_share == 0.5
+    assert share(65536).gpu_share == 1.0 and share(512, learner="bc").gpu_share == pytest.approx(1 / 12)
+    assert share(4096).num_cpus == 1.0
+    cpu = scheduler.grid_job(groups.Job("g", "b", "x", "a1_flat", 0, 4096, max_iterations=10), tmp_path, "cpu", 2,
+                             on_gpu=False)
+    assert cpu.gpu_share == 0.0 and cpu.num_cpus == 2.0
+
+
+def test_a_ray_jobs_globs_find_the_run_folder_its_sweep_makes(tmp_path):
+    """The progress file and the files that travel with a job are found where its sweep's run writes them."""
+    job = groups.Job("sensitivity", "2M", "w=0.5", "a1_flat_latent", 2, 512, env_steps=2e6,
+                     overrides=("actions.full_action_weight=0.5",))
+    spec = scheduler.grid_job(job, tmp_path, None, 12, on_gpu=True)
+    argv = spec.argv
+    log_root = Path(argv[argv.index("--log_root") + 1])
+    run_dir = log_root / job.task / "2026-12-24_01-02-03_sweep_s2_n512"
+    run_dir.mkdir(parents=True)
+    (run_dir / "progress.jsonl").write_text("{}\n")
+    (log_root / job.task / "2026-12-24_01-02-03_sweep_s1_n512").mkdir()  # another seed's
+    assert [p.parent for p in tmp_path.glob(spec.progress)] == [run_dir]
+    assert [p for pattern in spec.files for p in tmp_path.glob(pattern)] == [run_dir]  # work/ has no file yet
+    assert spec.log == f"logs/{job.key}.log" and argv[:2] == ("-m", "lap_warp.tools.sweep")
+
+
+def test_an_address_needs_the_ray_backend_and_a_cluster_no_private_daemon(tmp_path):
+    out = tmp_path / "grid"
+    with pytest.raises(LapWarpError, match="pass --backend ray"):
+        main(["--out", str(out), "--address", "auto"])
+    with pytest.raises(LapWarpError, match="on each node"):
+        main(["--out", str(out), "--backend", "ray", "--address", "auto", "--mps", "on"])
+    assert not out.exists()
+
+
+def test_the_untangling_groups_hold_all_but_one_factor():
+    """seeds: the paper grid's settings with more seeds; worlds: PPO and latent at 2M on 16, 64 and
+    4096 worlds, today's settings; optimiser: the same at the paper preset's 16 worlds. Each job's
+    iterations follow its own rollout (the preset's 256 steps), and the claims find every row they read."""
+    from lap_warp.reproduce import claims
+
+    by = {name: groups.group_jobs(name, Path("/tmp")) for name in groups.UNTANGLING}
+    seeds = {(j.budget, j.task): [] for j in by["seeds"]}
+    for j in by["seeds"]:
+        seeds[(j.budget, j.task)].append(j)
+    for (budget, task), jobs in seeds.items():
+        want = {"2M": (512, 2e6, 10), "4096x300": (4096, None, 5), "5M": (512, 5e6, 5), "3M": (512, 3e6, 5)}[budget]
+        assert {(j.num_envs, j.env_steps) for j in jobs} == {want[:2]} and sorted(j.seed for j in jobs) == \
+            list(range(want[2])), (budget, task)
+        assert all(j.overrides in ((), (groups.EVAL_AT_50,)) for j in jobs)  # training as the paper grid's
+    assert {t for b, t in seeds if b == "5M"} == {"h1_walk" + s for s in groups.METHOD_SUFFIXES}
+    assert {t for b, t in seeds if b == "3M"} == {"a1x2_rod" + s for s in groups.METHOD_SUFFIXES}
+    assert all((j.task in groups.C2_TASKS, j.num_envs, j.env_steps, j.overrides) == (True, 16, 2e6, (groups.PAPER_PRESET,))
+               for j in by["optimiser"]) and len({j.task for j in by["optimiser"]}) == 2
+    for j in {j.task: j for j in by["optimiser"]}.values():
+        assert scheduler.job_iterations(j) == math.ceil(2e6 / (16 * 256))  # the preset's rollout, 4,096
+        cmd = scheduler.command(j, Path("/tmp/out"), None)
+        assert cmd[cmd.index("--num_envs") + 1] == "16" and cmd[cmd.index("--set") + 1] == "runner.preset=paper"
+    assert {(j.task, j.num_envs) for j in by["worlds"]} == {(t, n) for t in groups.C2_TASKS for n in (16, 64, 4096)}
+    assert all(j.overrides == () and j.env_steps == 2e6 for j in by["worlds"])
+    for j in {(j.task, j.num_envs): j for j in by["worlds"]}.values():  # one job of each kind: make_cfg is slow
+        assert scheduler.job_iterations(j) == math.ceil(2e6 / (j.num_envs * 24))
+        assert scheduler.expected_s(j, {}) == pytest.approx(2 * scheduler.SECONDS_PER_MILLION[j.num_envs])
+    labels = {(j.group, j.budget, j.label) for name in groups.UNTANGLING for j in by[name]}
+    for group, budget, latent, ppo in claims.C2_SOURCES.values():
+        assert {(group, budget, latent), (group, budget, ppo)} <= labels
+
+
+def test_a_finished_jobs_summary_records_the_commit_that_trained_it(tmp_path):
+    """Each run of a group keeps its code version in the compact summary (a continued run, each
+    piece's): what lets the claims refuse to pool two versions."""
+    jobs = groups.group_jobs("optimiser", tmp_path)[:2]
+    for job, commit in zip(jobs, ("abc1234", "abc1234 + def5678")):
+        work = tmp_path / "work" / f"{job.key}.json"
+        work.parent.mkdir(parents=True, exist_ok=True)
+        run = {"task": job.task, "seed": job.seed, "num_envs": 16, "iterations": 489, "steps_per_iteration": 4096,
+               "commit": commit, "evals": [{"iteration": 488, "task_return": 100.0}]}
+        work.write_text(json.dumps({"meta": {"num_envs": 16, "set": list(job.overrides)}, "runs": [run]}))
+        scheduler.collect(job, tmp_path, 1.0)
+    records = summary.compact(tmp_path, jobs)["runs"]
+    assert [r["commit"] for r in records] == ["abc1234", "abc1234 + def5678"]
+    assert [r["group"] for r in records] == ["optimiser", "optimiser"]
