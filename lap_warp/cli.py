@@ -168,8 +168,16 @@ def run_training(argv=None, args=None) -> Path:
     args = args if args is not None else parse_args(argv)
     check_counts(args)  # before the task's set-up prints anything
     select_task(args)  # before the slow imports
+    make_videos = None
+    if getattr(args, "video_every", None):
+        from lap_warp.output.training_video import TrainingVideos, video_plan
+
+        plan = video_plan(args)  # before anything imports mujoco: it chooses MUJOCO_GL
+
+        def make_videos(task_class, cfg, device):
+            return TrainingVideos(plan, task_class, cfg, device)
     from lap_warp.learn.training import train
 
     notices = []  # printed once the checkpoint and the log folder pass too
     task_name, task_class, cfg, device = resolve_task_cfg(args, notify=notices.append, evaluates=True)
-    return train(args, task_name, task_class, cfg, device, notices)
+    return train(args, task_name, task_class, cfg, device, notices, make_videos)

@@ -14,11 +14,13 @@ import torch
 import yaml
 from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils.log_writer import LogWriter
 from rsl_rl.utils.logger import Logger
 
 from lap_warp.config import at_least, between, check_values, non_empty, one_of, positive, to_dict
 from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path, write_json
+from lap_warp.learn.loggers import logger_cfg
 from lap_warp.learn.stopping import GracefulStop
 from lap_warp.paths import source_commit
 from lap_warp.task_cfg import RunnerCfg
@@ -89,8 +91,8 @@ def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
                            f"{cfg.num_steps_per_env} samples of a rollout (env.num_envs x runner.num_steps_per_env)")
 
 
-def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
-    """rsl-rl 5.5's nested training config from our flat, typed one."""
+def runner_dict(cfg: RunnerCfg, run_name: str = "", logger: str = "tensorboard") -> dict:
+    """rsl-rl 5.5's nested training config from our flat, typed one; ``logger``: train.py's ``--logger``."""
     model = {
         "class_name": "rsl_rl.models.MLPModel",
         "hidden_dims": list(cfg.hidden_dims),
@@ -101,7 +103,7 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "") -> dict:
         "num_steps_per_env": cfg.num_steps_per_env,
         "save_interval": cfg.save_interval,
         "run_name": run_name,
-        "logger": "tensorboard",
+        "logger": logger_cfg(logger),
         # rsl-rl's NaN check reads three device values back every step (a host
         # sync); the task guarantees finite outputs instead: a diverged world
         # is reset before its observation and its reward is zeroed.
@@ -154,6 +156,7 @@ class EpisodeLogger(Logger):
 
     verbose: bool = False
     on_iteration = None
+    before_stop = None  # called once training ends, before the writer finishes (the last videos)
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -207,6 +210,11 @@ class EpisodeLogger(Logger):
         if self.on_iteration is not None:
             self.on_iteration(it)
 
+    def stop_logging_writer(self) -> None:
+        if self.before_stop is not None:
+            self.before_stop()
+        super().stop_logging_writer()
+
 
 # The compact line's values: name -> key of the task's episode log (lap_warp.task).
 COMPACT_TERMS = {"task": "Rollout/task_per_step", "style": "Rollout/style_per_step",
@@ -237,6 +245,7 @@ class Runner(OnPolicyRunner):
     task_name: str = ""
     stop: GracefulStop | None = None
     evaluator = None  # a lap_warp.learn.evaluation.Evaluator, on the rank that logs
+    videos = None  # films of the policy (lap_warp.output.training_video.TrainingVideos), on the rank that logs
     progress = 0.0  # iterations done over the run's, for terms that follow training
     train_time_before_s = 0.0  # training time of the pieces before a resume (rsl-rl's clock starts at 0)
     commits_before: tuple = ()  # the code versions that trained the pieces before a resume
@@ -256,6 +265,7 @@ class Runner(OnPolicyRunner):
         )
         self.logger.verbose = verbose
         self.logger.on_iteration = self._after_iteration
+        self.logger.before_stop = self._finish_videos
         self.commit = source_commit()  # the code this process trains with, recorded in its checkpoints
 
     def set_log_dir(self, log_dir: str | Path | None) -> None:
@@ -278,6 +288,8 @@ class Runner(OnPolicyRunner):
                 # evaluation loses no training, and a result names the weights that earned it.
                 self._save_checkpoint_once(it)
             self.evaluator(it, self)
+        if self.videos is not None:
+            self.videos(it, self)
         if self.stop is not None:
             signum = self.stop.agreed(self.is_distributed, self.device)
             if signum:
@@ -290,6 +302,24 @@ class Runner(OnPolicyRunner):
         self._set_progress(self.current_learning_iteration)
         if self.evaluator is not None:
             self.evaluator.plan(self.current_learning_iteration, num_learning_iterations, budget_start)
+        try:
+            self._learn_stopping(num_learning_iterations, init_at_random_ep_len)
+        except BaseException:
+            if self.videos is not None:  # the states of a film not rendered yet stay, for lap_warp.tools.render
+                self.videos.finish(pending=False)
+            raise
+
+    def _finish_videos(self) -> None:
+        """Wait for the films still rendering and hand the writer those it has not logged yet."""
+        if self.videos is None:
+            return
+        self.videos.finish()
+        if isinstance(self.logger.writer, LogWriter):  # after the last iteration's scalars (W&B's steps only rise)
+            for video in self.videos.made():
+                self.logger.writer.save_video(video, self.current_learning_iteration + 1)
+
+    def _learn_stopping(self, num_learning_iterations: int, init_at_random_ep_len: bool) -> None:
+        """rsl-rl's loop, ended by a stop signal (``_StopNow``) or Ctrl-C with what they save."""
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
         except _StopNow as stop:

@@ -49,10 +49,11 @@ def remove_run_dir(runner, log_dir: Path) -> None:
     shutil.rmtree(log_dir, ignore_errors=True)
 
 
-def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) -> Path:
+def train(args, task_name: str, task_class: type, cfg, device: str, notices=(), make_videos=None) -> Path:
     """Train the resolved task as train.py's arguments ``args`` say (budget, resume,
-    run name, log root); ``notices`` are printed once every input has passed.
-    Returns the run folder."""
+    run name, log root, logger); ``notices`` are printed once every input has passed;
+    ``make_videos(task_class, cfg, device)``, if given, makes the films of the run
+    (``lap_warp.output.training_video.TrainingVideos``). Returns the run folder."""
     ranks = rank_setup(args.device) if args.distributed else single_process(device)  # without torchrun: fails here
     device, cfg.env.seed = ranks.device, ranks.seed(cfg.env.seed)
     if args.max_iterations is not None:
@@ -82,11 +83,19 @@ def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) 
               f"of the mean action, at {', '.join(f'{f:.0%}' for f in cfg.eval.at) or 'no fixed point'}"
               f"{f' and every {cfg.eval.every} iterations' if cfg.eval.every else ''}")
 
+    videos = make_videos(task_class, cfg, device) if make_videos is not None and ranks.is_main else None
+    if videos is not None:
+        how = "rendered in the background" if videos.plan.render else "states only (--video_later)"
+        print(f"[lap-warp] videos: {videos.plan.worlds} world(s) x {videos.plan.seconds:g} s after every "
+              f"{videos.plan.every} iterations, {how}")
+
     torch.manual_seed(cfg.env.seed)  # the networks' initial weights and PPO's sampling
     env = RslRlVecEnv(task, to_dict(cfg))
-    runner = Runner(env, runner_dict(cfg.runner, args.run_name), device=device, verbose=args.verbose)
+    runner = Runner(env, runner_dict(cfg.runner, args.run_name, getattr(args, "logger", "tensorboard")),
+                    device=device, verbose=args.verbose)
     runner.task_name = task_name
     runner.evaluator = evaluator
+    runner.videos = videos
     if checkpoint is not None:
         start = runner.load_checkpoint(checkpoint)  # refuses networks of other shapes
         print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
@@ -112,6 +121,8 @@ def train(args, task_name: str, task_class: type, cfg, device: str, notices=()) 
             runner.set_log_dir(log_dir)
             if evaluator is not None:
                 evaluator.log_dir = log_dir
+            if videos is not None:
+                videos.start(log_dir)
         print(f"[lap-warp] run folder {log_dir}", flush=True)
         try:
             runner.learn(cfg.runner.max_iterations,
