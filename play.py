@@ -63,11 +63,19 @@ def parse_args(argv=None):
     parser.add_argument("--video_fps", type=float, default=50.0, help="frame rate; frames are every k-th control step")
     parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")
     parser.add_argument("--video_size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="per world")
+    parser.add_argument("--viewer", choices=("native",),
+                        help="watch and steer the policy live instead of exporting; native: MuJoCo's desktop viewer "
+                             "(needs a display; docs/play-export.md)")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> None:
     args = parse_args(argv)  # --help and a malformed argument answer before the slow imports
+    if args.viewer == "native":
+        from lap_warp.output.viewer import check_display
+
+        check_display()  # no display: one line, before anything is imported or written
+        return play_live(args)
     from lap_warp.output.render import choose_gl_backend
 
     gl = choose_gl_backend()  # before anything imports mujoco (a module of --import may)
@@ -79,6 +87,16 @@ def main(argv=None) -> None:
     solver = check_arguments(args)
     notices = []  # printed once the output folder and the checkpoint pass too
     play(args, gl, solver, *resolve_task_cfg(args, notify=notices.append), notices)
+
+
+def play_live(args) -> None:
+    from lap_warp.cli import resolve_task_cfg, select_task
+
+    select_task(args)
+    from lap_warp.output.viewer import play_native
+
+    notices = []
+    play_native(args, *resolve_task_cfg(args, notify=notices.append), notices)
 
 
 if __name__ == "__main__":
