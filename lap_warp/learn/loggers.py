@@ -41,6 +41,11 @@ def _loggable(video: pathlib.Path) -> bool:
     return video.parent.name == VIDEO_DIR and video.name.startswith("iter_")
 
 
+def film_iteration(video: pathlib.Path) -> int:
+    """The iteration a film ``iter_<it>.mp4`` was made after."""
+    return int(video.stem.split("_")[1])
+
+
 class TensorBoardWriter(SummaryWriter, LogWriter):
     """rsl-rl's TensorBoard writer, with the config as text and the videos as GIFs."""
 
@@ -62,7 +67,9 @@ class TensorBoardWriter(SummaryWriter, LogWriter):
         with Image.open(gif) as image:
             width, height = image.size
         encoded = Summary.Image(height=height, width=width, colorspace=3, encoded_image_string=gif.read_bytes())
-        self._get_file_writer().add_summary(Summary(value=[Summary.Value(tag="video", image=encoded)]), it)
+        # At the film's own iteration: a film rendered late still sits where it was filmed.
+        self._get_file_writer().add_summary(Summary(value=[Summary.Value(tag="video", image=encoded)]),
+                                            film_iteration(video))
         self.logged_videos.add(video.name)
 
 
@@ -85,5 +92,10 @@ class WandbWriter(WandbLogWriter):
         wandb.config.update({"task": env_cfg, "runner": train_cfg}, allow_val_change=True)
 
     def save_video(self, video: pathlib.Path, it: int) -> None:
-        if _loggable(video):
-            super().save_video(video, it)
+        """Each film under a key of its own (``video/iter_<it>``): W&B's steps only rise, so films
+        that finish rendering together share a step, where one key would keep only the last."""
+        import wandb
+
+        if _loggable(video) and video.name not in self.logged_videos:
+            wandb.log({f"video/{video.stem}": wandb.Video(str(video), format="mp4")}, step=it)
+            self.logged_videos.add(video.name)
