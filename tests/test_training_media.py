@@ -196,3 +196,57 @@ def test_viewer_keys_change_the_command_within_its_ranges():
     controls.on_key(ord("W"))
     controls.on_key(KEY_SPACE)
     assert np.allclose(controls.take_command(), [0.1, 0, 0]) and controls.paused
+
+
+def test_the_native_viewer_steps_the_policy_live_and_gives_the_task_the_keys_command(tmp_path, monkeypatch):
+    """The viewer's loop with MuJoCo's window replaced (no display here): keys pressed in the
+    window reach the task's command term, and the window shows the simulated world 0."""
+    import argparse
+
+    import mujoco.viewer
+
+    import lap_warp.learn.velocity_eval as velocity_eval
+    from lap_warp.config import to_dict
+    from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
+    from lap_warp.output.viewer import KEY_UP, play_native
+    from lap_warp.registry import get_task
+
+    entry = get_task("a1_velocity")
+    cfg = entry.make_cfg()
+    cfg.env.num_envs, cfg.runner.hidden_dims = 2, (16,)
+    runner = Runner(RslRlVecEnv(entry.task_class(cfg, "cpu"), to_dict(cfg)), runner_dict(cfg.runner), device="cpu")
+    runner.task_name = "a1_velocity"
+    runner.save(str(tmp_path / "model_0.pt"))
+
+    terms, shown = [], []
+    find_term = velocity_eval.held_command_term
+    monkeypatch.setattr(velocity_eval, "held_command_term", lambda task: terms.append((task, find_term(task))) or
+                        terms[-1][1])
+
+    class Window:  # mujoco.viewer.launch_passive's handle, for 6 frames
+        def __init__(self, mjm, data, key_callback):
+            self.data, self.press = data, key_callback
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def is_running(self):
+            return len(shown) < 6
+
+        def sync(self):
+            if not shown:
+                for key in (KEY_UP, KEY_UP, ord("A"), ord("E")):
+                    self.press(key)
+            shown.append(self.data.qpos.copy())
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", Window)
+    args = argparse.Namespace(checkpoint=str(tmp_path / "model_0.pt"), log_root=str(tmp_path), set=[])
+    play_native(args, "a1_velocity", entry.task_class, cfg, "cpu")
+    (task, term), = terms
+    assert np.allclose(term.held.cpu().numpy(), [[0.2, 0.1, -0.2]] * 2)  # every world gets the keys' command
+    assert np.allclose(term.command.cpu().numpy(), [[0.2, 0.1, -0.2]] * 2)  # and the policy reads it now
+    assert np.abs(shown[-1] - shown[1]).max() > 1e-4  # the robot moves in the window
+    assert np.allclose(shown[-1], task.sim.qpos[0].cpu().numpy())  # world 0, as simulated
