@@ -22,6 +22,8 @@ with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
 --command VX VY [YAW] or --command_schedule FILE sets the velocity command of a
 task whose policy reads one (refused where it reads none).
 lap_warp/tools/deploy_mujoco.py runs policy.onnx and scene.xml with nothing else.
+--viewer native runs the policy live in MuJoCo's desktop viewer instead, steered
+from the keyboard (docs/play-export.md); without a display it stops in one line.
 Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
 OSMesa; where none loads, the video is skipped and the rest is still written.
 Every argument, the output folder and the checkpoint are checked before

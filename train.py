@@ -8,7 +8,10 @@
 
 Runs are written to logs/<task>/<run>/: checkpoints model_<it>.pt and the
 resolved config (config.yaml), each written atomically, TensorBoard events, and
-finished.json once the run ends as asked (play.py's 'latest' takes such a run).
+finished.json once the run ends as asked (play.py's 'latest' takes such a run);
+with --video_every K, films of the policy in videos/ (rendered in the background;
+--video_later records the states for python -m lap_warp.tools.render), and with
+--logger wandb a Weights & Biases run (WANDB_MODE=offline: no account needed).
 Nothing is written before every input is checked (task, overrides,
 device, checkpoint and its networks, log folder). Ctrl-C or SIGTERM stops
 the run after its iteration, with a checkpoint, and exits non-zero.
