@@ -21,6 +21,7 @@ from lap_warp.config import at_least, between, check_values, non_empty, one_of, 
 from lap_warp.errors import Interrupted, LapWarpError
 from lap_warp.files import atomic_path, write_json
 from lap_warp.learn.loggers import logger_cfg
+from lap_warp.learn.progress import append_record, progress_record
 from lap_warp.learn.stopping import GracefulStop
 from lap_warp.paths import source_commit
 from lap_warp.task_cfg import RunnerCfg
@@ -80,7 +81,10 @@ RUNNER_RULES = {
     "entropy_coef": at_least(0.0),
     "value_loss_coef": at_least(0.0),
     "max_grad_norm": positive(),
+    "adam_eps": positive(),
+    "paper_rollout": at_least(1),
 }
+RSL_RL_ADAM_EPS = 1e-8  # torch's default, which rsl-rl's own update keeps
 
 
 def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
@@ -89,6 +93,12 @@ def check_runner_cfg(cfg: RunnerCfg, num_envs: int) -> None:
     if num_envs * cfg.num_steps_per_env < cfg.num_mini_batches:
         raise LapWarpError(f"runner.num_mini_batches {cfg.num_mini_batches} is more than the {num_envs} x "
                            f"{cfg.num_steps_per_env} samples of a rollout (env.num_envs x runner.num_steps_per_env)")
+    if cfg.advantage_per_minibatch and num_envs * cfg.num_steps_per_env < 2 * cfg.num_mini_batches:
+        raise LapWarpError(f"runner.advantage_per_minibatch needs 2 samples a minibatch at least (their std): "
+                           f"{num_envs} x {cfg.num_steps_per_env} samples in {cfg.num_mini_batches} minibatches")
+    if cfg.adam_eps != RSL_RL_ADAM_EPS and _algorithm_class(cfg) == "rsl_rl.algorithms.PPO":
+        raise LapWarpError(f"runner.adam_eps {cfg.adam_eps:g} needs lap_warp's update (runner.graph_update or "
+                           f"runner.sync_free_update true): rsl-rl's own keeps Adam's {RSL_RL_ADAM_EPS:g}")
 
 
 def runner_dict(cfg: RunnerCfg, run_name: str = "", logger: str = "tensorboard") -> dict:
@@ -109,10 +119,11 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "", logger: str = "tensorboard")
         # is reset before its observation and its reward is zeroed.
         "check_for_nan": False,
         "tf32_matmul": cfg.tf32_matmul,
-        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "actor": model
-        | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution", "init_std": cfg.init_std}},
+        "obs_groups": {"actor": ["policy"], "critic": ["critic" if cfg.privileged_critic else "policy"]},
+        "actor": model | {"distribution_cfg": {"class_name": "rsl_rl.modules.GaussianDistribution",
+                                               "init_std": cfg.init_std, "std_type": "log" if cfg.log_std else "scalar"}},
         "critic": dict(model),
+        "orthogonal_init": cfg.orthogonal_init,  # read by Runner, not rsl-rl
         "algorithm": {
             "class_name": _algorithm_class(cfg),
             "learning_rate": cfg.learning_rate,
@@ -126,8 +137,15 @@ def runner_dict(cfg: RunnerCfg, run_name: str = "", logger: str = "tensorboard")
             "entropy_coef": cfg.entropy_coef,
             "value_loss_coef": cfg.value_loss_coef,
             "max_grad_norm": cfg.max_grad_norm,
-        },
+            "use_clipped_value_loss": cfg.clipped_value_loss,
+            "normalize_advantage_per_mini_batch": cfg.advantage_per_minibatch,
+        # lap_warp's update alone takes an epsilon (check_runner_cfg refuses another for rsl-rl's own).
+        } | ({"adam_eps": cfg.adam_eps} if _takes_adam_eps(cfg) else {}),
     }
+
+
+def _takes_adam_eps(cfg: RunnerCfg) -> bool:
+    return cfg.adam_eps != RSL_RL_ADAM_EPS and _algorithm_class(cfg) != "rsl_rl.algorithms.PPO"
 
 
 def _algorithm_class(cfg: RunnerCfg) -> str:
@@ -195,18 +213,21 @@ class EpisodeLogger(Logger):
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float, **kwargs) -> None:
         if self.writer is not None:
             self.flush_ended()
-        if self.writer is None or self.verbose:
+        compact = self.writer is not None and not self.verbose
+        # Read before rsl-rl clears them.
+        values = {name: self._extras_mean(key) for name, key in COMPACT_TERMS.items()} if compact else {}
+        with contextlib.redirect_stdout(io.StringIO()) if compact else contextlib.nullcontext():
             super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
                         learn_time=learn_time, **kwargs)
-        else:
-            values = {name: self._extras_mean(key) for name, key in COMPACT_TERMS.items()}  # before rsl-rl clears them
-            with contextlib.redirect_stdout(io.StringIO()):
-                super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
-                            learn_time=learn_time, **kwargs)
+        if self.writer is not None:
             steps = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
+            steps_per_s = steps / max(collect_time + learn_time, 1e-9)
             done_it = it + 1 - start_it
             eta = self.tot_time / done_it * (total_it - start_it - done_it)
-            print(compact_line(it, total_it, steps / max(collect_time + learn_time, 1e-9), eta, values), flush=True)
+            if self.log_dir:  # the record a grid's scheduler follows (lap_warp.learn.progress)
+                append_record(self.log_dir, progress_record(it, total_it, steps_per_s, eta, self.tot_time))
+            if compact:
+                print(compact_line(it, total_it, steps_per_s, eta, values), flush=True)
         if self.on_iteration is not None:
             self.on_iteration(it)
 
@@ -258,6 +279,9 @@ class Runner(OnPolicyRunner):
         # rsl-rl prints the networks and observation sets it builds (some 30 lines): with --verbose only.
         with contextlib.nullcontext() if verbose else contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        if train_cfg.get("orthogonal_init"):
+            orthogonal_init(self.alg.actor.mlp, output_gain=0.01)
+            orthogonal_init(self.alg.critic.mlp, output_gain=1.0)
         self.logger = EpisodeLogger(
             log_dir=log_dir, cfg=self.cfg, env_cfg=self.env.cfg, num_envs=self.env.num_envs,
             is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
@@ -377,6 +401,15 @@ class Runner(OnPolicyRunner):
         return self.train_time_before_s + float(self.logger.tot_time)
 
 
+def orthogonal_init(mlp: torch.nn.Module, output_gain: float) -> None:
+    """stable-baselines3's initialisation of a policy's network, in place: orthogonal weights of
+    gain sqrt 2 in the hidden layers and ``output_gain`` in the last, zero biases."""
+    linears = [m for m in mlp.modules() if isinstance(m, torch.nn.Linear)]
+    for i, layer in enumerate(linears):
+        torch.nn.init.orthogonal_(layer.weight, gain=output_gain if i == len(linears) - 1 else 2 ** 0.5)
+        torch.nn.init.zeros_(layer.bias)
+
+
 class _StopNow(Exception):
     """Raised after an iteration's log, when a stop was asked for, to leave rsl-rl's loop."""
 
@@ -434,7 +467,8 @@ def new_run_dir(parent: Path, name: str) -> Path:
     raise LapWarpError(f"no free run folder for {name} under {parent} (999 taken)")
 
 
-NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization")
+# What shapes the networks and their checkpoint (the critic's inputs, the std's parameter).
+NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization", "privileged_critic", "log_std")
 
 
 def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:

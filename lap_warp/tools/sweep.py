@@ -13,11 +13,14 @@ keeps every run it finished; ``--resume`` runs only what such a file lacks,
 continuing a run that was cut short from its last checkpoint (an existing
 file is never overwritten without ``--resume`` or ``--overwrite``).
 ``python -m lap_warp.tools.report`` turns the JSON into tables and plots.
+With ``--backend ray`` (the ``grid`` extra) each run is a job of its own
+through Ray, side by side on a local instance or on a cluster (``--address``).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import json
 import math
@@ -25,7 +28,7 @@ import time
 from pathlib import Path
 
 from lap_warp.cli_args import check_at_least, run_main
-from lap_warp.config import merge, parse_overrides
+from lap_warp.config import parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file, write_json
 from lap_warp.paths import source_commit
@@ -109,8 +112,27 @@ def main(argv=None) -> None:
     existing = parser.add_mutually_exclusive_group()
     existing.add_argument("--resume", action="store_true", help="keep the runs already in --out, run the rest")
     existing.add_argument("--overwrite", action="store_true", help="start --out afresh")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="run the grid in this process, one run after another (local), or each run as a job "
+                             "through Ray (the grid extra): side by side on a local Ray instance, or on --address")
+    parser.add_argument("--address", metavar="auto|HEAD",
+                        help="with --backend ray: the Ray cluster to run on; --out is written here")
+    parser.add_argument("--capacity", type=int, help="with --backend ray: runs side by side, in 512-world units "
+                        "(a run of N worlds counts ceil(N / 1024)); default 12 on a GPU, 1 on the CPU")
+    parser.add_argument("--mps", choices=("auto", "on", "off"),
+                        help="with --backend ray on this machine's GPU: run the jobs under a private CUDA MPS "
+                             "daemon (as lap_warp.reproduce does; default auto: where the driver has one)")
     args = parser.parse_args(argv)  # --help and a malformed argument answer before the slow imports
-    check_at_least(num_envs=(args.num_envs, 1), max_iterations=(args.max_iterations, 1))
+    check_at_least(num_envs=(args.num_envs, 1), max_iterations=(args.max_iterations, 1), capacity=(args.capacity, 1))
+    if args.backend != "ray" and (args.address is not None or args.capacity is not None or args.mps is not None):
+        raise LapWarpError("--address, --capacity and --mps are --backend ray's: pass it with them")
+    if args.address is not None and args.mps == "on":
+        raise LapWarpError("--mps on starts a daemon on this machine only: on a cluster, start one on each node "
+                           "before 'ray start' (docs/reproducing.md)")
+    if args.backend == "ray":
+        from lap_warp.tools import grid
+
+        grid.ray_module()  # a missing extra is one line, before anything is written
     if args.env_steps is not None and not 0 < args.env_steps < math.inf:
         raise LapWarpError(f"--env_steps must be a positive number, got {args.env_steps:g}")
     for flag, values in (("--tasks", args.tasks), ("--seeds", args.seeds)):
@@ -120,11 +142,13 @@ def main(argv=None) -> None:
     from lap_warp.learn.evaluation import read_evals
     from lap_warp.learn.rl import checkpoint_iteration, latest_checkpoint
     from lap_warp.registry import get_task
+    from lap_warp.task_cfg import configured
 
     # Each task's rollout length as its runs will see it; a bad task name or
     # override fails here, before the first run, not after hours.
     overrides = parse_overrides(args.set)
-    steps_per_env = {name: merge(get_task(name).make_cfg(), overrides).runner.num_steps_per_env for name in args.tasks}
+    steps_per_env = {name: configured(get_task(name).make_cfg(), [overrides]).runner.num_steps_per_env
+                     for name in args.tasks}
 
     out = Path(args.out)
     check_output_file(out, "--out")
@@ -132,6 +156,9 @@ def main(argv=None) -> None:
             "set": args.set, "date": time.strftime("%Y-%m-%d %H:%M")}
     results = {"meta": meta, "runs": previous_runs(out, meta, args.resume, args.overwrite)}
     done = {(r["task"], r["seed"]) for r in results["runs"]}
+    if args.backend == "ray":
+        _run_on_ray(args, out, results, done, steps_per_env)
+        return
     commit = source_commit()  # per run: a resumed grid may hold runs of several versions
     # Seeds outermost: a grid cut short still has every task at its first seeds.
     for seed in args.seeds:
@@ -169,6 +196,93 @@ def main(argv=None) -> None:
             write_json(out, results, indent=None)
             gc.collect()  # free the finished run's worlds and graphs before the next one
             print(f"[sweep] {name} seed {seed} done in {time.time() - started:.0f} s", flush=True)
+
+
+def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) -> None:
+    """Each run of the grid as a job through Ray (``lap_warp.tools.grid``): a sweep of that one run, writing
+    its own file under ``--log_root``, whose run joins ``--out`` here as it ends. A cut run continues from
+    its checkpoint (each job's sweep runs with ``--resume``)."""
+    import os
+    import signal
+
+    import ray
+
+    from lap_warp.errors import Interrupted
+    from lap_warp.tools import grid
+
+    root = Path(args.log_root).resolve()
+    parts = Path(".sweep_parts") / out.stem  # under the root: the jobs' files travel with them on a cluster
+    budget = ["--env_steps", f"{args.env_steps:g}"] if args.env_steps is not None else \
+        ["--max_iterations", str(args.max_iterations)]
+    jobs = []
+    for seed in args.seeds:
+        for name in args.tasks:
+            if (name, seed) in done:
+                print(f"[sweep] {name} seed {seed}: in {out} already", flush=True)
+                continue
+            part = parts / f"{name}_s{seed}"
+            argv = ["-m", "lap_warp.tools.sweep", "--tasks", name, "--seeds", str(seed), "--num_envs",
+                    str(args.num_envs), *budget, "--log_root", str(root), "--out", str(root / f"{part}.json"),
+                    "--resume"] + (["--set", *args.set] if args.set else []) + \
+                (["--device", args.device] if args.device else [])
+            runs = f"{name}/*_sweep_s{seed}_n{args.num_envs}"
+            jobs.append(grid.GridJob(f"{name}_s{seed}", tuple(argv), log=f"{part}.log",
+                                     progress=f"{runs}/progress.jsonl", files=(runs, f"{part}.json")))
+    if not jobs:
+        return
+    cluster = grid.connect(args.address, num_cpus=None if args.address or _on_gpu(args.device) else
+                           (args.capacity or 1))
+    try:
+        on_gpu = args.device != "cpu" and ray.cluster_resources().get("GPU", 0) > 0
+        capacity = args.capacity or (grid.CARD_CAPACITY if on_gpu else 1)
+        units = grid.world_units(args.num_envs)
+        jobs = [dataclasses.replace(job, gpu_share=grid.gpu_share(units, capacity) if on_gpu else 0.0,
+                                    num_cpus=1.0 if on_gpu else float(min(units, capacity))) for job in jobs]
+
+        def collect(job, outcome):
+            run = json.loads((root / parts / f"{job.key}.json").read_text())["runs"][0]
+            results["runs"].append(run)
+            write_json(out, results, indent=None)
+
+        from lap_warp.reproduce import mps
+
+        under_mps = not cluster and mps.wanted(args.mps or "auto", on_gpu, capacity)
+        daemon = mps.Daemon()
+        if under_mps:
+            try:
+                daemon.start()
+            except LapWarpError as e:
+                if args.mps == "on":
+                    raise
+                print(f"[sweep] {e}: the jobs share the GPU by time slices instead", flush=True)
+                under_mps = False
+        env = {k: os.environ[k] for k in mps.Daemon.VARIABLES if k in os.environ} if under_mps else {}
+        runner = grid.RayGrid(root, jobs, collect, log=lambda s: print(s.replace("[grid]", "[sweep]"), flush=True),
+                              env=env, ship="auto" if cluster else "never")
+        print(f"[sweep] {len(jobs)} runs through Ray "
+              f"({'the cluster at ' + args.address if cluster else 'a local instance'}"
+              f"{', under MPS' if under_mps else ''})", flush=True)
+
+        def stop(signum, frame):
+            runner.stop()
+            raise Interrupted(f"stopped; --resume continues the cut runs from their checkpoints ({out})", signum)
+
+        signal.signal(signal.SIGINT, stop)
+        signal.signal(signal.SIGTERM, stop)
+        try:
+            runner.run()
+        finally:  # the jobs have ended: the daemon can go
+            daemon.stop()
+    finally:
+        ray.shutdown()
+    if runner.failed:
+        raise LapWarpError(f"{len(runner.failed)} runs failed: their logs are under {root / parts}")
+
+
+def _on_gpu(device: str | None) -> bool:
+    import torch
+
+    return (device or ("cuda" if torch.cuda.is_available() else "cpu")).startswith("cuda")
 
 
 if __name__ == "__main__":
