@@ -23,6 +23,8 @@ with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
 task whose policy reads one (refused where it reads none): world frame for the paper's
 tasks, body frame with a yaw rate for the velocity tasks.
 lap_warp/tools/deploy_mujoco/ runs policy.onnx and scene.xml with nothing else.
+--viewer native runs the policy live in MuJoCo's desktop viewer instead, steered
+from the keyboard (docs/play-export.md); without a display it stops in one line.
 Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
 OSMesa; where none loads, the video is skipped and the rest is still written.
 Every argument, the output folder and the checkpoint are checked before
@@ -64,11 +66,19 @@ def parse_args(argv=None):
     parser.add_argument("--video_fps", type=float, default=50.0, help="frame rate; frames are every k-th control step")
     parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")
     parser.add_argument("--video_size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="per world")
+    parser.add_argument("--viewer", choices=("native",),
+                        help="watch and steer the policy live instead of exporting; native: MuJoCo's desktop viewer "
+                             "(needs a display; docs/play-export.md)")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> None:
     args = parse_args(argv)  # --help and a malformed argument answer before the slow imports
+    if args.viewer == "native":
+        from lap_warp.output.viewer import check_display
+
+        check_display()  # no display: one line, before anything is imported or written
+        return play_live(args)
     from lap_warp.output.render import choose_gl_backend
 
     gl = choose_gl_backend()  # before anything imports mujoco (a module of --import may)
@@ -80,6 +90,16 @@ def main(argv=None) -> None:
     solver = check_arguments(args)
     notices = []  # printed once the output folder and the checkpoint pass too
     play(args, gl, solver, *resolve_task_cfg(args, notify=notices.append), notices)
+
+
+def play_live(args) -> None:
+    from lap_warp.cli import resolve_task_cfg, select_task
+
+    select_task(args)
+    from lap_warp.output.viewer import play_native
+
+    notices = []
+    play_native(args, *resolve_task_cfg(args, notify=notices.append), notices)
 
 
 if __name__ == "__main__":
