@@ -22,6 +22,13 @@ with a converged solver (MuJoCo's defaults, 100 / 50 iterations, unless
 --command VX VY [YAW] or --command_schedule FILE sets the velocity command of a
 task whose policy reads one (refused where it reads none).
 lap_warp/tools/deploy_mujoco.py runs policy.onnx and scene.xml with nothing else.
+
+--viewer web writes nothing: it serves a page (viser, the 'viewer' extra) on --host
+(127.0.0.1 unless widened) and --port that shows the policy acting live and steers it:
+command sliders and keys, pause, step, reset, speed, world, plots of the rewards.
+'latest' there is the newest run, finished or not; a run folder (or 'latest') is
+followed, and each newer checkpoint training writes into it is loaded. --command VX VY
+[WZ] (body frame) is the command it starts with.
 Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
 OSMesa; where none loads, the video is skipped and the rest is still written.
 Every argument, the output folder and the checkpoint are checked before
@@ -63,11 +70,26 @@ def parse_args(argv=None):
     parser.add_argument("--video_fps", type=float, default=50.0, help="frame rate; frames are every k-th control step")
     parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")
     parser.add_argument("--video_size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="per world")
+    parser.add_argument("--viewer", choices=("web",),
+                        help="web: serve a live page that shows and steers the policy instead of exporting")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the viewer binds (default 127.0.0.1; 0.0.0.0 opens it to the network)")
+    parser.add_argument("--port", type=int, default=8080, help="viewer's port (default 8080; taken: the next free)")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> None:
     args = parse_args(argv)  # --help and a malformed argument answer before the slow imports
+    if args.viewer == "web":  # draws in the browser: no OpenGL here
+        from lap_warp.output.web_viewer import check_viewer_args, serve
+
+        check_viewer_args(args)  # a missing viser is one line, before the slow imports
+        from lap_warp.cli import resolve_task_cfg, select_task
+
+        select_task(args)
+        notices = []
+        serve(args, *resolve_task_cfg(args, notify=notices.append), notices)
+        return
     from lap_warp.output.render import choose_gl_backend
 
     gl = choose_gl_backend()  # before anything imports mujoco (a module of --import may)
