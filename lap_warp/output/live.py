@@ -96,6 +96,7 @@ class LiveSim:
         self.weights = np.array([task.rewards.weights.get(n, 0.0) for n in self.terms])
         self.paused, self.speed, self.world = False, 1.0, 0
         self.steps = 0  # control steps taken
+        self.version = 0  # counts the changes of the worlds' state: steps, resets, commands
         self.sim_time = 0.0  # s simulated since the start, steps x control_dt
         self.task_return = torch.zeros(task.num_envs, device=task.device)  # the running episode's
         self.last_return = torch.full((task.num_envs,), math.nan, device=task.device)  # the last ended episode's
@@ -195,8 +196,8 @@ class LiveSim:
                 due = 0
             else:
                 self._due += max(elapsed, 0.0) * self.speed / self.control_dt
-                due = int(self._due)
-                self._due -= due
+                due = int(self._due + 1e-6)  # a step due but for the clock's rounding is due
+                self._due = max(self._due - due, 0.0)
             steps = min(due + self._requested_steps, self.max_steps)
             if due + self._requested_steps > self.max_steps:
                 self._due = 0.0  # behind the clock: what is owed is dropped, not caught up later
@@ -210,6 +211,7 @@ class LiveSim:
                 self.obs = self.task.reset_all()
                 self.task_return.zero_()
                 self.history.clear()
+                self.version += 1
             if changed:
                 self._apply_command(command)
             taken = 0
@@ -225,6 +227,7 @@ class LiveSim:
         else:
             self.command_term.hold(command)
         self.obs = self.task.compute_observations()  # the policy acts on the command from this step on
+        self.version += 1
 
     def _step(self) -> None:
         task = self.task
@@ -239,6 +242,7 @@ class LiveSim:
                              float(self.task_return[w]), bool(done[w])))
         self.task_return = torch.where(done, 0.0, self.task_return)
         self.steps += 1
+        self.version += 1
         self.sim_time += self.control_dt
 
     # ------------------------------------------------------------- reading

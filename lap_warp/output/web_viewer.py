@@ -88,6 +88,7 @@ class WebViewer:
         self.frames = 0
         self._frame_times: deque[float] = deque(maxlen=64)
         self._readout_at = 0.0
+        self._drawn = None  # the state last drawn
         self._build_scene()
         self._build_gui()
         self.draw()
@@ -140,6 +141,7 @@ class WebViewer:
     def set_robots_visible(self, visible: bool) -> None:
         for _, handle in self.bodies:
             handle.visible = visible
+        self._drawn = None
 
     # ----------------------------------------------------------------- gui
     def _build_gui(self) -> None:
@@ -218,6 +220,16 @@ class WebViewer:
     def draw(self) -> None:
         """Move the drawn bodies to the worlds' poses now, and the text and plots every READOUT_EVERY_S."""
         live = self.live
+        now = time.monotonic()
+        self.frames += 1
+        self._frame_times.append(now)
+        if now - self._readout_at >= READOUT_EVERY_S:
+            self._readout_at = now
+            self._readout()
+        drawn = (live.version, live.world, self.follow.value)
+        if drawn == self._drawn:  # nothing moved (paused): the page keeps its frame
+            return
+        self._drawn = drawn
         xpos, xquat = live.poses(self.worlds)  # [W, nbody, 3], [W, nbody, 4]
         xpos = xpos + self.offsets[:, None, :]
         selected = self.worlds.index(live.world) if live.world in self.worlds else 0
@@ -234,12 +246,6 @@ class WebViewer:
                 handle.batched_wxyzs = xquat[:, body]
             self.command_arrows.points = _arrows(xpos[:, base_body], commanded)
             self.velocity_arrows.points = _arrows(xpos[:, base_body], actual)
-        now = time.monotonic()
-        self.frames += 1
-        self._frame_times.append(now)
-        if now - self._readout_at >= READOUT_EVERY_S:
-            self._readout_at = now
-            self._readout()
 
     def frame_rate(self) -> float:
         """Frames drawn per second, over the recent frames."""
