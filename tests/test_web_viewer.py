@@ -293,7 +293,7 @@ class Served:
         import imageio.v2 as imageio
 
         box = self.page.locator("canvas").first.bounding_box()
-        clip = {"x": box["x"], "y": box["y"], "width": box["width"] * 0.65, "height": box["height"]}
+        clip = {"x": box["x"], "y": box["y"], "width": box["width"] * 0.6, "height": box["height"]}
         last = None
         for _ in range(60):
             shot = imageio.imread(self.page.screenshot(clip=clip)).astype(np.int16)

@@ -19,6 +19,8 @@ return; a line with the step, the real-time factor, the frame rate and the check
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import threading
 import time
@@ -83,7 +85,10 @@ class WebViewer:
         task = live.task
         self.worlds = list(range(min(task.num_envs, MAX_DRAWN_WORLDS)))
         self.offsets = self._world_offsets(task.sim.mjm)  # [W, 3]
-        self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's own banner: serve() prints the address
+            self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
+        # No share button: it would open a tunnel through viser's servers, past the bound address.
+        self.server.gui.configure_theme(show_share_button=False)
         self.server.scene.set_up_direction("+z")
         self.frames = 0
         self._frame_times: deque[float] = deque(maxlen=64)
