@@ -328,6 +328,8 @@ def served():
             page.goto(viewer.url)
             served = Served(page, live, viewer)
             served.wait(lambda: page.evaluate("window.lapWarpKeys === true"), 60, "the page's key script")
+            for close in page.locator(".mantine-Notification-closeButton").all():  # software WebGL's notice
+                close.click()
             print(f"\n[web viewer] chromium up and the page loaded in {time.monotonic() - started:.1f} s")
             yield served
         finally:
@@ -351,13 +353,13 @@ def test_a_screenshot_shows_the_robot(served):
     finally:
         served.viewer.set_robots_visible(True)
     changed = np.abs(with_robot - empty).sum(-1) > 40
-    ys, xs = np.nonzero(changed)
     h, w = changed.shape
-    box_w = served.page.locator("canvas").first.bounding_box()["width"]  # the view's, of which the shot is a part
-    print(f"\n[web viewer] the robot covers {changed.sum()} pixels of the {w} x {h} view")
+    middle = int(served.page.locator("canvas").first.bounding_box()["width"] / 2)  # of the view, not of the shot
+    central = changed[int(0.2 * h):int(0.8 * h), middle - int(0.2 * w):middle + int(0.2 * w)].sum()
+    print(f"\n[web viewer] the robot covers {changed.sum()} pixels of the {w} x {h} view, {central} of them "
+          "in its middle")
     assert changed.sum() > 2000
-    # ... in the middle of the view, where the followed base is drawn
-    assert abs(np.median(xs) - box_w / 2) < 0.1 * box_w and abs(np.median(ys) - h / 2) < 0.25 * h
+    assert central > 0.9 * changed.sum()  # in the middle of the view, where the followed base is drawn
     assert np.median(with_robot[changed].sum(-1)) < np.median(empty[changed].sum(-1))  # darker than the floor
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import signal
 import threading
 import time
 from collections import deque
@@ -262,10 +263,11 @@ class WebViewer:
         line = (f"**step** {live.steps} · **sim** {live.sim_time:.2f} s · **real-time factor** "
                 f"{live.real_time_factor():.2f} · **frames** {self.frame_rate():.1f}/s"
                 + (" · **paused**" if live.paused else ""))
-        command = live.command_now()[w]
         held = "held" if live.held_command is not None else "the task's own"
+        command = (f"command ({', '.join(f'{v:.2f}' for v in live.command_now()[w])}) {held} · "
+                   if live.steerable else "")
         ret, last = float(live.task_return[w]), float(live.last_return[w])
-        world = (f"**world {w}**: command ({', '.join(f'{v:.2f}' for v in command)}) {held} · episode "
+        world = (f"**world {w}**: {command}episode "
                  f"{int(live.task.episode_steps[w]) * live.control_dt:.1f} s, task return {ret:.1f}"
                  + ("" if math.isnan(last) else f" (last episode {last:.1f})"))
         policy = self.policy_line()
@@ -278,16 +280,22 @@ class WebViewer:
 
     # ----------------------------------------------------------------- run
     def run(self, stop: threading.Event | None = None) -> None:
-        """Step and draw at the frame rate until ``stop`` is set or Ctrl-C; then close the server."""
+        """Step and draw at the frame rate until ``stop`` is set or, in the main thread, Ctrl-C
+        (SIGINT); then close the server."""
+        stop = stop or threading.Event()
+        # Ctrl-C ends the loop between two frames rather than inside a step; a second one at once.
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, lambda *_: (stop.set(), signal.signal(signal.SIGINT, previous)))
         try:
-            while stop is None or not stop.is_set():
+            while not stop.is_set():
                 started = time.monotonic()
                 self.live.tick(budget_s=self.period)
                 self.draw()
-                time.sleep(max(0.0, self.period - (time.monotonic() - started)))
-        except KeyboardInterrupt:
-            pass
+                stop.wait(max(0.0, self.period - (time.monotonic() - started)))
         finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
             self.server.stop()
 
 
