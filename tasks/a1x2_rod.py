@@ -179,5 +179,5 @@ def rod_cfg(latent: bool = False, style: bool = False) -> TaskCfg:
         # drop, feet into the floor: the start state lifts the rod until its lower end is at the untilted height.
         events=start_state_event(root_half_length=rod.ROD_HALF_LENGTH),
         terminations=terminations,
-        runner=RunnerCfg(hidden_dims=(362, 362)),
+        runner=RunnerCfg(hidden_dims=(362, 362), paper_rollout=8192),
     )

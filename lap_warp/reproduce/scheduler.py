@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -24,22 +23,23 @@ from lap_warp.files import write_json
 from lap_warp.learn.evaluation import read_evals
 from lap_warp.paths import source_commit
 from lap_warp.reproduce.groups import Job
+from lap_warp.tools import grid
 from lap_warp.tools.report import load as load_sweep
 from lap_warp.tools.sweep import cut_run
 
-STOP_MARGIN_S = 30.0  # stop running jobs this long before the time limit: they save, exit, and are collected
-START_WINDOW_S = 180.0  # with less time than this left, start only jobs expected to end in it
+STOP_MARGIN_S = grid.STOP_MARGIN_S  # stop running jobs this long before the time limit: they save, exit, are collected
+START_WINDOW_S = grid.START_WINDOW_S  # with less time than this left, start only jobs expected to end in it
 # Expected wall time per million env steps of one job while the card runs a full load of such jobs,
 # start-up and evaluations included; finished jobs replace it with their own times. 512 worlds: the
 # 2M grid of docs/results.md (12 runs side by side on an H200 took 557 s). 4096 worlds: its
 # 4096 x 300 grid (3 runs side by side on an H100: the slowest method's rate, rounded up).
-SECONDS_PER_MILLION = {512: 280.0, 4096: 15.0}
+# 16 and 64 worlds (the worlds and optimiser groups): not measured yet, a guess of a step bound by
+# launches, not worlds (about 3 ms a control step at 16 worlds); the jobs' own ETAs replace it at once.
+SECONDS_PER_MILLION = {16: 250.0, 64: 80.0, 512: 280.0, 4096: 15.0}
 # The same under the MPS daemon. 512 worlds: the rod's 3M jobs, 4 side by side with two 4096-world
 # runs on an H200 (docs/results.md), the heaviest task measured so far, rounded up.
-SECONDS_PER_MILLION_MPS = {512: 100.0, 4096: 15.0}
+SECONDS_PER_MILLION_MPS = {16: 250.0, 64: 80.0, 512: 100.0, 4096: 15.0}
 BC_SECONDS = 60.0
-# The trainer's progress line (lap_warp.learn.rl): "... | ETA 0:04:31 | ..." (a timedelta: "1 day, 2:03:04").
-_ETA = re.compile(r"ETA (?:(\d+) days?, )?(\d+):(\d\d):(\d\d)")
 
 
 def result_path(out: Path, job: Job) -> Path:
@@ -47,8 +47,8 @@ def result_path(out: Path, job: Job) -> Path:
 
 
 def weight(job: Job) -> int:
-    """The job's share of the card: a 4096-world run counts as 4 of 512 worlds."""
-    return 1 if job.learner == "bc" else max(1, math.ceil(job.num_envs / 1024))
+    """The job's share of the card: a 4096-world run counts as 4 of 512 worlds (``grid.world_units``)."""
+    return 1 if job.learner == "bc" else grid.world_units(job.num_envs)
 
 
 def job_kind(job: Job) -> tuple:
@@ -73,27 +73,23 @@ def expected_s(job: Job, finished: dict[tuple, list[float]], under_mps: bool = F
     return job.steps() / 1e6 * per_million
 
 
-def log_eta_s(path: Path) -> float | None:
-    """The run's own estimate of its training time left: the last ``ETA`` in the tail of its log."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(0, os.SEEK_END)
-            f.seek(max(0, f.tell() - 8192))
-            tail = f.read().decode(errors="replace")
-    except OSError:
-        return None
-    found = _ETA.findall(tail)
-    if not found:
-        return None
-    days, hours, minutes, seconds = found[-1]
-    return float(((int(days or 0) * 24 + int(hours)) * 60 + int(minutes)) * 60 + int(seconds))
+def record_eta_s(out: Path, job: Job) -> float | None:
+    """The run's own estimate of its training time left: the last progress record (``lap_warp.learn.progress``)
+    of its newest run folder, None before its first iteration (or for a cloning job, which keeps none)."""
+    from lap_warp.learn.progress import last_record
+
+    folders = sorted(out.glob(run_folders(job))) if job.learner != "bc" else []
+    record = last_record(folders[-1]) if folders else None
+    return None if record is None else float(record["eta_s"])
 
 
 def job_iterations(job: Job) -> int:
     """The PPO iterations of a training job: its own, or those its env-step budget takes."""
+    from lap_warp.config import parse_overrides
     from lap_warp.registry import get_task
+    from lap_warp.task_cfg import configured
 
-    steps_per_env = get_task(job.task).make_cfg().runner.num_steps_per_env
+    steps_per_env = configured(get_task(job.task).make_cfg(), [parse_overrides(job.overrides)]).runner.num_steps_per_env
     return job.max_iterations or math.ceil(job.env_steps / (job.num_envs * steps_per_env))
 
 
@@ -129,6 +125,25 @@ def command(job: Job, out: Path, device: str | None) -> list[str]:
     if device:
         cmd += ["--device", device]
     return cmd
+
+
+def run_folders(job: Job) -> str:
+    """Glob of the job's run folders under the grid's folder (a cloning job's folder holds its one run)."""
+    if job.learner == "bc":
+        return f"logs/{job.group}/{job.budget}/{job.label}_s{job.seed}"
+    return f"logs/{job.group}/{job.budget}/{job.label}/{job.task}/*_sweep_s{job.seed}_n{job.num_envs}"
+
+
+def grid_job(job: Job, out: Path, device: str | None, capacity: int, on_gpu: bool) -> grid.GridJob:
+    """The job as Ray runs it (``lap_warp.tools.grid``): its process, files and resources. On a GPU it asks
+    for its units over ``capacity`` of a card and one CPU; on the CPU, its units of ``capacity`` CPUs."""
+    runs = run_folders(job)
+    files = (runs,) if job.learner == "bc" else (runs, f"work/{job.key}.json")
+    units = weight(job)
+    return grid.GridJob(job.key, tuple(command(job, out, device)[1:]), log=f"logs/{job.key}.log",
+                        progress=f"{runs}/progress.jsonl" if job.learner != "bc" else "", files=files,
+                        gpu_share=grid.gpu_share(units, capacity) if on_gpu else 0.0,
+                        num_cpus=1.0 if on_gpu else float(min(units, capacity)))
 
 
 def collect(job: Job, out: Path, wall_s: float, ran_on: dict | None = None) -> bool:
@@ -211,13 +226,13 @@ class Scheduler:
         self.projected: dict[tuple, list[float]] = {}  # whole wall times those estimates imply, by job kind
 
     def read_estimates(self, now: float | None = None) -> None:
-        """Take the running jobs' own ETAs from their logs. Until a job like it has finished, a waiting
+        """Take the running jobs' own ETAs from their progress records. Until a job like it has finished, a waiting
         job is expected to take what a running one like it projects (the table's rates are a guess,
         and a GPU's: on the CPU they are far off)."""
         now = time.monotonic() if now is None else now
         self.eta_s, self.projected = {}, {}
         for job, (_, t0, _) in self.running.items():
-            eta = log_eta_s(self.out / "logs" / f"{job.key}.log")
+            eta = record_eta_s(self.out, job)
             if eta is None:
                 continue
             self.eta_s[job] = eta
@@ -231,7 +246,7 @@ class Scheduler:
 
     def expected_left_s(self, now: float | None = None) -> float:
         """The expected time of the waiting jobs and of the rest of the running ones, at full load
-        (their sum over the card's capacity); a running job's own ETA, where its log has one."""
+        (their sum over the card's capacity); a running job's own ETA, where it has recorded one."""
         now = time.monotonic() if now is None else now
         waiting = sum(self.expected_job_s(j) * weight(j) for j in self.pending)
         running = sum(self.eta_s.get(j, max(0.0, self.expected_job_s(j) - (now - t0))) * weight(j)
