@@ -29,6 +29,13 @@ Rendering uses MuJoCo's offscreen renderer: MUJOCO_GL as given, else EGL, else
 OSMesa; where none loads, the video is skipped and the rest is still written.
 Every argument, the output folder and the checkpoint are checked before
 anything is written.
+
+--viewer web writes nothing: it serves a page (viser, the 'viewer' extra) on --host
+(127.0.0.1 unless widened) and --port that shows the policy acting live and steers it:
+command sliders and keys, pause, step, reset, speed, world, plots of the rewards.
+'latest' there is the newest run, finished or not; a run folder (or 'latest') is
+followed, and each newer checkpoint training writes into it is loaded. --command VX VY
+[WZ] (body frame) is the command it starts with.
 """
 
 from __future__ import annotations
@@ -66,9 +73,12 @@ def parse_args(argv=None):
     parser.add_argument("--video_fps", type=float, default=50.0, help="frame rate; frames are every k-th control step")
     parser.add_argument("--video_worlds", type=int, default=1, help="worlds shown side by side")
     parser.add_argument("--video_size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="per world")
-    parser.add_argument("--viewer", choices=("native",),
+    parser.add_argument("--viewer", choices=("native", "web"),
                         help="watch and steer the policy live instead of exporting; native: MuJoCo's desktop viewer "
-                             "(needs a display; docs/play-export.md)")
+                             "(needs a display); web: a live page in the browser (docs/play-export.md)")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the web viewer binds (default 127.0.0.1; 0.0.0.0 opens it to the network)")
+    parser.add_argument("--port", type=int, default=8080, help="web viewer's port (default 8080; taken: the next free)")
     return parser.parse_args(argv)
 
 
@@ -79,6 +89,16 @@ def main(argv=None) -> None:
 
         check_display()  # no display: one line, before anything is imported or written
         return play_live(args)
+    if args.viewer == "web":  # draws in the browser: no OpenGL here
+        from lap_warp.output.web_viewer import check_viewer_args, serve
+
+        check_viewer_args(args)  # a missing viser is one line, before the slow imports
+        from lap_warp.cli import resolve_task_cfg, select_task
+
+        select_task(args)
+        notices = []
+        serve(args, *resolve_task_cfg(args, notify=notices.append), notices)
+        return
     from lap_warp.output.render import choose_gl_backend
 
     gl = choose_gl_backend()  # before anything imports mujoco (a module of --import may)
