@@ -85,7 +85,7 @@ def test_the_memory_estimate_bounds_what_mujoco_warp_allocates():
     import mujoco_warp as mjw
     import warp as wp
 
-    from lap_warp.sim.core import world_bytes
+    from lap_warp.sim.capacity import world_bytes
 
     def data_bytes(mjm, nworld, nconmax, njmax):
         seen, total = set(), 0
@@ -116,7 +116,7 @@ def test_worlds_past_the_memory_are_refused_before_any_is_made():
     import mujoco
 
     from lap_warp.errors import LapWarpError
-    from lap_warp.sim.core import check_memory, free_memory, world_bytes
+    from lap_warp.sim.capacity import check_memory, free_memory, world_bytes
 
     mjm = mujoco.MjModel.from_xml_path(str(ROOT / "robots/a1/a1.xml"))
     free, _ = free_memory("cpu")

@@ -48,7 +48,7 @@ from lap_warp.files import atomic_path, check_writable
 from lap_warp.learn.evaluation import record_falls, scores_of_record
 from lap_warp.paths import resolve_path
 from lap_warp.prior.demos import model_checksum
-from lap_warp.sim.core import free_memory
+from lap_warp.sim.capacity import free_memory
 
 OBS_GROUP = "policy"
 
