@@ -199,7 +199,8 @@ def test_rollout_means_cover_every_world_and_step(fresh_a1, zero_action):
 
 
 def test_episode_logger_means_of_ended_episodes():
-    from lap_warp.learn.rl import EpisodeLogger, runner_dict
+    from lap_warp.learn.episode_log import EpisodeLogger
+    from lap_warp.learn.rl import runner_dict
     from lap_warp.task_cfg import RunnerCfg
 
     log = EpisodeLogger(log_dir=None, cfg=runner_dict(RunnerCfg()), env_cfg={}, num_envs=3,

@@ -346,7 +346,7 @@ def test_a_reader_that_closes_early_ends_the_front_end_quietly():
 
 
 def test_compact_line():
-    from lap_warp.learn.rl import compact_line
+    from lap_warp.learn.episode_log import compact_line
 
     values = {"task": 0.5123, "style": 0.30149, "length": 87.04, "falls": 0.92}
     assert compact_line(12, 300, 2345.4, 271.9, values) == (
