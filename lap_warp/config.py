@@ -186,6 +186,24 @@ def _merge_entries(current: dict, updates: dict, tp: Any, path: str) -> dict:
     return merged
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's booleans: only true / false, so that a value
+    such as ``off``, ``on``, ``yes`` or ``no`` stays the word it is (``--set eval.velocity=off``)."""
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
+
+
+def read_yaml(text: str):
+    """``text`` as YAML (safe, YAML 1.2's booleans)."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506  (a SafeLoader)
+
+
 def parse_overrides(items: list[str]) -> dict:
     """``["a.b=1", "c=[1, 2]"]`` -> ``{"a": {"b": 1}, "c": [1, 2]}`` (values parsed as YAML)."""
     out: dict = {}
@@ -197,7 +215,7 @@ def parse_overrides(items: list[str]) -> dict:
         if not key or any(not part for part in key.split(".")):
             raise LapWarpError(f"bad override '{item}': empty key")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
+            value = read_yaml(raw) if raw.strip() else ""
         except yaml.YAMLError as e:
             raise LapWarpError(f"bad override '{item}': value is not valid YAML ({yaml_problem(e)})") from None
         node = out
@@ -222,7 +240,7 @@ def load_yaml(path: str | Path) -> dict:
     if not path.is_file():
         raise LapWarpError(f"config file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = read_yaml(path.read_text()) or {}
     except yaml.YAMLError as e:
         raise LapWarpError(f"config file {path} is not valid YAML: {yaml_problem(e)}") from None
     if not isinstance(data, dict):

@@ -56,3 +56,18 @@ def test_factory_returns_fresh_configs():
     a = cfg()
     a.rewards["task"].weight = 9.0
     assert cfg().rewards["task"].weight == 1.0
+
+
+def test_yaml_words_that_yaml_1_1_read_as_booleans_stay_words():
+    """``--set eval.velocity=off`` names a choice: only true / false are booleans (YAML 1.2), in
+    overrides and config files alike."""
+    from lap_warp.config import parse_overrides, read_yaml
+
+    assert parse_overrides(["eval.velocity=off", "a=yes", "b=On", "c=true", "d=False"]) == {
+        "eval": {"velocity": "off"}, "a": "yes", "b": "On", "c": True, "d": False}
+    assert read_yaml("eval: {terrain: off, every: 2}\nflag: TRUE\n") == {"eval": {"terrain": "off", "every": 2},
+                                                                       "flag": True}
+    from lap_warp.task_cfg import TaskCfg
+
+    cfg = merge(TaskCfg(), parse_overrides(["eval.velocity=off"]))
+    assert cfg.eval.velocity == "off"
