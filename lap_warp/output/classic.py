@@ -18,8 +18,12 @@ Per control step (``LeggedTask.step`` with the classic physics):
      raw action; the task takes the raw action as the policy's (``last_action``
      and the action rate read it) and the command as its action term's output
      (an export without the raw action: the command stands for both);
-  2. the command goes through the task's events (latency, motor strength) to ``ctrl``;
-  3. each world where an episode starts takes the task's start state;
+  2. the command goes through the task's events (latency, motor strength) to ``ctrl``,
+     in the task's own code, so the classic worlds get the same delayed, scaled command;
+  3. each world's model takes its Warp world's randomised fields (``Sim.per_world_fields``:
+     friction, base mass and centre of mass, PD gains), with ``mj_setConst`` after a mass or
+     COM change; each world where an episode starts takes the task's start state, and any
+     other world the velocity change an event made since the last step (a push);
      ``decimation`` calls of ``mujoco.mj_step`` with that ``ctrl``;
   4. qpos, qvel, time and the derived quantities the task may read
      (xpos, xquat, cvel, subtree_com, sensordata, qfrc_actuator) go back to the
@@ -39,6 +43,7 @@ import torch
 from lap_warp.errors import LapWarpError
 from lap_warp.mdp.actions import ActionTerm
 from lap_warp.output.rollout import OBS_GROUP, run_rollout
+from lap_warp.sim.per_world import INERTIAL_FIELDS
 
 # Task state views that mirror classic MjData fields of the same meaning.
 _DERIVED = (("xpos_w", "xpos"), ("xquat_w", "xquat"), ("cvel", "cvel"), ("subtree_com", "subtree_com"),
@@ -90,8 +95,11 @@ class ClassicPhysics:
         self.task = task
         sim = task.sim
         solver = solver or reference_solver()
-        # One model per world: per-world friction (domain randomisation) lives in the model.
+        # One model per world: the randomised fields (domain randomisation) live in the model.
         self.models = [copy.deepcopy(sim.mjm) for _ in range(task.num_envs)]
+        self._scratch = mujoco.MjData(sim.mjm)  # mj_setConst's workspace: it moves the state to qpos0
+        self._copied: dict[str, np.ndarray] = {}  # each randomised field's per-world values last copied
+        self._qvel_written = None  # the velocities last written to the task: a later change is an event's
         for m in self.models:  # the physics options (timestep, cone, impratio) stay the task's
             m.opt.iterations = solver["iterations"]
             m.opt.ls_iterations = solver["ls_iterations"]
@@ -111,7 +119,9 @@ class ClassicPhysics:
     def step(self) -> None:
         sim = self.task.sim
         ctrl = sim.ctrl.detach().cpu().numpy().astype(np.float64)
-        self._take_start_states()
+        self._take_randomised_fields()
+        starts = self._take_start_states()
+        self._take_velocity_changes(~starts)
         force = np.zeros((len(self.datas), sim.mjm.nu))
         for k, (m, d) in enumerate(zip(self.models, self.datas)):
             d.ctrl[:] = ctrl[k]
@@ -138,28 +148,57 @@ class ClassicPhysics:
     def refresh(self, task) -> None:
         """Derived quantities of the current state (a forward pass per world)."""
         self._stepped = False
+        self._take_randomised_fields()
         self._take_start_states()
         for m, d in zip(self.models, self.datas):
             mujoco.mj_forward(m, d)
         self._write_back(derived_only=True)
 
-    def _take_start_states(self) -> None:
-        """Worlds whose episode starts now (reset by the task) take the task's state."""
+    def _take_randomised_fields(self) -> None:
+        """Each world's model takes the values its Warp world holds of every randomised field
+        where they changed; an entry the draws left alone keeps the model's float64 value (Warp
+        holds float32). After a mass or COM change, mj_setConst derives the constants again."""
+        base = self.task.sim.mjm
+        for name, view in self.task.sim.per_world_fields.items():
+            values = view.detach().cpu().numpy()
+            if name in self._copied and np.array_equal(values, self._copied[name]):
+                continue
+            self._copied[name] = values.copy()
+            original = np.asarray(getattr(base, name))
+            drawn = values.reshape((len(self.models),) + original.shape) != original.astype(values.dtype)
+            for k, m in enumerate(self.models):
+                field = getattr(m, name)
+                new = np.where(drawn[k], values[k].reshape(original.shape), original)
+                if np.array_equal(field, new):
+                    continue
+                field[...] = new
+                if name in INERTIAL_FIELDS:
+                    mujoco.mj_setConst(m, self._scratch)
+
+    def _take_velocity_changes(self, worlds: np.ndarray) -> None:
+        """``worlds`` [N] bool take the change of the task's velocities since they were last written
+        (an event's: a push), added to their float64 state."""
+        if self._qvel_written is None:
+            return
+        change = self.task.sim.qvel.detach().cpu().numpy().astype(np.float64) - self._qvel_written
+        for k in np.flatnonzero(worlds & (change != 0).any(-1)):
+            self.datas[k].qvel[:] += change[k]
+
+    def _take_start_states(self) -> np.ndarray:
+        """Worlds whose episode starts now (reset by the task) take the task's state; returns them [N] bool."""
         starts = (self.task.episode_steps == 0).cpu().numpy()
         if not starts.any():
-            return
+            return starts
         sim = self.task.sim
         qpos, qvel = sim.qpos.cpu().numpy(), sim.qvel.cpu().numpy()
-        friction = sim.geom_friction.cpu().numpy()
         for k in np.flatnonzero(starts):
             m, d = self.models[k], self.datas[k]
             self._warnings += self._counts(d)
             mujoco.mj_resetData(m, d)  # clears its warning counters
-            if friction.shape[0] > 1:  # randomised per world; else the model's own (float64, not Warp's float32)
-                m.geom_friction[:] = friction[k]
             d.qpos[:] = qpos[k]
             d.qvel[:] = qvel[k]
             mujoco.mj_forward(m, d)
+        return starts
 
     @staticmethod
     def _counts(d: mujoco.MjData) -> np.ndarray:
@@ -180,6 +219,7 @@ class ClassicPhysics:
         if not derived_only:
             put(sim.qpos, "qpos")
             put(sim.qvel, "qvel")
+            self._qvel_written = sim.qvel.detach().cpu().numpy().astype(np.float64)
             sim.time.copy_(torch.tensor([d.time for d in self.datas], dtype=sim.time.dtype))
         for view_name, field in _DERIVED:
             view = getattr(sim, view_name)

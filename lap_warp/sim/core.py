@@ -512,6 +512,11 @@ class Sim:
                 self.geom_friction = self._per_world_views[name]
         return self._per_world_views[name]
 
+    @property
+    def per_world_fields(self) -> dict[str, torch.Tensor]:
+        """The model fields given one value per world so far (``per_world``), by name: their views."""
+        return dict(self._per_world_views)
+
     def recompute_constants(self) -> None:
         """After body masses, centres of mass or inertias change: MuJoCo Warp's ``set_const`` for the
         constants derived from them (subtree masses, inverse weights in qpos0, actuator_acc0), in
