@@ -304,7 +304,7 @@ def test_runner_refuses_what_it_does_not_know(export, tmp_path):
     model = onnx.load(str(out / "policy.onnx"))
     props = {p.key: p.value for p in model.metadata_props}
     terms = json.loads(props["observation_terms"])
-    terms[0]["function"] = "height_scan"
+    terms[0]["function"] = "randomization_params"  # a trainer term the runner has no sensor for
     props["observation_terms"] = json.dumps(terms)
     del model.metadata_props[:]
     onnx.helper.set_model_props(model, props)
@@ -312,7 +312,7 @@ def test_runner_refuses_what_it_does_not_know(export, tmp_path):
     shutil.copytree(out, bad)
     onnx.save(model, str(bad / "policy.onnx"))
     r = _deploy(bad, tmp_path / "run1", ".", "--steps", "2")
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "height_scan" in r.stderr
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "randomization_params" in r.stderr
     # A scene other than the one exported with the policy.
     (bad / "scene.xml").write_text((out / "scene.xml").read_text().replace("<worldbody>", "<worldbody>\n", 1))
     shutil.copy(out / "policy.onnx", bad / "policy.onnx")

@@ -312,3 +312,37 @@ def test_a_bad_terrain_is_refused_in_one_line():
     rod = merge(get_task("a1x2_rod").make_cfg(), {"terrain": {"rows": 2}, "env": {"num_envs": 2}})
     with pytest.raises(LapWarpError, match="terrain is for a one-robot task"):
         get_task("a1x2_rod").task_class(rod, "cpu")
+
+
+def test_the_deploy_runner_scans_the_exported_terrain_as_the_trainer(perceptive, tmp_path):
+    """The perceptive export in the runner (lap_warp/tools/deploy_mujoco): its first observations,
+    height scan included (classic mj_ray on scene.xml, the metadata's layout), are the trainer's."""
+    from conftest import actor_network
+
+    from lap_warp.output.export import export_policy
+    from lap_warp.output.metadata import deploy_metadata, encode
+    from lap_warp.output.scene_file import export_scene
+    from lap_warp.tools.deploy_mujoco.cli import parse_args
+    from lap_warp.tools.deploy_mujoco.runner import Deployment
+
+    noisy = {name: {"noise": 0.0} for name, term in perceptive.cfg.observations.policy.items() if term.noise}
+    task = rough_task("a1_rough_perceptive", 2, observations={"policy": noisy})
+    task.reset_all()
+    for k, kind in enumerate(("stairs_up", "slope_down")):  # each world half off its platform, over a step or a slope
+        origin = task.terrain.origins[1, TERRAIN_TYPES.index(kind)]
+        task.sim.qpos[k, :3] = torch.tensor(origin + np.array([0.45, 0.1, 0.35]), dtype=torch.float32)
+    task.sim.forward()
+    obs = task.get_observations()
+    scene = export_scene(task, tmp_path)
+    meta = deploy_metadata(task, "a1_rough_perceptive", scene["sha256"])
+    export_policy(actor_network(obs, task.num_actions), task, tmp_path, encode(meta))
+    np.savez(tmp_path / "start.npz", qpos=task.sim.qpos.numpy()[None], qvel=task.sim.qvel.numpy()[None])
+    runner = Deployment(parse_args([str(tmp_path), "--start", str(tmp_path / "start.npz"), "--command", "0", "0", "0"]))
+    want = obs["policy"].numpy()
+    command, scan = (slice(*next(t["slice"] for t in meta["observation_terms"] if t["function"] == f))
+                     for f in ("velocity_command", "height_scan"))
+    assert all(np.ptp(want[k, scan]) > 0.05 for k in range(2))  # the ground under each scan rises and falls
+    for k in range(task.num_envs):
+        mine = runner.observe(k, want[k, command], np.zeros((task.num_envs, task.num_actions), np.float32))
+        assert mine.shape == want[k].shape
+        np.testing.assert_allclose(mine, want[k], rtol=0, atol=1e-4)

@@ -43,7 +43,7 @@ def scan_layout(size=(1.6, 1.0), resolution: float = 0.1, start_height: float = 
     return {"frame": "base position, yaw only (x forward, y left)", "shape": shape, "order": "x slowest, y fastest",
             "size": [float(s) for s in size], "resolution": float(resolution),
             "points_b": points.round(6).tolist(), "value": "base height over the ground at each point (m)",
-            "miss": MISS_HEIGHT, "start_height": float(start_height)}
+            "miss": MISS_HEIGHT, "start_height": float(start_height), "geom_group": TERRAIN_GROUP}
 
 
 @term

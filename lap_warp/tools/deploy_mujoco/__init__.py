@@ -18,7 +18,8 @@ export):
      ``default_joint_pos`` (or at step 0 of a rollout of the same scene, ``--start``:
      its qpos, qvel, phase and target of each world);
   3. each control step: the "policy" observation is built term by term from MuJoCo's
-     state and sensors as ``observation_terms`` says (slices, scales, clips), the
+     state and sensors as ``observation_terms`` says (slices, scales, clips; a height
+     scan by ``mj_ray`` on the scene's terrain, as the term's ``layout`` says), the
      network maps it to the command (and the raw action, which ``last_action`` reads
      at the next step: zero at the first), which goes to ``ctrl`` ``latency`` steps
      later (a world holds its first command until then, as the trainer's

@@ -121,7 +121,8 @@ class Deployment:
                   None if last_action is None else last_action[k])
         parts = []
         for fn, robot, t in self.terms:
-            value = np.asarray(fn(self, robot, s, **t["params"]), dtype=F32)
+            extra = {"layout": t["layout"]} if "layout" in t else {}
+            value = np.asarray(fn(self, robot, s, **t["params"], **extra), dtype=F32)
             if t["scale"] != 1.0:
                 value = value * F32(t["scale"])
             if t["clip"] is not None:

@@ -100,4 +100,5 @@ class State:
         self.cvel, self.subtree_com = d.cvel.astype(F32), d.subtree_com.astype(F32)
         self.sensordata = d.sensordata.astype(F32)
         self.phase, self.command, self.target = phase, command, target
+        self.data = d  # the world's own MjData, for the terms that cast rays (height_scan)
         self.last_action = last_action  # [A] the policy's raw action of the last step (zero at the start)

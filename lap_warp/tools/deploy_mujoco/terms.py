@@ -1,13 +1,16 @@
 """The observation terms this runner reads from MuJoCo, as lap_warp.mdp.observations computes
-them (float32, in the same order of operations), and what each command component tracks."""
+them (float32, in the same order of operations), and what each command component tracks.
+A term is called with the runner, its robot, the world's state and the metadata's params
+(and, for a height scan, the metadata's ``layout``)."""
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
-from .state import F32, quat_rotate_inverse, yaw_of
+from .state import F32, DeployError, quat_rotate_inverse, yaw_of
 
 # A command component by name: (frame, axis) of the base velocity it commands; axis 2 is the yaw rate.
 TRACKED = {"vx_w": ("w", 0), "vy_w": ("w", 1), "vx_b": ("b", 0), "vy_b": ("b", 1), "vx": ("b", 0), "vy": ("b", 1),
@@ -82,9 +85,30 @@ def target_in_rod_frame(run, robot, s, **_):  # tasks/a1x2_rod.py: the target in
     return quat_rotate_inverse(heading, delta)[:2]
 
 
+def height_scan(run, robot, s, layout=None, **_):
+    """lap_warp.mdp.height_scan with classic mj_ray: the base's height over the ground at each point
+    of the layout's grid (``points_b``, turned by the base's yaw round its position), from rays cast
+    straight down from ``start_height`` above the base that see only the terrain's geom group; a
+    ray that finds no terrain reads ``miss``."""
+    if layout is None:
+        raise DeployError("the height_scan term's metadata has no layout (an export of an older lap-warp)")
+    pos, yaw = robot.base.pos_w(s).astype(np.float64), float(yaw_of(robot.base.quat_w(s)))
+    c, si = math.cos(yaw), math.sin(yaw)
+    group = layout.get("geom_group")
+    groups = None if group is None else np.array([int(g == group) for g in range(mujoco.mjNGROUP)], dtype=np.uint8)
+    start, miss = float(layout["start_height"]), F32(layout["miss"])
+    down, hit = np.array((0.0, 0.0, -1.0)), np.zeros(1, dtype=np.int32)
+    out = np.empty(len(layout["points_b"]), dtype=F32)
+    for k, (px, py) in enumerate(layout["points_b"]):
+        point = np.array((pos[0] + c * px - si * py, pos[1] + si * px + c * py, pos[2] + start))
+        dist = mujoco.mj_ray(run.model, s.data, point, down, groups, 1, -1, hit)
+        out[k] = F32(dist - start) if dist >= 0 else miss
+    return out
+
+
 TERMS = {f.__name__: f for f in (base_height, base_quat, joint_pos_rel, dof_vel, joint_vel, base_lin_vel,
                                  base_ang_vel, command_velocity, velocity_command, projected_gravity, last_action,
-                                 phase, rod_state, target_in_rod_frame)}
+                                 phase, rod_state, target_in_rod_frame, height_scan)}
 # A task's own terms may be named by "module:attr" (the rod's, tasks/a1x2_rod.py).
 TERMS |= {f"tasks.a1x2_rod:{f.__name__}": f for f in (rod_state, target_in_rod_frame)}
 NEEDS_ROOT = ("rod_state", "target_in_rod_frame", "tasks.a1x2_rod:rod_state", "tasks.a1x2_rod:target_in_rod_frame")
