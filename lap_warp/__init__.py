@@ -12,4 +12,4 @@ The library's floors, each importing only those below it (tests/test_layering.py
 No module of the library imports the built-in ``tasks`` or ``robots``.
 """
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"

@@ -58,8 +58,8 @@ class LeggedTask:
         if "_reset" in vars(cls):  # the hook's name before 0.2.0: it would never be called
             raise LapWarpError(f"{cls.__name__} overrides _reset, which is now the public hook reset_worlds "
                                "(same arguments): rename it")
-        if "sample_start_states" in vars(cls):  # a hook before 0.2.0: it would never be called
-            raise LapWarpError(f"{cls.__name__} overrides sample_start_states, which 0.2.0 replaced by the start "
+        if "sample_start_states" in vars(cls):  # a hook before 0.3.0: it would never be called
+            raise LapWarpError(f"{cls.__name__} overrides sample_start_states, which 0.3.0 replaced by the start "
                                "state's event term (events.start_state, lap_warp.mdp.start_state): give the task "
                                "an event term of its own instead")
 

@@ -238,7 +238,7 @@ def test_a_subclass_overriding_the_old_private_reset_is_told_its_new_name():
         class Old(A1Flat):  # noqa: F841
             def _reset(self, mask, keep_place=True):
                 pass
-    with pytest.raises(LapWarpError, match="overrides sample_start_states, which 0.2.0 replaced by the start state's "
+    with pytest.raises(LapWarpError, match="overrides sample_start_states, which 0.3.0 replaced by the start state's "
                                            r"event term \(events.start_state"):
         class Older(A1Flat):  # noqa: F841
             def sample_start_states(self):
