@@ -110,6 +110,28 @@ def test_the_loop_keeps_the_clock_and_obeys_pause_step_and_speed(two_worlds):
         live.set_speed(0.0)
 
 
+def test_a_pause_during_a_tick_holds_from_the_next_step(two_worlds):
+    from lap_warp.output.live import LiveSim
+
+    task, runner = two_worlds
+    policy, calls = runner.get_inference_policy("cpu"), []
+
+    def pausing_policy(obs):  # the viewer's thread pauses while the loop is in its second step
+        calls.append(1)
+        if len(calls) == 2:
+            live.pause()
+        return policy(obs)
+
+    clock = FakeClock()
+    live = LiveSim(task, pausing_policy, clock=clock, max_steps=10)
+    clock.t += 0.05  # five steps due
+    assert live.tick() == 2 and live.steps == 2
+    clock.t += 0.05
+    assert live.tick() == 0
+    live.request_step(1)
+    assert live.tick() == 1 and live.steps == 3
+
+
 def test_a_held_command_reaches_the_policy_and_the_task_return_sums_the_task_term(two_worlds):
     from lap_warp.output.live import LiveSim
 
@@ -346,12 +368,21 @@ def test_the_page_loads_and_connects(served):
 
 def test_a_screenshot_shows_the_robot(served):
     served.live.pause()
-    with_robot = served.canvas_shot()
-    served.viewer.set_robots_visible(False)
-    try:
-        empty = served.canvas_shot()
-    finally:
-        served.viewer.set_robots_visible(True)
+    served.wait(lambda: served.viewer.up_to_date, what="the last step drawn")
+    # A loaded machine's browser can still be drawing frames sent before the pause when the
+    # view looks settled: the robot's shots before and after the empty one must agree.
+    for _ in range(5):
+        with_robot = served.canvas_shot()
+        served.viewer.set_robots_visible(False)
+        try:
+            empty = served.canvas_shot()
+        finally:
+            served.viewer.set_robots_visible(True)
+        again = served.canvas_shot()
+        if (np.abs(again - with_robot).sum(-1) > 40).sum() < 50:
+            break
+    else:
+        pytest.fail("the view with the robot changed while paused, five times")
     changed = np.abs(with_robot - empty).sum(-1) > 40
     h, w = changed.shape
     middle = int(served.page.locator("canvas").first.bounding_box()["width"] / 2)  # of the view, not of the shot

@@ -199,6 +199,7 @@ class LiveSim:
                 due = int(self._due + 1e-6)  # a step due but for the clock's rounding is due
                 self._due = max(self._due - due, 0.0)
             steps = min(due + self._requested_steps, self.max_steps)
+            requested = min(self._requested_steps, steps)
             if due + self._requested_steps > self.max_steps:
                 self._due = 0.0  # behind the clock: what is owed is dropped, not caught up later
             self._requested_steps = max(self._requested_steps - steps, 0) if self.paused else 0
@@ -216,6 +217,8 @@ class LiveSim:
                 self._apply_command(command)
             taken = 0
             while taken < steps and (taken == 0 or budget_s is None or self.clock() - now < budget_s):
+                if self.paused and taken >= requested:
+                    break  # paused during the tick: the pause holds from the next step, not the next tick
                 self._step()
                 taken += 1
         self._rate.append((now, self.sim_time))

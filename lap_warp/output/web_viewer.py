@@ -253,6 +253,11 @@ class WebViewer:
             self.command_arrows.points = _arrows(xpos[:, base_body], commanded)
             self.velocity_arrows.points = _arrows(xpos[:, base_body], actual)
 
+    @property
+    def up_to_date(self) -> bool:
+        """The page was sent the worlds' state as it is now."""
+        return self._drawn is not None and self._drawn[0] == self.live.version
+
     def frame_rate(self) -> float:
         """Frames drawn per second, over the recent frames."""
         t = self._frame_times
