@@ -118,6 +118,8 @@ def test_mass_and_com_draws_land_per_world_and_the_derived_constants_follow(torq
     subtree = wp.to_torch(t.sim.model.body_subtreemass)
     total0 = float(t.sim.mjm.body_subtreemass[0])
     torch.testing.assert_close(subtree[:, 0], total0 + mass[:, trunk] - mass0)
+    g = float(-t.sim.mjm.opt.gravity[2])  # the robot's weight per world, the cost of transport's
+    torch.testing.assert_close(t.robot.world_weights(), (t.robot.weight / g + mass[:, trunk] - mass0) * g)
     for w in (0, 1, 2):  # a masked world, an unmasked one: each as classic MuJoCo derives it
         ref = _classic_constants(t.sim.mjm, mass[w].double().numpy(), ipos[w].double().numpy())
         np.testing.assert_allclose(subtree[w].numpy(), ref.body_subtreemass, rtol=1e-5)

@@ -123,6 +123,8 @@ def test_joint_power_and_cost_of_transport_of_constructed_steps():
     assert r["power_w"] == pytest.approx(30.0)  # the mean over every counted step of every world
     assert r["cost_of_transport"] == pytest.approx(10.0 / (100.0 * 0.5))
     assert r["track_rms"] == {"vx": 0.0, "vy": 0.0, "wz": 0.0}
+    # Each world's own weight (randomised masses): E / sum of m_w g d_w, the standing world out.
+    assert scores.result(torch.tensor([200.0, 1.0]))["cost_of_transport"] == pytest.approx(10.0 / (200.0 * 0.5))
     empty = VelocityScores(command, torch.tensor([0, 1]), skip_steps=10, dt=0.02, grid_size=2)
     empty.add(3, torch.tensor([True, True]), command, torch.ones(2), torch.ones(2))  # before the skip
     assert empty.result(100.0)["track_rms"] is None

@@ -123,9 +123,10 @@ class VelocityScores:
         self.energy += w * power.double() * self.dt
         self.distance += w * speed.double() * self.dt
 
-    def result(self, weight: float) -> dict:
+    def result(self, weight: float | torch.Tensor) -> dict:
         """RMS per axis (each grid command weighs the same), mean power, cost of transport (over
-        the worlds with a moving command; ``weight`` m g, N), the per-command table; one host read."""
+        the worlds with a moving command; ``weight`` m g in N, one for all or [N] per world), the
+        per-command table; one host read."""
         dev, grid = self.steps.device, self.grid_size
         sq = torch.zeros(grid, 3, dtype=torch.float64, device=dev).index_add_(0, self.index, self.sq_error).cpu()
         steps = torch.zeros(grid, dtype=torch.float64, device=dev).index_add_(0, self.index, self.steps).cpu()
@@ -136,11 +137,12 @@ class VelocityScores:
             return out | {"track_rms": None, "power_w": None, "cost_of_transport": None, "by_command": []}
         mse = sq[seen] / steps[seen, None]
         moving = (self.command[:, :2].abs().sum(1) > 0).double()
-        energy, distance = float((self.energy * moving).sum()), float((self.distance * moving).sum())
+        weight = torch.as_tensor(weight, dtype=torch.float64, device=dev)
+        energy, work = float((self.energy * moving).sum()), float((weight * self.distance * moving).sum())
         return out | {
             "track_rms": {a: float(v) for a, v in zip(AXES, mse.mean(0).sqrt().tolist())},
             "power_w": float(self.energy.sum()) / (counted * self.dt),
-            "cost_of_transport": energy / (weight * distance) if distance > 0 else None,
+            "cost_of_transport": energy / work if work > 0 else None,
             "by_command": [{"command": list(COMMAND_GRID[c]) if grid == len(COMMAND_GRID) else c,
                             "rms": [round(v, 5) for v in row.sqrt().tolist()]}
                            for c, row in zip(torch.nonzero(seen).flatten().tolist(), mse)],
@@ -203,7 +205,7 @@ class GridRun:
     def finish(self, base: dict) -> dict:
         """The set's figures from ``evaluate``'s scores ``base`` and the tracked steps."""
         robot = self.task.robot
-        weight = robot.weight if robot.weight > 0 else GRAVITY * float(self.task.sim.mjm.body_mass.sum())
+        weight = robot.world_weights() if robot.weight > 0 else GRAVITY * float(self.task.sim.mjm.body_mass.sum())
         n = base["episodes"]
         fell, survived = (round(base.get(k, 0.0) * n) for k in ("fall_share", "time_out_share"))
         fall_ci, survival_ci = wilson_interval(fell, n), wilson_interval(survived, n)

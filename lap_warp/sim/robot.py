@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import mujoco
 import torch
+import warp as wp
 
 from lap_warp.errors import LapWarpError
 from lap_warp.math_utils import quat_mul, quat_rotate, quat_rotate_inverse, rpy_to_quat
@@ -184,6 +185,13 @@ class Robot:
         self.weight = float(mjm.body_subtreemass[self.trunk_id]) * float(-mjm.opt.gravity[2])
         self.qpos_ids = torch.tensor(self.base.qpos_ids + self.joint_qpos_ids.tolist(), device=dev)
         self.dof_ids = torch.tensor(self.base.dof_ids + self.joint_dof_ids.tolist(), device=dev)
+
+    def world_weights(self) -> torch.Tensor:
+        """[N] each world's weight of the robot (N) under randomised masses: the subtree mass the
+        model holds per world once its masses are (``Sim.recompute_constants``), else ``weight``."""
+        subtree = wp.to_torch(self.sim.model.body_subtreemass)[:, self.trunk_id]  # [1] or [N]
+        g = float(-self.sim.mjm.opt.gravity[2])
+        return (subtree * g).to(torch.float32).expand(self.sim.num_worlds).clone()
 
     # ------------------------------------------------------------------ state
     @property
