@@ -96,6 +96,7 @@ class LiveSim:
         self.weights = np.array([task.rewards.weights.get(n, 0.0) for n in self.terms])
         self.paused, self.speed, self.world = False, 1.0, 0
         self.steps = 0  # control steps taken
+        self.ticks = 0  # ticks ended: one ended after a pause took no step the pause did not allow
         self.version = 0  # counts the changes of the worlds' state: steps, resets, commands
         self.sim_time = 0.0  # s simulated since the start, steps x control_dt
         self.task_return = torch.zeros(task.num_envs, device=task.device)  # the running episode's
@@ -222,6 +223,7 @@ class LiveSim:
                 self._step()
                 taken += 1
         self._rate.append((now, self.sim_time))
+        self.ticks += 1
         return taken
 
     def _apply_command(self, command) -> None:

@@ -284,14 +284,17 @@ class WebViewer:
             self.return_plot.data = (episode_s, returns)
 
     # ----------------------------------------------------------------- run
-    def run(self, stop: threading.Event | None = None) -> None:
+    def run(self, stop: threading.Event | None = None, announce: str | None = None) -> None:
         """Step and draw at the frame rate until ``stop`` is set or, in the main thread, Ctrl-C
-        (SIGINT); then close the server."""
+        (SIGINT); then close the server. ``announce`` is printed once Ctrl-C is taken, so a
+        Ctrl-C on reading it stops the viewer as one later would."""
         stop = stop or threading.Event()
         # Ctrl-C ends the loop between two frames rather than inside a step; a second one at once.
         previous = None
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGINT, lambda *_: (stop.set(), signal.signal(signal.SIGINT, previous)))
+        if announce:
+            print(announce, flush=True)
         try:
             while not stop.is_set():
                 started = time.monotonic()
@@ -368,6 +371,5 @@ def serve(args, task_name: str, task_class: type, cfg, device: str, notices=()) 
         print(f"[lap-warp] viewer: bound to {args.host}: whoever reaches this machine's port "
               f"{viewer.server.get_port()} can watch and steer", flush=True)
     taken = f" (port {args.port} was taken)" if args.port and viewer.server.get_port() != args.port else ""
-    print(f"[lap-warp] viewer at {viewer.url}{taken} (Ctrl-C stops it)", flush=True)
-    viewer.run()
+    viewer.run(announce=f"[lap-warp] viewer at {viewer.url}{taken} (Ctrl-C stops it)")
     print("[lap-warp] viewer stopped", flush=True)
