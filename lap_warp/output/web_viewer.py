@@ -293,9 +293,9 @@ class WebViewer:
         previous = None
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGINT, lambda *_: (stop.set(), signal.signal(signal.SIGINT, previous)))
-        if announce:
-            print(announce, flush=True)
         try:
+            if announce:
+                print(announce, flush=True)
             while not stop.is_set():
                 started = time.monotonic()
                 self.live.tick(budget_s=self.period)
