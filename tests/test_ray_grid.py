@@ -1,10 +1,12 @@
 """Grids on Ray (lap_warp.tools.grid) on a local Ray of 2 CPUs: the reproduce smoke through Ray; with
 stand-in jobs (tests/grid_standin.py), a 4-job grid equals a sequential run, a job killed mid-way runs
 again from its checkpoint, a failing job is reported while the grid goes on, and a time limit stops a job
-that the next grid continues."""
+that the next grid continues; near the time limit only jobs expected to end in time start, and the
+grid's lines give the time expected."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -143,14 +145,60 @@ def test_a_failing_job_is_run_twice_then_reported_and_files_travel_off_the_drive
 def test_a_time_limit_stops_a_job_and_the_next_grid_continues_it(local_ray, tmp_path, monkeypatch):
     monkeypatch.setattr(grid, "STOP_MARGIN_S", 0.0)
     monkeypatch.setattr(grid, "START_WINDOW_S", 0.0)
-    job = standin(tmp_path, 3, iterations=40, step_s=0.1)
+    job = standin(tmp_path, 3, iterations=80, step_s=0.1)  # 8 s of work: the 4 s limit cuts it well before its end
     first = grid.RayGrid(tmp_path, [job], collect=lambda job, outcome: None, time_limit_s=4.0, log=lambda s: None,
                          poll_s=0.2)
     first.run()
     assert first.stopped == [job] and not first.done
     saved = json.loads((tmp_path / "runs" / job.key / "checkpoint.json").read_text())["next"]
-    assert 0 < saved < 40
+    assert 0 < saved < 80
     second = grid.RayGrid(tmp_path, [job], collect=lambda job, outcome: None, log=lambda s: None, poll_s=0.2)
     second.run()
     assert second.done == [job]
-    assert result(tmp_path, job)["started_at"] == [0, saved] and result(tmp_path, job)["iterations"] == 40
+    assert result(tmp_path, job)["started_at"] == [0, saved] and result(tmp_path, job)["iterations"] == 80
+
+
+def test_near_the_time_limit_only_a_job_expected_to_end_before_it_starts(local_ray, tmp_path, monkeypatch):
+    monkeypatch.setattr(grid, "STOP_MARGIN_S", 0.0)
+    monkeypatch.setattr(grid, "START_WINDOW_S", 600.0)  # the whole grid runs in the last window
+    quick = dataclasses.replace(standin(tmp_path, 1, iterations=3, step_s=0.05), expected_s=1.0)
+    unknown = standin(tmp_path, 2, iterations=3, step_s=0.05)
+    long = dataclasses.replace(standin(tmp_path, 3, iterations=3, step_s=0.05), expected_s=300.0)
+    lines = []
+    run = grid.RayGrid(tmp_path, [quick, unknown, long], collect=lambda job, outcome: None, time_limit_s=60.0,
+                       log=lines.append, poll_s=0.1)
+    run.run()
+    assert run.done == [quick] and sorted(j.key for j in run.not_started) == sorted([unknown.key, long.key])
+    assert not (tmp_path / "runs" / unknown.key).exists() and not (tmp_path / "runs" / long.key).exists()
+    assert lines[0] == "[grid] 3 jobs on 2 CPUs"  # one job's time unknown: no total
+    assert "[grid] near the time limit: only jobs expected to end before it start" in lines
+
+
+def test_the_board_lets_a_job_start_near_the_deadline_only_if_it_is_expected_to_end_before_it():
+    now = time.time()
+    board = grid._Board(deadline=now + 50.0, start_window_s=100.0)
+    assert board.may_start("quick", 40.0) and not board.may_start("long", 60.0)
+    assert not board.may_start("unknown", None)
+    assert list(board.view()[0]) == ["quick"] and board.view()[0]["quick"] >= now
+    early = grid._Board(deadline=now + 500.0, start_window_s=100.0)
+    assert early.may_start("unknown", None) and early.may_start("long", 1e4)  # before the window: any job
+    early.set_state(grid.STOP)
+    assert not early.may_start("quick", 1.0)
+    assert grid._Board().may_start("any", None)  # no time limit
+
+
+def test_the_time_expected_is_each_jobs_share_of_the_pool():
+    """Waiting jobs count their expected time, running ones their own ETA (before their first record, the
+    rest of their expected time), each times its share of a GPU (or its CPUs), over the pool."""
+    def job(key, expected, gpu_share=0.25):
+        return grid.GridJob(key, ("x",), log="l", gpu_share=gpu_share, expected_s=expected)
+
+    waiting, running = [job("a", 100.0), job("b", 200.0)], [job("c", 400.0), job("d", 400.0)]
+    started, records = {"c": 1000.0, "d": 1000.0}, {"c": {"eta_s": 40.0}}
+    left = grid.expected_left_s(waiting, running, started, records, pool=1.0, now=1100.0)
+    assert left == pytest.approx(0.25 * (100 + 200 + 40 + (400 - 100)))
+    assert grid.expected_left_s(waiting, [], {}, {}, pool=2.0, now=0.0) == pytest.approx(0.25 * 300 / 2)
+    assert grid.expected_left_s([job("e", None)], [], {}, {}, pool=1.0, now=0.0) is None
+    cpu = [job("f", 60.0, gpu_share=0.0)]  # 1 CPU of 2
+    assert grid.expected_left_s(cpu, [], {}, {}, pool=2.0, now=0.0) == pytest.approx(30.0)
+    assert grid.expected_left_s(waiting, [], {}, {}, pool=0.0, now=0.0) is None

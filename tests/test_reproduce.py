@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -396,6 +397,25 @@ def test_a_ray_jobs_globs_find_the_run_folder_its_sweep_makes(tmp_path):
     assert [p.parent for p in tmp_path.glob(spec.progress)] == [run_dir]
     assert [p for pattern in spec.files for p in tmp_path.glob(pattern)] == [run_dir]  # work/ has no file yet
     assert spec.log == f"logs/{job.key}.log" and argv[:2] == ("-m", "lap_warp.tools.sweep")
+
+
+def test_a_ray_job_is_expected_to_take_what_the_local_scheduler_expects(tmp_path):
+    """Near a time limit Ray starts a job only if it is expected to end in time: its expected time is the
+    local scheduler's (the table's here, with nothing finished), and only the rest of a cut run's."""
+    from lap_warp.reproduce import _ray_grid
+
+    job = groups.Job("main", "2M", "a1_flat", "a1_flat", 0, 512, env_steps=2e6)
+    args = argparse.Namespace(time_limit=None)
+    ran_on = {"device": "cuda", "mps": False, "capacity": 12}
+    whole = scheduler.expected_s(job, {})
+    spec, = _ray_grid(args, tmp_path, [job], [job], 12, None, True, False, False, ran_on).jobs
+    assert spec.expected_s == pytest.approx(whole) and spec.expected_s > 0
+    cut = tmp_path / "logs" / "main" / "2M" / "a1_flat" / "a1_flat" / "2026-12-24_01-02-03_sweep_s0_n512"
+    cut.mkdir(parents=True)
+    half = scheduler.job_iterations(job) // 2
+    (cut / f"model_{half - 1}.pt").write_bytes(b"")
+    spec, = _ray_grid(args, tmp_path, [job], [job], 12, None, True, False, False, ran_on).jobs
+    assert spec.expected_s == pytest.approx(whole * (1 - half / scheduler.job_iterations(job)))
 
 
 def test_an_address_needs_the_ray_backend_and_a_cluster_no_private_daemon(tmp_path):

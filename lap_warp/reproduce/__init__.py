@@ -235,7 +235,7 @@ def _run(args, out, jobs, todo, skipped, header, capacity, device, on_gpu, under
     ran_on = {"device": "cuda" if on_gpu else "cpu", "mps": under_mps, "capacity": capacity}
     where = f"{'the GPU' if on_gpu else 'the CPU'}{' under MPS' if under_mps else ''}"
     if args.backend == "ray" and todo:
-        scheduler = _ray_grid(args, out, todo, capacity, device, on_gpu, under_mps, cluster, ran_on)
+        scheduler = _ray_grid(args, out, jobs, todo, capacity, device, on_gpu, under_mps, cluster, ran_on)
         share = f"a unit asks for 1/{capacity} of a GPU" if on_gpu else f"{capacity} CPUs"
         print(f"[reproduce] {len(todo)} of {len(jobs)} jobs to run through Ray "
               f"({'the cluster at ' + args.address if cluster else 'a local instance on ' + where}), {share}",
@@ -279,16 +279,21 @@ def _local_scheduler(args, out, jobs, todo, capacity, device, on_gpu, under_mps,
     return scheduler
 
 
-def _ray_grid(args, out, todo, capacity, device, on_gpu, under_mps, cluster, ran_on):
-    """The jobs as Ray tasks (``lap_warp.tools.grid``); each one done is collected here, where this runs."""
+def _ray_grid(args, out, jobs, todo, capacity, device, on_gpu, under_mps, cluster, ran_on):
+    """The jobs as Ray tasks (``lap_warp.tools.grid``); each one done is collected here, where this runs.
+    Each is expected to take what the local scheduler expects of it (finished jobs like it, else the table),
+    the rest of it for a cut one."""
     import os
 
-    from lap_warp.reproduce.scheduler import collect, grid_job
+    from lap_warp.reproduce.scheduler import collect, done_share, earlier_walls, expected_s, grid_job
     from lap_warp.tools import grid
 
     by_key = {job.key: job for job in todo}
     env = {k: os.environ[k] for k in mps.Daemon.VARIABLES if k in os.environ} if under_mps else {}
-    return grid.RayGrid(out, [grid_job(job, out, device, capacity, on_gpu) for job in todo],
+    walls = earlier_walls(out, [j for j in jobs if j not in todo], ran_on)
+    specs = [grid_job(job, out, device, capacity, on_gpu,
+                      expected_s(job, walls, under_mps) * (1.0 - done_share(job, out))) for job in todo]
+    return grid.RayGrid(out, specs,
                         collect=lambda spec, outcome: collect(by_key[spec.key], out, outcome.wall_s, ran_on),
                         time_limit_s=args.time_limit, log=lambda s: print(s, flush=True), env=env,
                         ship="auto" if cluster else "never")

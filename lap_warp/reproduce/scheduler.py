@@ -134,16 +134,18 @@ def run_folders(job: Job) -> str:
     return f"logs/{job.group}/{job.budget}/{job.label}/{job.task}/*_sweep_s{job.seed}_n{job.num_envs}"
 
 
-def grid_job(job: Job, out: Path, device: str | None, capacity: int, on_gpu: bool) -> grid.GridJob:
-    """The job as Ray runs it (``lap_warp.tools.grid``): its process, files and resources. On a GPU it asks
-    for its units over ``capacity`` of a card and one CPU; on the CPU, its units of ``capacity`` CPUs."""
+def grid_job(job: Job, out: Path, device: str | None, capacity: int, on_gpu: bool,
+             expected: float | None = None) -> grid.GridJob:
+    """The job as Ray runs it (``lap_warp.tools.grid``): its process, files, resources and ``expected``
+    wall time. On a GPU it asks for its units over ``capacity`` of a card and one CPU; on the CPU, its
+    units of ``capacity`` CPUs."""
     runs = run_folders(job)
     files = (runs,) if job.learner == "bc" else (runs, f"work/{job.key}.json")
     units = weight(job)
     return grid.GridJob(job.key, tuple(command(job, out, device)[1:]), log=f"logs/{job.key}.log",
                         progress=f"{runs}/progress.jsonl" if job.learner != "bc" else "", files=files,
                         gpu_share=grid.gpu_share(units, capacity) if on_gpu else 0.0,
-                        num_cpus=1.0 if on_gpu else float(min(units, capacity)))
+                        num_cpus=1.0 if on_gpu else float(min(units, capacity)), expected_s=expected)
 
 
 def collect(job: Job, out: Path, wall_s: float, ran_on: dict | None = None) -> bool:

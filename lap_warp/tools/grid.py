@@ -12,8 +12,10 @@ job reads and writes it in place. Elsewhere its files (``files``: globs under
 the root) travel with it: a cut run's checkpoints to the node, what it wrote
 back to the driver, so that the results are written where the driver runs.
 
-A job that fails (non-zero exit, or its worker or node lost) is run again
-once, from its checkpoint, and then reported, while the rest go on. ``stop``
+Near a time limit (the last ``START_WINDOW_S``) a job starts only if its
+``expected_s`` ends before the limit. A job that fails (non-zero exit, or its
+worker or node lost) is run again once, from its checkpoint, and then
+reported, while the rest go on. ``stop``
 (a time limit, a Ctrl-C) asks each running job to stop (SIGTERM: it saves a
 checkpoint and exits) and starts no more; the next run resumes them.
 Ray is the optional ``grid`` extra (``pip install -e ".[grid]"``).
@@ -55,9 +57,9 @@ def gpu_share(units: int, capacity: int = CARD_CAPACITY) -> float:
 
 
 TOKEN_FILE = ".ray_grid_token"
-RUN, NO_NEW_STARTS, STOP = 0, 1, 2  # the grid's state, as the jobs read it from the board
+RUN, STOP = 0, 1  # the grid's state, as the jobs read it from the board
 STOP_MARGIN_S = 30.0  # stop the jobs this long before the time limit: they save, exit and are collected
-START_WINDOW_S = 180.0  # no job starts with less time than this left (its start-up would be lost)
+START_WINDOW_S = 180.0  # with less time than this left, only jobs expected to end in it start
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +73,11 @@ class GridJob:
     files: tuple[str, ...] = ()  # globs under the root of what it reads and writes there
     gpu_share: float = 0.0  # of one GPU (Ray's fractional resources)
     num_cpus: float = 1.0
+    expected_s: float | None = None  # its expected wall time (of its rest, for a cut one); None: not known
+
+    def share(self) -> float:
+        """What it holds of the pool it runs in: its share of a GPU, or else its CPUs."""
+        return self.gpu_share if self.gpu_share > 0 else self.num_cpus
 
 
 @dataclasses.dataclass
@@ -158,7 +165,7 @@ def run_job(job: GridJob, root: str, token: str | None, files_in: bytes | None, 
     from lap_warp.learn.progress import last_record
 
     node = ray.get_runtime_context().get_node_id()[:8]
-    if ray.get(board.state.remote()) != RUN:
+    if not ray.get(board.may_start.remote(job.key, job.expected_s)):
         return Outcome("not started", node=node), None
     root_path = Path(root)
     try:
@@ -173,7 +180,6 @@ def run_job(job: GridJob, root: str, token: str | None, files_in: bytes | None, 
             unpack(files_in, work)
         log_path = work / job.log
         log_path.parent.mkdir(parents=True, exist_ok=True)
-        board.started.remote(job.key)
         t0, last, signalled = time.monotonic(), None, False
         with open(log_path, "a") as log:
             log.write(f"[grid] start {job.key} on node {node} at {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
@@ -208,11 +214,35 @@ def run_job(job: GridJob, root: str, token: str | None, files_in: bytes | None, 
             shutil.rmtree(work, ignore_errors=True)
 
 
-class _Board:
-    """The grid's shared state (an actor): whether jobs may start or must stop, who started, their progress."""
+def expected_left_s(waiting, running, started: dict, records: dict, pool: float, now: float) -> float | None:
+    """The expected wall time of the jobs left, at full load: each waiting job's ``expected_s`` and each
+    running one's own ETA (its newest progress record; before its first, what is left of its
+    ``expected_s`` since it started, ``started``: wall-clock), each times its share, over the ``pool`` (GPUs,
+    or CPUs). None where a job's time is not known."""
+    total = 0.0
+    for job in running:
+        record = records.get(job.key)
+        if record is not None:
+            rest = float(record["eta_s"])
+        elif job.expected_s is None:
+            return None
+        else:
+            rest = max(0.0, job.expected_s - (now - started[job.key]))
+        total += rest * job.share()
+    for job in waiting:
+        if job.expected_s is None:
+            return None
+        total += job.expected_s * job.share()
+    return total / pool if pool > 0 else None
 
-    def __init__(self):
-        self._state, self._started, self._progress = RUN, set(), {}
+
+class _Board:
+    """The grid's shared state (an actor): whether jobs may start or must stop, who started when, their
+    progress. ``deadline``: the time limit as wall-clock time (``time.time()``), None without one."""
+
+    def __init__(self, deadline: float | None = None, start_window_s: float = START_WINDOW_S):
+        self._state, self._started, self._progress = RUN, {}, {}
+        self._deadline, self._start_window_s = deadline, start_window_s
 
     def state(self) -> int:
         return self._state
@@ -220,14 +250,24 @@ class _Board:
     def set_state(self, state: int) -> None:
         self._state = max(self._state, state)
 
-    def started(self, key: str) -> None:
-        self._started.add(key)
+    def may_start(self, key: str, expected_s: float | None) -> bool:
+        """Whether a job may start now (and if so it counts as started): not once stopping; near the
+        deadline only if it is expected to end before it."""
+        if self._state == STOP:
+            return False
+        if self._deadline is not None:
+            left = self._deadline - time.time()
+            if left < self._start_window_s and (expected_s is None or expected_s > left):
+                return False
+        self._started[key] = time.time()
+        return True
 
     def report(self, key: str, record: dict) -> None:
         self._progress[key] = record
 
-    def view(self) -> tuple[set, dict]:
-        return set(self._started), dict(self._progress)
+    def view(self) -> tuple[dict, dict]:
+        """(when each started job started, wall-clock; the newest progress record of each)."""
+        return dict(self._started), dict(self._progress)
 
 
 class RayGrid:
@@ -243,11 +283,13 @@ class RayGrid:
         self.root, self.jobs, self.collect, self.log = Path(root).resolve(), list(jobs), collect, log
         self.env, self.ship, self.retries, self.poll_s, self.line_s = dict(env or {}), ship, retries, poll_s, line_s
         self.deadline = None if time_limit_s is None else time.monotonic() + time_limit_s - STOP_MARGIN_S
+        self.deadline_wall = None if time_limit_s is None else time.time() + time_limit_s - STOP_MARGIN_S
         self.done, self.failed, self.stopped, self.not_started = [], [], [], []
         self.attempts: dict[str, int] = {}
         self.refs: dict = {}  # Ray object ref -> job of each piece in flight
         self.board = None
         self.started = time.monotonic()
+        self.pool = 0.0  # the GPUs (or, for CPU jobs, the CPUs) Ray has
 
     def _submit(self, job: GridJob) -> None:
         self.attempts[job.key] = self.attempts.get(job.key, 0) + 1
@@ -283,7 +325,7 @@ class RayGrid:
                      "from its checkpoint)")
         elif outcome.status == "not started":
             self.not_started.append(job)
-        elif self.attempts[job.key] <= self.retries and self._state() == RUN:
+        elif self.attempts[job.key] <= self.retries and self._state() != STOP:
             self.log(f"[grid] {job.key} failed ({outcome.error or f'exit {outcome.returncode}'}): "
                      "run again from its checkpoint")
             self._submit(job)
@@ -301,6 +343,8 @@ class RayGrid:
         ray = ray_module()
         started, records = ray.get(self.board.view.remote())
         running = [j for j in self.refs.values() if j.key in started]
+        waiting = [j for j in self.refs.values() if j.key not in started]
+        left = expected_left_s(waiting, running, started, records, self.pool, time.time())
         parts = []
         for job in running:
             r = records.get(job.key)
@@ -308,7 +352,9 @@ class RayGrid:
                                           if r else "starting"))
         return (f"[grid] {len(self.done)} done, {len(running)} running, {len(self.refs) - len(running)} waiting"
                 + (f", {len(self.failed)} failed" if self.failed else "")
-                + f" | {(time.monotonic() - self.started) / 60:.1f} min" + (" | " + ", ".join(parts) if parts else ""))
+                + f" | {(time.monotonic() - self.started) / 60:.1f} min"
+                + (f" | expected left {left / 60:.0f} min" if left is not None else "")
+                + (" | " + ", ".join(parts) if parts else ""))
 
     def run(self) -> None:
         if not self.jobs:
@@ -317,11 +363,16 @@ class RayGrid:
         self.token = secrets.token_hex(8)
         self.root.mkdir(parents=True, exist_ok=True)
         (self.root / TOKEN_FILE).write_text(self.token)
-        self.board = ray.remote(_Board).options(num_cpus=0).remote()
+        unit = "GPU" if any(job.gpu_share > 0 for job in self.jobs) else "CPU"
+        self.pool = float(ray.cluster_resources().get(unit, 0.0))
+        self.board = ray.remote(_Board).options(num_cpus=0).remote(self.deadline_wall, START_WINDOW_S)
         self._task = ray.remote(run_job)
         for job in self.jobs:
             self._submit(job)
-        last_line = time.monotonic()
+        expected = expected_left_s(self.jobs, [], {}, {}, self.pool, time.time())
+        self.log(f"[grid] {len(self.jobs)} jobs on {self.pool:g} {unit}{'' if self.pool == 1 else 's'}"
+                 + (f": expected {expected / 60:.0f} min at full load" if expected is not None else ""))
+        last_line, window_told = time.monotonic(), False
         while self.refs:
             ready, _ = ray.wait(list(self.refs), num_returns=1, timeout=self.poll_s)
             for ref in ready:
@@ -332,9 +383,9 @@ class RayGrid:
                     self.log("[grid] time limit: stopping the running jobs")
                     self.stop()
                     break
-                if now >= self.deadline - START_WINDOW_S and self._state() == RUN:
-                    self.log("[grid] near the time limit: no more jobs start")
-                    self.board.set_state.remote(NO_NEW_STARTS)
+                if not window_told and now >= self.deadline - START_WINDOW_S:
+                    window_told = True
+                    self.log("[grid] near the time limit: only jobs expected to end before it start")
             if now - last_line >= self.line_s and self.refs:
                 last_line = now
                 self.log(self.progress_line())
