@@ -66,6 +66,12 @@ class TermTable:
         made now, with ``cfg`` and ``task``); checked now, not at the first step."""
         fn = self.lookup(name, where)
         self.check_params(fn, name, params, where)
+        return self.bind(fn, params, cfg, task)
+
+    @staticmethod
+    def bind(fn: Callable | type, params: dict, cfg=None, task=None) -> Callable:
+        """``fn(task, robot)``: a term already looked up and checked, with ``params`` bound (a class
+        term is made now, with ``cfg`` and ``task``)."""
         if inspect.isclass(fn):
             fn = fn(cfg, task)
         return _Bound(fn, params)

@@ -119,16 +119,16 @@ class RewardManager:
             replaced = func or (name if name in REWARDS.functions else "")
             source = f"method {type(task).__name__}.{name}" + (f" (replaces {replaced})" if replaced else "")
             return methods[name].__get__(task), source
-        _, func, robot_name = self._function(name, spec, methods)
+        looked_up, func, robot_name = self._function(name, spec, methods)
         robots = getattr(task, "robots", {})
         if robot_name or len(robots) == 1:
             robot = robot_of(task, robot_name, where)
-            term = REWARDS.resolve(func, params, where, cfg=spec, task=task)
+            term = REWARDS.bind(looked_up, params, cfg=spec, task=task)
             fn = lambda: term(task, robot)  # noqa: E731
             self._stateful.append(term)
             self.objects[name] = term.fn
         else:  # each robot's, averaged
-            bound = [(REWARDS.resolve(func, params, where, cfg=spec, task=task), r) for r in robots.values()]
+            bound = [(REWARDS.bind(looked_up, params, cfg=spec, task=task), r) for r in robots.values()]
             self._stateful += [t for t, _ in bound]
             fn = lambda: torch.stack([t(task, r) for t, r in bound]).mean(0)  # noqa: E731
         shown = f"{func}({', '.join(f'{k}={v}' for k, v in params.items())})"
