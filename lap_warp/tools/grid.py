@@ -350,7 +350,7 @@ class RayGrid:
             r = records.get(job.key)
             parts.append(f"{job.key} " + (f"it {r['iteration']}/{r['iterations']} ETA {r['eta_s'] / 60:.1f} min"
                                           if r else "starting"))
-        return (f"[grid] {len(self.done)} done, {len(running)} running, {len(self.refs) - len(running)} waiting"
+        return (f"[grid] {len(self.done)} done, {len(running)} running, {len(waiting)} waiting"
                 + (f", {len(self.failed)} failed" if self.failed else "")
                 + f" | {(time.monotonic() - self.started) / 60:.1f} min"
                 + (f" | expected left {left / 60:.0f} min" if left is not None else "")
