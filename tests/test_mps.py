@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from lap_warp.errors import LapWarpError
-from lap_warp.reproduce import groups, main, mps, scheduler
+from lap_warp.reproduce import groups, main, scheduler
+from lap_warp.tools import mps
 
 
 def _fake_control(folder: Path, exit_code: int = 0) -> Path:

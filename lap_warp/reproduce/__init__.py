@@ -27,7 +27,7 @@ from its checkpoint; ``--time_limit S`` stops the running jobs (they save a
 checkpoint) shortly before S seconds, and near the limit starts only jobs
 expected to end in time, so the grid can run in 10-minute pieces. On a GPU
 the jobs run under a private CUDA MPS daemon where the driver has one
-(``--mps``; ``lap_warp.reproduce.mps``), so that their kernels overlap. At the
+(``--mps``; ``lap_warp.tools.mps``), so that their kernels overlap. At the
 end, and after every piece, OUT/report.md holds the tables, plots (OUT/img)
 and the claims table of whatever has finished, and what is left;
 OUT/summary.json is the grid's compact record (``lap_warp.reproduce.summary``);
@@ -48,7 +48,7 @@ from pathlib import Path
 
 from lap_warp.cli_args import check_at_least
 from lap_warp.errors import LapWarpError
-from lap_warp.reproduce import mps
+from lap_warp.tools import mps
 from lap_warp.tools.grid import CARD_CAPACITY
 
 

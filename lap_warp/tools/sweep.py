@@ -32,6 +32,7 @@ from lap_warp.config import parse_overrides
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file, write_json
 from lap_warp.paths import source_commit
+from lap_warp.tools import mps
 
 # TensorBoard tags kept in the curves (rsl-rl's own and the task's episode logs).
 CURVE_TAGS = {
@@ -243,8 +244,6 @@ def _run_on_ray(args, out: Path, results: dict, done: set, steps_per_env: dict) 
             run = json.loads((root / parts / f"{job.key}.json").read_text())["runs"][0]
             results["runs"].append(run)
             write_json(out, results, indent=None)
-
-        from lap_warp.reproduce import mps
 
         under_mps = not cluster and mps.wanted(args.mps or "auto", on_gpu, capacity)
         daemon = mps.Daemon()
