@@ -11,6 +11,14 @@ from lap_warp.registry import get_task
 NUM_ENVS = 4
 
 
+def tensorboard_events(folder, **size_guidance):
+    """The TensorBoard events written under ``folder``, read back (``size_guidance``: how many
+    of a kind to keep, 0 for all; TensorBoard's defaults otherwise)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    return EventAccumulator(str(folder), size_guidance=size_guidance or None).Reload()
+
+
 def make_task(name: str = "a1_flat", num_envs: int = NUM_ENVS, **overrides):
     from lap_warp.config import merge
 

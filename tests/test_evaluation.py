@@ -6,6 +6,7 @@ import json
 
 import pytest
 import torch
+from conftest import tensorboard_events
 
 from lap_warp.errors import LapWarpError
 from lap_warp.learn.evaluation import (
@@ -187,8 +188,6 @@ def test_bad_eval_settings_are_one_line_errors(small_cfg):
 def test_training_with_evaluations_learns_as_without(tmp_path):
     """The evaluations go to eval.jsonl and TensorBoard, and change nothing of
     training: the checkpoints of a run with them equal those of one without."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
     from lap_warp.cli import run_training
 
     base = ["--task", "a1_flat", "--device", "cpu", "--num_envs", "4", "--max_iterations", "3",
@@ -202,8 +201,7 @@ def test_training_with_evaluations_learns_as_without(tmp_path):
     assert all(e["episodes"] == 3 and e["episode_length"] <= 12 for e in evals)
     assert evals[-1]["eval_time_total_s"] == pytest.approx(sum(e["time_s"] for e in evals))
     assert not (without / EVAL_FILE).exists()
-    acc = EventAccumulator(str(with_eval))
-    acc.Reload()
+    acc = tensorboard_events(with_eval)
     assert [e.step for e in acc.Scalars("Eval/task_return")] == [0, 1, 2]
     assert "Eval/fall_share" in acc.Tags()["scalars"]
     a, b = (torch.load(d / "model_2.pt", weights_only=False) for d in (with_eval, without))

@@ -21,7 +21,7 @@ from lap_warp.learn.evaluation import Evaluator, cell_set, eval_line, read_evals
 from lap_warp.mdp.height_scan import MISS_HEIGHT, scan_points
 from lap_warp.mdp.terrain_curriculum import terrain_levels, terrain_origin
 from lap_warp.sim.terrain import TERRAIN_TYPES, generate
-from tests.conftest import make_task
+from tests.conftest import make_task, tensorboard_events
 
 WORLDS = 4
 # The test grid: 2 levels of every type in 2 m cells; level 1's stairs are 10 cm and its slopes 20 degrees.
@@ -163,7 +163,6 @@ def terrain_origin_of(task) -> terrain_origin:
 
 
 def test_the_terrain_evaluation_figures(blind, tmp_path):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
     from torch.utils.tensorboard import SummaryWriter
 
     cfg = merge(blind.cfg, {"env": {"episode_length": 30}, "eval": {"num_envs": 16, "at": [1.0], "velocity": "off"}})
@@ -199,8 +198,7 @@ def test_the_terrain_evaluation_figures(blind, tmp_path):
     line = eval_line(result)
     assert "| terrain: crossed 0.0 % | climb 0.0 % [0.0, " in line and "stairs_up 0.1 0.0 %" in line
     assert "| level 0.50" in line
-    acc = EventAccumulator(str(tmp_path))
-    acc.Reload()
+    acc = tensorboard_events(tmp_path)
     tags = acc.Tags()["scalars"]
     for tag in ("Eval/terrain/grid/crossed", "Eval/terrain/grid/by_type/stairs_up/levels/1/crossed",
                 "Eval/terrain/climb/crossed", "Eval/terrain/climb/slope_up/crossed", "Eval/terrain/level_reached/mean"):

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import tensorboard_events
 from tests.test_play import _without_egl
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,8 +42,6 @@ def frames_of(video: Path) -> list[np.ndarray]:
 
 
 def test_videos_are_filmed_in_the_background_and_logged_to_tensorboard(tmp_path):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
     r = run([*FAST, *FILM, "--log_root", str(tmp_path)])
     assert r.returncode == 0, r.stderr[-3000:]
     videos = one_run(tmp_path) / "videos"
@@ -57,7 +56,7 @@ def test_videos_are_filmed_in_the_background_and_logged_to_tensorboard(tmp_path)
         assert len(frames) == 14 and frames[0].shape == (240, 640, 3)  # the two worlds side by side
         assert (videos / f"iter_{it:04d}.gif").is_file()
     assert not list(videos.glob(".*"))  # no temporary file left
-    events = EventAccumulator(str(one_run(tmp_path)), size_guidance={"images": 0, "tensors": 0}).Reload()
+    events = tensorboard_events(one_run(tmp_path), images=0, tensors=0)
     # both films at their own iterations, the last one logged when training ended
     assert [image.step for image in events.Images("video")] == [0, 1]
     config = events.Tensors("config/task/text_summary")[0].tensor_proto.string_val[0].decode()

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+from conftest import tensorboard_events
 
 from lap_warp.errors import LapWarpError
 from lap_warp.learn.evaluation import Evaluator, eval_line, read_evals
@@ -204,7 +205,6 @@ def velocity_cfg():
 
 
 def test_a_whole_velocity_evaluation_writes_its_figures_at_the_last_point(velocity_cfg, tmp_path):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
     from torch.utils.tensorboard import SummaryWriter
 
     entry = get_task(VELOCITY_TASK)
@@ -255,8 +255,7 @@ def test_a_whole_velocity_evaluation_writes_its_figures_at_the_last_point(veloci
 
     line = eval_line(last)
     assert "| velocity: rms vx" in line and " on | push " in line and " W" in line
-    acc = EventAccumulator(str(tmp_path))
-    acc.Reload()
+    acc = tensorboard_events(tmp_path)
     tags = acc.Tags()["scalars"]
     for tag in ("Eval/velocity/nominal/track_rms/vx", "Eval/velocity/randomised/fall_share",
                 "Eval/velocity/push/survival", "Eval/velocity/nominal/power_w", "Eval/velocity/push/fall_ci_high"):
