@@ -247,6 +247,30 @@ def test_the_terrain_levels_term_moves_worlds_between_cells():
         terrain_levels(None, task)
 
 
+def test_the_terrain_levels_state_goes_into_a_checkpoint_and_back():
+    origins = np.zeros((3, 2, 3), dtype=np.float32)
+    task = fake_task(origins, torch.zeros(4, 3), torch.zeros(4, dtype=torch.long), command=torch.ones(4, 3))
+    saved = terrain_levels(None, task)
+    saved.level = torch.tensor([2, 1, 0, 1])
+    state = saved.state_dict()
+    assert state["level"].tolist() == [2, 1, 0, 1] and (state["rows"], state["cols"]) == (3, 2)
+    same = terrain_levels(None, task)
+    start_origins = same.origin_w.clone()
+    same.load_state_dict(state)
+    assert same.level.tolist() == [2, 1, 0, 1]
+    assert torch.equal(same.origin_w, start_origins)  # the worlds stay on their cells until their resets
+    # Another number of worlds: each draws the level of a saved world of its column (0: levels 2 and 0;
+    # 1: level 1).
+    more = terrain_levels(None, fake_task(origins, torch.zeros(8, 3), torch.zeros(8, dtype=torch.long),
+                                          command=torch.ones(8, 3)))
+    more.load_state_dict(state)
+    assert set(more.level[0::2].tolist()) <= {0, 2} and more.level[1::2].tolist() == [1, 1, 1, 1]
+    # A terrain of another shape keeps its start levels: the saved ones name other cells.
+    other = terrain_levels(None, task)
+    other.load_state_dict(state | {"rows": 5})
+    assert other.level.tolist() == [0, 0, 0, 0]
+
+
 def test_terrain_origin_puts_each_world_on_its_cell(terrain_world):
     world, sim = terrain_world, terrain_world.sim
     cells = [(1, 4), (1, 5), (0, 2), (1, 3)]

@@ -345,6 +345,15 @@ def test_a_reader_that_closes_early_ends_the_front_end_quietly():
     assert err == b""
 
 
+def test_the_time_left_is_paced_by_the_iterations_after_the_first():
+    from lap_warp.learn.episode_log import time_left_s
+
+    # A first iteration of 60 s (its compiles), then 1 s each: 10 left take 10 s, not 10 x 62 / 3.
+    assert time_left_s(62.0, 60.0, 3, 10) == pytest.approx(10.0)
+    assert time_left_s(60.0, 60.0, 1, 10) == pytest.approx(600.0)  # only the first: it is all there is
+    assert time_left_s(62.0, 60.0, 3, 0) == 0.0
+
+
 def test_compact_line():
     from lap_warp.learn.episode_log import compact_line
 

@@ -264,6 +264,21 @@ def test_a_whole_velocity_evaluation_writes_its_figures_at_the_last_point(veloci
     assert [e.step for e in acc.Scalars("Eval/task_return")] == [1, 3]
 
 
+def test_the_evaluation_worlds_take_the_training_curricula(velocity_cfg):
+    from lap_warp.task_cfg import CurriculumTermCfg
+
+    cfg = copy.deepcopy(velocity_cfg)
+    cfg.eval.velocity, cfg.eval.num_envs = "off", 2
+    cfg.curriculum = {"speed": CurriculumTermCfg("command_range", {"start": 0.5, "threshold": 10.0})}  # never widens
+    evaluator = Evaluator(get_task(VELOCITY_TASK).task_class, cfg, "cpu")
+    scale = lambda: float(evaluator.task.commands.terms["velocity"].scale)  # noqa: E731
+    assert scale() == 0.5
+    training = SimpleNamespace(curriculum=SimpleNamespace(state_dict=lambda: {"speed": {"scale": 0.8}}))
+    act = lambda obs: torch.zeros(2, evaluator.task.num_actions)  # noqa: E731
+    evaluator.run(act, 0, env_steps=1, train_time_s=1.0, training_task=training)
+    assert scale() == pytest.approx(0.8)  # the commands of the range the policy trains on now
+
+
 def test_velocity_off_builds_no_extra_worlds(velocity_cfg):
     cfg = copy.deepcopy(velocity_cfg)
     cfg.eval.velocity = "off"

@@ -3,6 +3,7 @@ terms, and every task built, stepped and (a1_velocity) trained on the CPU."""
 
 from __future__ import annotations
 
+import copy
 import math
 from types import SimpleNamespace
 
@@ -204,6 +205,34 @@ def test_the_curriculum_starts_at_a_third_and_widens_with_good_tracking(velocity
     assert float(term.scale) == pytest.approx(start + 0.002)
     t.episode_steps.zero_()
     t.reset_all()
+
+
+def test_a_checkpoint_keeps_the_curriculum_and_a_resume_goes_on_from_it(velocity_task, tmp_path):
+    from lap_warp.config import to_dict
+    from lap_warp.learn.rl import RslRlVecEnv, Runner, runner_dict
+
+    t = velocity_task
+    term = t.commands.terms["velocity"]
+    before = term.scale
+    cfg = copy.deepcopy(t.cfg.runner)
+    cfg.hidden_dims = (16, 16)
+    runner = Runner(RslRlVecEnv(t, to_dict(t.cfg)), runner_dict(cfg), log_dir=None, device="cpu")
+    runner.task_name = "a1_velocity"
+    term.scale = torch.tensor(0.75)
+    assert float(t.curriculum.log()["Curriculum/command_range"]) == 0.75  # TensorBoard follows the range
+    runner.save(str(tmp_path / "model_0.pt"))
+    state = torch.load(tmp_path / "model_0.pt", weights_only=False)
+    assert state["curriculum"] == {"command_range": {"scale": 0.75}}
+    term.scale = torch.tensor(1 / 3)  # as a new process's task starts
+    runner.load_checkpoint(tmp_path / "model_0.pt")
+    assert float(term.scale) == 0.75 and runner.curricula_afresh == []
+    # A checkpoint without the state (an older one): the curriculum starts afresh, and the resume says so.
+    del state["curriculum"]
+    torch.save(state, tmp_path / "model_1.pt")
+    term.scale = torch.tensor(1 / 3)
+    runner.load_checkpoint(tmp_path / "model_1.pt")
+    assert float(term.scale) == pytest.approx(1 / 3) and runner.curricula_afresh == ["command_range"]
+    term.scale = before
 
 
 def test_undesired_contacts_are_none_standing_and_counted_lying_down(velocity_task):

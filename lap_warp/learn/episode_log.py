@@ -28,6 +28,7 @@ class EpisodeLogger(Logger):
     verbose: bool = False
     on_iteration = None
     before_stop = None  # called once training ends, before the writer finishes (the last videos)
+    _first_iteration_s = 0.0  # this process's first iteration, left out of the time left's pace
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -76,7 +77,9 @@ class EpisodeLogger(Logger):
             steps = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
             steps_per_s = steps / max(collect_time + learn_time, 1e-9)
             done_it = it + 1 - start_it
-            eta = self.tot_time / done_it * (total_it - start_it - done_it)
+            if done_it == 1:
+                self._first_iteration_s = self.tot_time
+            eta = time_left_s(self.tot_time, self._first_iteration_s, done_it, total_it - start_it - done_it)
             if self.log_dir:  # the record a grid's scheduler follows (lap_warp.learn.progress)
                 append_record(self.log_dir, progress_record(it, total_it, steps_per_s, eta, self.tot_time))
             if compact:
@@ -88,6 +91,14 @@ class EpisodeLogger(Logger):
         if self.before_stop is not None:
             self.before_stop()
         super().stop_logging_writer()
+
+
+def time_left_s(elapsed_s: float, first_s: float, done: int, left: int) -> float:
+    """The time ``left`` iterations take, paced by this process's ``done`` ones (``elapsed_s`` in
+    all) after its first (``first_s``): the first holds the kernels' compiles and graph captures,
+    a minute on a cold cache. With one done, that one paces them."""
+    per = (elapsed_s - first_s) / (done - 1) if done > 1 else elapsed_s / max(done, 1)
+    return per * left
 
 
 # The compact line's values: name -> key of the task's episode log (lap_warp.task).

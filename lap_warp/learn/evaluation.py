@@ -307,8 +307,12 @@ class Evaluator:
             writer=None, training_task=None) -> dict:
         """Evaluate ``policy`` as it acts at ``progress`` of training; record the result
         (TensorBoard ``writer`` if given, ``eval.jsonl`` in ``log_dir`` if set) and print it.
-        ``training_task``: the training worlds, whose terrain levels the terrain figures report."""
+        ``training_task``: the training worlds, whose curricula the evaluation worlds take (their command
+        ranges and terrain levels) and whose terrain levels the terrain figures report."""
         state = self.task.set_training_progress(progress)  # the policy acts as it does in training there
+        if training_task is not None:  # and its worlds draw from the training's curricula (command ranges, levels)
+            self.task.curriculum.load_state_dict(training_task.curriculum.state_dict())
+            self.task.episode_steps.zero_()  # as loaded: the start's reset judges no earlier evaluation's episodes
         result = evaluate(self.task, policy, self.seed) | state
         if self.velocity_due(iteration):
             started = time.time()

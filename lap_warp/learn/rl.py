@@ -171,6 +171,7 @@ class Runner(OnPolicyRunner):
     progress = 0.0  # iterations done over the run's, for terms that follow training
     train_time_before_s = 0.0  # training time of the pieces before a resume (rsl-rl's clock starts at 0)
     commits_before: tuple = ()  # the code versions that trained the pieces before a resume
+    curricula_afresh: list = []  # curricula with a state that the loaded checkpoint lacked (they start afresh)
     guidance_state: dict = {}
     _saved_at = -1  # the iteration whose checkpoint _save_checkpoint_once wrote
 
@@ -276,6 +277,9 @@ class Runner(OnPolicyRunner):
         state["train_time_s"] = self.train_time_s()
         state["commits"] = self.commits()
         state["infos"] = (infos or {}) | {"task": self.task_name}
+        curricula = self._curricula()
+        if curricula is not None:
+            state["curriculum"] = curricula.state_dict()  # a resumed run goes on from the curricula's state
         atomic_torch_save(state, path)
         self.logger.save_model(path, self.current_learning_iteration)
 
@@ -291,7 +295,14 @@ class Runner(OnPolicyRunner):
         self.current_learning_iteration = int(state["iter"]) + 1
         self.train_time_before_s = float(state.get("train_time_s", 0.0))  # 0 for checkpoints that lack it
         self.commits_before = tuple(state.get("commits", ("unknown",)))
+        curricula = self._curricula()
+        if curricula is not None:
+            self.curricula_afresh = curricula.load_state_dict(state.get("curriculum") or {})
         return self.current_learning_iteration
+
+    def _curricula(self):
+        """The training task's curriculum manager, or None (an environment without a task)."""
+        return getattr(getattr(self.env, "task", None), "curriculum", None)
 
     def commits(self) -> list[str]:
         """The code versions that trained this run, in order ('unknown' for a piece whose checkpoint lacks it)."""

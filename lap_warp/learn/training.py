@@ -98,7 +98,9 @@ def train(args, task_name: str, task_class: type, cfg, device: str, notices=(), 
     runner.videos = videos
     if checkpoint is not None:
         start = runner.load_checkpoint(checkpoint)  # refuses networks of other shapes
-        print(f"[lap-warp] resumed from {checkpoint} at iteration {start}")
+        afresh = f" (its checkpoint has no state of the curricula {', '.join(runner.curricula_afresh)}: they start " \
+                 f"afresh)" if runner.curricula_afresh else ""
+        print(f"[lap-warp] resumed from {checkpoint} at iteration {start}{afresh}")
         if args.until is not None:
             if args.until <= start:
                 raise LapWarpError(f"{checkpoint} is at iteration {start} already: nothing left until {args.until}")

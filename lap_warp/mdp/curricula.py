@@ -5,8 +5,11 @@ are checked against that signature at start-up) called as ``curriculum(mask)``
 at every reset, for the worlds of ``mask``, before their new start states and
 commands are drawn and while their ended episodes' reward sums are still
 there. It works on the device: it reads no value to the host. A term's
-``log()``, where it has one, joins the task's logged statistics. The terrain
-curriculum lives in ``lap_warp.mdp.terrain_curriculum``.
+``log()``, where it has one, joins the task's logged statistics. A term with a
+state (``state_dict()`` and ``load_state_dict(state)``) has it saved in the
+run's checkpoints, so that a resumed run goes on where the curriculum was,
+not from its start. The terrain curriculum lives in
+``lap_warp.mdp.terrain_curriculum``.
 """
 
 from __future__ import annotations
@@ -47,10 +50,19 @@ class command_range:  # noqa: N801  (a term: named like the functions)
         good = (count > 0) & (per_step > self.threshold)
         self.command.scale = torch.where(good, (self.command.scale + self.step).clamp(max=1.0), self.command.scale)
 
+    def log(self) -> dict[str, torch.Tensor]:
+        return {"Curriculum/command_range": self.command.scale}
+
+    def state_dict(self) -> dict:
+        return {"scale": float(self.command.scale)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.command.scale = torch.tensor(float(state["scale"]), device=self.task.device)
+
 
 class CurriculumManager:
     def __init__(self, task, terms: dict):
-        self.terms = []
+        self.names, self.terms = list(terms), []
         for name, cfg in terms.items():
             self.terms.append(CURRICULA.make(cfg, task, f"curriculum.{name}"))
 
@@ -64,3 +76,20 @@ class CurriculumManager:
         for curriculum in self.terms:
             out |= curriculum.log() if hasattr(curriculum, "log") else {}
         return out
+
+    def state_dict(self) -> dict[str, dict]:
+        """The states of the terms that have one, by name (on the host: a checkpoint's)."""
+        return {name: c.state_dict() for name, c in zip(self.names, self.terms) if hasattr(c, "state_dict")}
+
+    def load_state_dict(self, states: dict[str, dict]) -> list[str]:
+        """Set the terms of ``states`` that this task has, and that have a state; returns the
+        names of this task's stateful terms that ``states`` lacks (they start afresh)."""
+        missing = []
+        for name, c in zip(self.names, self.terms):
+            if not hasattr(c, "load_state_dict"):
+                continue
+            if name in states:
+                c.load_state_dict(states[name])
+            else:
+                missing.append(name)
+        return missing

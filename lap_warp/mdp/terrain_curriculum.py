@@ -88,6 +88,29 @@ class terrain_levels:  # noqa: N801  (a term: named like the functions)
     def log(self) -> dict[str, torch.Tensor]:
         return {"Curriculum/terrain_level": self.level.float().mean()}
 
+    def state_dict(self) -> dict:
+        return {"level": self.level.cpu(), "rows": self.rows, "cols": self.cols}
+
+    def load_state_dict(self, state: dict) -> None:
+        """The saved levels, each world's where the world counts agree; else each world draws the
+        level of a saved world of its column (the saved run's levels per type, in other worlds).
+        A terrain of another shape keeps the start levels: they would name other cells. The
+        worlds stay on the cells they stand on (``origin_w``), by which their running episodes
+        are judged, and go to their levels' cells at their next reset."""
+        saved = torch.as_tensor(state["level"], dtype=torch.long, device=self.level.device)
+        if (int(state.get("rows", self.rows)), int(state.get("cols", self.cols))) != (self.rows, self.cols):
+            return
+        n = self.level.numel()
+        if saved.numel() == n:
+            level = saved
+        else:
+            # Saved world j had column j % cols: world i takes saved world col_i + cols * k, k drawn.
+            per_col = ((saved.numel() - self.col + self.cols - 1) // self.cols).clamp(min=0)  # saved worlds per column
+            k = (torch.rand(n, generator=self.task.generator, device=self.level.device) * per_col).long()
+            drawn = saved[(self.col + self.cols * k).clamp(max=saved.numel() - 1)]
+            level = torch.where(per_col > 0, drawn, self.level)  # a column no saved world had keeps its start
+        self.level = level.clamp(0, self.rows - 1)
+
 
 @event_term
 class terrain_origin:  # noqa: N801
