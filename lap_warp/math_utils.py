@@ -14,6 +14,12 @@ def quat_to_rpy(q: torch.Tensor) -> torch.Tensor:
     return torch.stack((roll, pitch, yaw), dim=-1)
 
 
+def quat_yaw(q: torch.Tensor) -> torch.Tensor:
+    """The yaw [...] of unit quaternions [..., 4], as ``quat_to_rpy``'s (the same arithmetic, alone)."""
+    w, x, y, z = q.unbind(-1)
+    return torch.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def rpy_to_quat(rpy: torch.Tensor) -> torch.Tensor:
     """Unit quaternions [..., 4] of roll, pitch, yaw [..., 3] (inverse of quat_to_rpy)."""
     half = 0.5 * rpy

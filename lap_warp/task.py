@@ -47,6 +47,9 @@ from lap_warp.task_cfg import TaskCfg
 
 # Episode statistics logged as totals (the others as means per ended episode).
 _COUNT_KEYS = ("Episode/count", "Episode/nonfinite_reset", "Episode/capacity_reset")
+# The episode statistics every task logs, in the order _record_episodes stacks them.
+_EPISODE_KEYS = ("Episode/count", "Episode/length", "Episode/fall", "Episode/time_out", "Episode/nonfinite_reset",
+                 "Episode/capacity_reset")
 
 
 class LeggedTask:
@@ -136,7 +139,8 @@ class LeggedTask:
                                "or a phase_clock command (commands.phase)")
         if "style" in self.rewards.terms and self.demo is None:
             raise LapWarpError("the 'style' reward term needs style.demo (a demonstration file)")
-        self._log_sums: dict[str, torch.Tensor] = {}
+        self._log_totals: torch.Tensor | None = None  # [keys] sums over the ended episodes since the last log
+        self._log_keys: list[str] | None = None  # their names, in order (made at the first step)
         self._steps = 0
 
         self.reset_all()
@@ -370,22 +374,20 @@ class LeggedTask:
     def _record_episodes(self, done: torch.Tensor) -> None:
         """Accumulate, on the device, the statistics of the episodes that end now."""
         d = done.float()
-        length = self.episode_steps.float().clamp(min=1.0)
-        stats = {
-            "Episode/count": d.sum(),
-            "Episode/length": (d * self.episode_steps.float()).sum(),
-            "Episode/fall": (self.terminated & ~self.nonfinite & ~self.capacity_overflow).float().sum(),
-            "Episode/time_out": self.time_out.float().sum(),
-            "Episode/nonfinite_reset": self.nonfinite.float().sum(),
-            "Episode/capacity_reset": self.capacity_overflow.float().sum(),
-        }
-        stats |= {f"Episode/{k}": (d * v.float()).sum() for k, v in self.episode_outcomes(done).items()}
-        for name, sums in self.rewards.episode_sums.items():
-            weight = self.rewards.weights.get(name, 0.0)
-            stats[f"Episode_Reward/{name}"] = (d * sums * weight).sum()
-            stats[f"Episode_Metric/{name}_per_step"] = (d * sums / length).sum()
-        for key, value in stats.items():
-            self._log_sums[key] = self._log_sums.get(key, 0.0) + value
+        steps = self.episode_steps.float()
+        outcomes = self.episode_outcomes(done)
+        flags = torch.stack((d, d * steps, (self.terminated & ~self.nonfinite & ~self.capacity_overflow).float(),
+                             self.time_out.float(), self.nonfinite.float(), self.capacity_overflow.float(),
+                             *(d * v.float() for v in outcomes.values())))
+        sums = self.rewards.sums * d  # [terms, N]: the ended episodes' sums
+        totals = torch.cat((flags.sum(1), (sums * self.rewards.weight_of_row[:, None]).sum(1),
+                            (sums / steps.clamp(min=1.0)).sum(1)))
+        if self._log_keys is None:
+            terms = list(self.rewards.episode_sums)
+            self._log_keys = [*_EPISODE_KEYS, *(f"Episode/{k}" for k in outcomes),
+                              *(f"Episode_Reward/{name}" for name in terms),
+                              *(f"Episode_Metric/{name}_per_step" for name in terms)]
+        self._log_totals = totals if self._log_totals is None else self._log_totals + totals
 
     def episode_outcomes(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
         """A task's own outcomes of the episodes that end now ([N] each, e.g. a
@@ -405,13 +407,15 @@ class LeggedTask:
         the next call while none has ended, so no mean is of nothing)."""
         log = {f"Rollout/{name}_per_step": mean for name, mean in self.rewards.pop_rollout_means().items()}
         log |= self.curriculum.log()
-        if not self._log_sums:
+        totals = self._log_totals
+        if totals is None:
             return log
-        count = self._log_sums["Episode/count"]
+        count = totals[0]  # Episode/count
         if float(count) == 0.0:  # one small host read per log, not per step
             return log
-        for key, total in self._log_sums.items():
+        per_episode = totals / count
+        for i, key in enumerate(self._log_keys):
             # Counts stay totals; the rest (falls and time-outs as fractions) are per episode.
-            log[key] = total if key in _COUNT_KEYS else total / count
-        self._log_sums = {}
+            log[key] = totals[i] if key in _COUNT_KEYS else per_episode[i]
+        self._log_totals = None
         return log

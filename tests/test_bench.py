@@ -35,6 +35,7 @@ def test_bench_prints_table_and_writes_json(tmp_path):
         assert 0 < result["contacts_per_world"] <= result["nconmax"]
         assert result["rows_per_world_max"] <= result["njmax"]
         assert result["physics_share"] is None  # device events exist only on a GPU
+        assert 50 < result["torch_calls_per_step"] < 2000
 
 
 def test_spread_over_repeats():

@@ -19,6 +19,7 @@ import pytest
 import torch
 
 from lap_warp.task_cfg import randomization_events
+from lap_warp.tools.throughput import torch_calls_per_step
 from tests.conftest import make_task
 
 _READS = ("item", "tolist", "cpu", "numpy", "__bool__", "__float__", "__int__")
@@ -139,3 +140,13 @@ def test_a_step_makes_no_host_round_trip(name, monkeypatch):
         for a in actions[1:]:
             task.step(a)
     assert seen == [], "\n".join(sorted(set(seen)))
+
+
+def test_a_velocity_step_stays_within_its_launch_budget():
+    # On a GPU the velocity task's step outside the physics is bound by its kernel launches:
+    # a derived value made once per reader, or one op per reward term where one for all of them
+    # does, multiplies it (docs/benchmarks.md, CPU: the counts before and after they were batched).
+    task = make_task("a1_velocity", num_envs=2, env={"capacity_check_interval": 10**9})
+    task.reset_all()
+    calls = torch_calls_per_step(task)
+    assert 100 < calls <= 700, calls  # the counter sees the step's calls, and not too many

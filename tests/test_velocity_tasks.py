@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_rotate_inverse, rpy_to_quat
+from lap_warp.math_utils import quat_rotate_inverse, quat_to_rpy, rpy_to_quat
 from lap_warp.mdp import observations as obs_terms
 from lap_warp.mdp import rewards
 from lap_warp.mdp.commands import body_velocity
@@ -253,6 +253,32 @@ def test_undesired_contacts_are_none_standing_and_counted_lying_down(velocity_ta
     total = sum(w * t.rewards.last_values[k] for k, w in t.rewards.weights.items())
     assert (total[:2] < 0).all()
     torch.testing.assert_close(reward, total.clamp(min=0.0))
+    t.reset_all()
+
+
+def test_the_heading_command_is_made_once_per_state_and_draw(velocity_task):
+    t = velocity_task
+    t.reset_all()
+    term = t.commands.terms["velocity"]
+    term.heading_share = 1.0  # every world tracks a heading: its yaw rate follows the state
+    term.resample(torch.ones(t.num_envs, dtype=torch.bool))
+    first = term.command
+    assert term.command is first  # the step's readers share one tensor
+    t.step(torch.zeros(t.num_envs, t.num_actions))
+    after = term.command
+    assert after is not first and term.command is after  # a new state: made again, once
+    # As made afresh from the state and the draws.
+    yaw = quat_to_rpy(t.robot.base.quat_w)[:, 2]
+    low, high = term._limits()
+    wz = (0.5 * torch.atan2(torch.sin(term.heading - yaw), torch.cos(term.heading - yaw))).clamp(low[2], high[2])
+    torch.testing.assert_close(after[:, 2], torch.where(term.is_heading, wz, term.drawn[:, 2]))
+    term.resample(torch.ones(t.num_envs, dtype=torch.bool))  # new draws: made again
+    assert term.command is not after
+    term.scale = term.scale  # a curriculum's new range, too
+    again = term.command
+    term.scale = term.scale
+    assert term.command is not again
+    term.heading_share = 0.2
     t.reset_all()
 
 

@@ -14,7 +14,7 @@ import math
 import torch
 
 from lap_warp.errors import LapWarpError
-from lap_warp.math_utils import quat_to_rpy, wrap_to_pi
+from lap_warp.math_utils import quat_yaw, wrap_to_pi
 from lap_warp.mdp.registry import TermTable
 
 COMMANDS = TermTable("command")
@@ -131,7 +131,9 @@ class body_velocity:  # noqa: N801  (a term: named like the functions)
     frame) instead of a drawn yaw rate: wz = clip(``heading_stiffness`` x heading error) within
     the yaw-rate range, recomputed whenever the command is read. A ``standing_share`` of the
     worlds are commanded to stand (all zero). A curriculum's ``scale`` (a device scalar)
-    shrinks every range by its factor; ``hold`` fixes one command everywhere."""
+    shrinks every range by its factor; ``hold`` fixes one command everywhere. The heading
+    worlds' command is made once per state of the simulation (``Sim.state_epoch``) and
+    draw: a step's terms read one tensor, not one each."""
 
     def __init__(self, cfg, task, lin_vel_x: tuple[float, float] = (-1.0, 1.0),
                  lin_vel_y: tuple[float, float] = (-0.5, 0.5), ang_vel_z: tuple[float, float] = (-1.0, 1.0),
@@ -154,7 +156,16 @@ class body_velocity:  # noqa: N801  (a term: named like the functions)
         self.is_heading = torch.zeros(n, dtype=torch.bool, device=dev)  # [N] the world tracks its heading
         self.is_standing = torch.zeros(n, dtype=torch.bool, device=dev)  # [N] the world is told to stand
         self.held = None  # [N, 3] the command of every world while held (``hold``), or None
+        self._made = None  # (state epoch, yaw [N], command [N, 3]) of the heading worlds' last command
         self.scale = None  # a curriculum's fraction of the ranges (a device scalar), or None: all of them
+
+    @property
+    def scale(self):
+        return self._scale
+
+    @scale.setter
+    def scale(self, value) -> None:
+        self._scale, self._made = value, None
 
     def _rand(self, *shape) -> torch.Tensor:
         t = self.task
@@ -179,11 +190,22 @@ class body_velocity:  # noqa: N801  (a term: named like the functions)
         self.is_standing = torch.where(mask, standing, self.is_standing)
         self.is_heading = torch.where(mask, heading_mode, self.is_heading)
         self.heading = torch.where(mask, heading, self.heading)
+        self._made = None
+
+    def _epoch(self):
+        """The simulation's state epoch, or None where the task has no simulation (nothing is kept)."""
+        sim = getattr(self.task, "sim", None)
+        return None if sim is None else sim.state_epoch
+
+    def _made_now(self) -> tuple | None:
+        made = self._made
+        return made if made is not None and made[0] is not None and made[0] == self._epoch() else None
 
     @property
     def yaw(self) -> torch.Tensor:
         """[N] the base's yaw (rad, world frame)."""
-        return quat_to_rpy(self.task.robot.base.quat_w)[:, 2]
+        made = self._made_now()
+        return made[1] if made is not None else quat_yaw(self.task.robot.base.quat_w)
 
     @property
     def command(self) -> torch.Tensor:
@@ -192,9 +214,15 @@ class body_velocity:  # noqa: N801  (a term: named like the functions)
             return self.held
         if self.heading_share == 0.0:
             return self.drawn
+        made = self._made_now()
+        if made is not None:
+            return made[2]
+        epoch, yaw = self._epoch(), quat_yaw(self.task.robot.base.quat_w)
         low, high = self._limits()
-        wz = (self.heading_stiffness * wrap_to_pi(self.heading - self.yaw)).clamp(low[2], high[2])
-        return torch.cat((self.drawn[:, :2], torch.where(self.is_heading, wz, self.drawn[:, 2])[:, None]), -1)
+        wz = (self.heading_stiffness * wrap_to_pi(self.heading - yaw)).clamp(low[2], high[2])
+        value = torch.cat((self.drawn[:, :2], torch.where(self.is_heading, wz, self.drawn[:, 2])[:, None]), -1)
+        self._made = (epoch, yaw, value)
+        return value
 
     @property
     def vel_w(self) -> torch.Tensor:
@@ -218,6 +246,7 @@ class body_velocity:  # noqa: N801  (a term: named like the functions)
             raise LapWarpError(f"body_velocity.hold: a command is [3] or [{t.num_envs}, 3] (vx, vy, wz), "
                                f"got shape {list(value.shape)}")
         self.held = value.expand(t.num_envs, 3).clone()
+        self._made = None
 
     def release(self) -> None:
         """Draw commands again, at once in every world, and on the term's intervals after."""

@@ -79,12 +79,16 @@ class RewardManager:
         for name in specs.keys() - set(evaluated):  # skipped (weight 0), but checked like the others
             self._check(name, specs[name], methods)
         n, dev = task.num_envs, task.device
-        # Unweighted sums over the running episode, and the last step's values.
-        self.episode_sums = {name: torch.zeros(n, device=dev) for name in evaluated}
+        # Unweighted sums over the running episode [terms, N] (``episode_sums``: a row per term,
+        # by name), and the last step's values. One tensor for all terms: a step's bookkeeping
+        # is a few launches, not a few per term.
+        self.sums = torch.zeros(len(evaluated), n, device=dev)
+        self.episode_sums = {name: self.sums[i] for i, name in enumerate(evaluated)}
         self.last_values = {name: torch.zeros(n, device=dev) for name in evaluated}
+        self.weight_of_row = torch.tensor([self.weights.get(name, 0.0) for name in evaluated], device=dev)
         # Sums of each term's mean over the worlds, step after step: the current
         # policy's reward, not only that of the episodes that ended.
-        self.rollout_sums = {name: torch.zeros((), device=dev) for name in evaluated}
+        self.rollout_sums = torch.zeros(len(evaluated), device=dev)
         self.rollout_steps = 0
         self.positive = bool(getattr(getattr(task, "cfg", None), "positive_reward", False))  # TaskCfg.positive_reward
 
@@ -144,11 +148,14 @@ class RewardManager:
         """The step's reward [num_envs]; worlds where ``valid`` is false (a
         diverged state) get 0 and add nothing to their sums."""
         total = torch.zeros(self.task.num_envs, device=self.task.device)
-        for name, fn in self.terms.items():
-            value = torch.where(valid, fn(), 0.0)
-            self.last_values[name] = value
-            self.episode_sums[name] += value
-            self.rollout_sums[name] += value.mean()
+        if not self.terms:
+            self.rollout_steps += 1
+            return total
+        values = torch.where(valid, torch.stack([fn() for fn in self.terms.values()]), 0.0)  # [terms, N]
+        self.last_values = dict(zip(self.terms, values))
+        self.sums += values
+        self.rollout_sums += values.mean(1)
+        for name, value in self.last_values.items():  # term by term, in order: the sum's rounding as ever
             weight = self.weights.get(name, 0.0)
             if weight:
                 total += weight * value
@@ -157,8 +164,7 @@ class RewardManager:
 
     def reset(self, mask: torch.Tensor) -> None:
         """Start the episode sums afresh in the worlds of ``mask``, and the terms' own state."""
-        for sums in self.episode_sums.values():
-            sums.masked_fill_(mask, 0.0)
+        self.sums.masked_fill_(mask, 0.0)
         for term in self._stateful:
             if term.reset is not None:
                 term.reset(mask)
@@ -168,9 +174,8 @@ class RewardManager:
         (device tensors; empty if no step was taken), then start afresh."""
         if not self.rollout_steps:
             return {}
-        means = {name: total / self.rollout_steps for name, total in self.rollout_sums.items()}
-        for total in self.rollout_sums.values():
-            total.zero_()
+        means = dict(zip(self.terms, self.rollout_sums / self.rollout_steps))
+        self.rollout_sums.zero_()
         self.rollout_steps = 0
         return means
 

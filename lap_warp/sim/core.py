@@ -224,6 +224,9 @@ class Sim:
             self.force_mean_wp = wp.zeros((num_worlds, max(self.mjm.nu, 1)), dtype=float)
         self.force_mean = wp.to_torch(self.force_mean_wp)[:, : self.mjm.nu]
         self.physics = WarpPhysics(self)  # the backend one control step runs on (``use_physics``)
+        # Counts the changes of state (a step, a reset, a kinematics or forward pass), on the host:
+        # what is derived from the state once per state (a heading command's yaw rate) is keyed on it.
+        self.state_epoch = 0
         self._per_world_views: dict[str, torch.Tensor] = {}
         self._make_passes()
         # Default state of every world: the model's first keyframe, or qpos0.
@@ -299,6 +302,7 @@ class Sim:
     def step(self) -> None:
         """One control step: ``decimation`` physics sub-steps with the current ctrl."""
         self.physics.step()
+        self.state_epoch += 1
 
     def use_physics(self, physics) -> object:
         """Run the control steps on ``physics`` (anything with ``step()``: classic
@@ -311,16 +315,19 @@ class Sim:
         """Recompute every derived quantity from qpos / qvel (all worlds; a
         world whose state did not change gets the same values again)."""
         self._forward()
+        self.state_epoch += 1
 
     def kinematics(self) -> None:
         """Recompute body poses from qpos (all worlds): no collision, no solver."""
         self._kinematics()
+        self.state_epoch += 1
 
     def refresh_bodies(self) -> None:
         """Recompute body poses and velocities (xpos, xquat, subtree_com, cvel)
         from qpos / qvel (all worlds): after a step they hold the state the last
         sub-step started from. No collision, no solver."""
         self._refresh_bodies()
+        self.state_epoch += 1
 
     def _make_passes(self) -> None:
         m, d, graphed = self.model, self.data, self.cfg.graph_passes and self.cfg.cuda_graph
@@ -360,6 +367,7 @@ class Sim:
         if self.act.shape[1]:
             self.act.masked_fill_(m, 0.0)
         self.time.masked_fill_(mask, 0.0)
+        self.state_epoch += 1
         # A world's overflow flags describe it since its reset; a pool overflow stays for check_capacity.
         self.overflow.copy_(torch.where(mask, self.overflow & POOL_CAPACITY_BITS, self.overflow))
         if self.cfg.reset_refresh == "full":

@@ -46,7 +46,8 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
             f"{100 * r['solver_limit_share']:>9.1f} {r['solver_iterations_mean']:>4.1f}/{r['solver_iterations_max']:<3} "
             f"{fmt(r.get('device_memory_used_gib'), '7.1f')} {r['startup_s']:>7.1f}"
         )
-    print("\nms per control step of all worlds: physics | task (rest of the env step) | policy + storage | PPO update")
+    print("\nms per control step of all worlds: physics | task (rest of the env step) | policy + storage | PPO update "
+          "| torch calls a step")
     below_noise = False
     for r in rows:
         t = r["ms_per_step"]
@@ -55,7 +56,8 @@ def print_table(rows: list[dict], task_name: str, device: str) -> None:
         rest = t["policy_and_storage"]
         below_noise |= rest < 0
         print(f"{r['num_envs']:>7}  {fmt(t['physics'], '8.3f')} | {fmt(t['task'], '8.3f')} | "
-              f"{format(rest, '8.3f') if rest >= 0 else '     <0*'} | {t['ppo_update']:8.3f}   ({r.get('update', '?')})")
+              f"{format(rest, '8.3f') if rest >= 0 else '     <0*'} | {t['ppo_update']:8.3f} | "
+              f"{fmt(r.get('torch_calls_per_step'), '6.0f')}   ({r.get('update', '?')})")
     if below_noise:
         print("* the training rollout's env steps ran faster than the random-action ones: "
               "policy + storage is below the two timings' noise (more --steps and --train_iterations narrow it)")

@@ -52,6 +52,29 @@ class PhysicsTimer:
         self.sim.use_physics(self.inner)
 
 
+class TorchCalls(torch.overrides.TorchFunctionMode):
+    """Counts the torch functions and tensor methods called inside the block: on a GPU each
+    is at least one kernel launch, and a step outside its graphed physics is bound by them."""
+
+    def __init__(self):
+        super().__init__()
+        self.count = 0
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):
+        self.count += 1
+        return func(*args, **(kwargs or {}))
+
+
+def torch_calls_per_step(task, steps: int = 5) -> float:
+    """The torch calls of one control step of ``task``, the mean of ``steps`` (after one)."""
+    action = random_actions(task)
+    task.step(action)
+    with TorchCalls() as calls:
+        for _ in range(steps):
+            task.step(action)
+    return calls.count / steps
+
+
 def random_actions(task) -> torch.Tensor:
     # PPO's first actions: a unit Gaussian around zero.
     return torch.randn(task.num_envs, task.num_actions, device=task.device)
@@ -89,6 +112,7 @@ def bench_size(task_class, cfg, device: str, steps: int, train_iterations: int, 
         result["physics_share"] = phys_s / env_s
         result["physics_substeps_per_s_in_step"] = n * steps * cfg.sim.decimation / phys_s
         result["physics_alone_substeps_per_s"] = replay_alone(task, reps=min(steps, 100))
+    result["torch_calls_per_step"] = torch_calls_per_step(task)  # untimed: the count slows the host
     task.sim.check_capacity(worlds=False)  # the task resets a world that ran out of rows
 
     env = RslRlVecEnv(task, to_dict(cfg))
