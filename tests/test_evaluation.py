@@ -132,6 +132,23 @@ def test_evaluation_points():
     assert eval_iterations(0, 2, (0.1, 0.25), 0) == {0}  # at least one iteration in
 
 
+def test_the_evaluations_still_planned_are_timed_as_the_past_ones_of_their_kind():
+    from types import SimpleNamespace
+
+    from lap_warp.learn.evaluation import Evaluator
+
+    ev = Evaluator.__new__(Evaluator)  # the planning alone: no worlds
+    ev.cfg, ev.velocity_tasks, ev.terrain_task = SimpleNamespace(velocity="final", terrain="final"), {"nominal": 1}, None
+    ev.iterations, ev.times_s = {29, 74, 149, 299}, {}
+    assert ev.expected_left_s(0) == 0.0  # nothing to go by yet
+    ev.times_s = {(False, False): [10.0, 20.0]}  # the early points, without the velocity sets
+    assert ev.expected_left_s(30) == pytest.approx(15.0 * 3)  # the last one, with them, as any past one
+    ev.times_s[(True, False)] = [70.0]
+    assert ev.expected_left_s(30) == pytest.approx(15.0 + 15.0 + 70.0)
+    assert ev.expected_left_s(299) == pytest.approx(70.0)  # the one after the iteration being logged
+    assert ev.expected_left_s(300) == 0.0
+
+
 @pytest.fixture(scope="module")
 def small_cfg():
     cfg = get_task("a1_flat_latent_style").make_cfg()

@@ -29,6 +29,7 @@ class EpisodeLogger(Logger):
     on_iteration = None
     before_stop = None  # called once training ends, before the writer finishes (the last videos)
     _first_iteration_s = 0.0  # this process's first iteration, left out of the time left's pace
+    extra_left_s = None  # extra_left_s(it) -> s the run spends after iteration it outside its iterations
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -80,6 +81,8 @@ class EpisodeLogger(Logger):
             if done_it == 1:
                 self._first_iteration_s = self.tot_time
             eta = time_left_s(self.tot_time, self._first_iteration_s, done_it, total_it - start_it - done_it)
+            if self.extra_left_s is not None:  # the evaluations still planned
+                eta += self.extra_left_s(it)
             if self.log_dir:  # the record a grid's scheduler follows (lap_warp.learn.progress)
                 append_record(self.log_dir, progress_record(it, total_it, steps_per_s, eta, self.tot_time))
             if compact:

@@ -254,6 +254,7 @@ class Evaluator:
         self.iterations: set[int] = set()
         self.log_dir: Path | None = None
         self.total_time_s = 0.0
+        self.times_s: dict[tuple[bool, bool], list[float]] = {}  # seconds of past evaluations, by their sets
 
     @staticmethod
     def wanted(cfg) -> bool:
@@ -281,6 +282,24 @@ class Evaluator:
     def due(self, it: int) -> bool:
         """Whether an evaluation is planned after iteration ``it``."""
         return it in self.iterations
+
+    def _kind(self, it: int) -> tuple[bool, bool]:
+        return self.velocity_due(it), self.terrain_due(it)
+
+    def expected_left_s(self, start: int) -> float:
+        """The seconds the evaluations planned after iterations ``start`` on will take, each as the
+        past ones of its kind did (with the velocity or terrain sets, or without), else as any past
+        one; 0 before the first."""
+        past = [t for times in self.times_s.values() for t in times]
+        if not past:
+            return 0.0
+        fallback = sum(past) / len(past)
+        left = 0.0
+        for it in self.iterations:
+            if it >= start:
+                times = self.times_s.get(self._kind(it))
+                left += sum(times) / len(times) if times else fallback
+        return left
 
     def velocity_due(self, it: int) -> bool:
         """Whether the evaluation after ``it`` also runs the velocity sets: at every point
@@ -327,6 +346,7 @@ class Evaluator:
                                              training_task)
             result["time_s"] += result["terrain"]["time_s"]
         self.total_time_s += result["time_s"]
+        self.times_s.setdefault(self._kind(iteration), []).append(result["time_s"])
         result |= {"iteration": iteration, "env_steps": env_steps, "train_time_s": train_time_s,
                    "eval_time_total_s": self.total_time_s}
         if writer is not None:

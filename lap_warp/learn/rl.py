@@ -191,6 +191,7 @@ class Runner(OnPolicyRunner):
         )
         self.logger.verbose = verbose
         self.logger.on_iteration = self._after_iteration
+        self.logger.extra_left_s = self._evaluations_left_s
         self.logger.before_stop = self._finish_videos
         self.commit = source_commit()  # the code this process trains with, recorded in its checkpoints
 
@@ -202,6 +203,11 @@ class Runner(OnPolicyRunner):
         """Action terms that follow training (a decaying guidance) learn where it is."""
         self.progress = done_iterations / max(1, self._run_end)
         self.guidance_state = self.env.task.set_training_progress(self.progress)
+
+    def _evaluations_left_s(self, it: int) -> float:
+        """The seconds of the evaluations still to run, the one after iteration ``it`` among them
+        (its log line comes first): the ETA's share of them."""
+        return self.evaluator.expected_left_s(it) if self.evaluator is not None else 0.0
 
     def _after_iteration(self, it: int) -> None:
         self._set_progress(it + 1)
