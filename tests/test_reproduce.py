@@ -41,6 +41,10 @@ def test_groups_do_not_overlap_and_name_real_tasks(tmp_path):
     # seeds: the A1's four methods at 2M x 10 seeds and at 4096 x 300 x 5; the H1's and rod's four x 5.
     assert count["seeds"] == 4 * 10 + 4 * 5 + 4 * 5 + 4 * 5
     assert count["optimiser"] == 2 * 5 and count["worlds"] == 2 * 3 * 5
+    # Beyond the paper, at 4096 x 1000: the velocity tasks' 3 + 2 + 1 + 1 seeds, the rough ones' 2 + 2 + 1.
+    assert count["velocity"] == 7 and count["rough"] == 5
+    assert {j.budget for name in groups.DEPLOY_GROUPS for j in groups.group_jobs(name, tmp_path)} == {"4096x1000"}
+    assert not set(groups.DEPLOY_GROUPS) & set(groups.PAPER_GROUPS)  # run only when named
     sizes = {j.latent_dim for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim}
     assert sizes == {1, 2, 4, 8, 12}
     assert all(str(tmp_path) in o for j in groups.group_jobs("sensitivity", tmp_path) if j.latent_dim

@@ -48,6 +48,31 @@ PUSH_TERM = "push_base"
 GRAVITY = 9.81  # m/s^2, of the cost of transport's weight where the model's is not read
 
 
+# The bar of a velocity policy meant to leave simulation: tracking on the grid (randomisation off) within
+# these RMS errors, no fall with randomisation off or on, and this share of episodes surviving the pushes.
+READY_TRACK_RMS = {"vx": 0.15, "wz": 0.3}  # m/s forward, rad/s yaw rate
+READY_PUSH_SURVIVAL = 0.95
+
+
+def shortfalls(v: dict) -> list[str]:
+    """What keeps the velocity result ``v`` (an evaluation's ``velocity``) from the bar above, in
+    words; empty where it meets it."""
+    out = []
+    rms = (v.get("nominal") or {}).get("track_rms") or {}
+    for axis, bar in READY_TRACK_RMS.items():
+        if (value := rms.get(axis)) is None or value > bar:
+            out.append(f"rms {axis} {'-' if value is None else f'{value:.3f}'} > {bar:g}")
+    for name in ("nominal", "randomised"):
+        s = v.get(name)
+        if s and s.get("episodes") and s.get("fall_share"):
+            out.append(f"{round(s['fall_share'] * s['episodes'])} of {s['episodes']} fell ({name})")
+    push = v.get("push") or {}
+    if (survival := push.get("survival")) is None or survival < READY_PUSH_SURVIVAL:
+        out.append(f"push survival {'-' if survival is None else f'{100 * survival:.1f}'} % < "
+                   f"{100 * READY_PUSH_SURVIVAL:g} %")
+    return out
+
+
 def held_command_term(task):
     """The first command term of ``task`` that can hold a command (``hold``), or None."""
     return next((t for t in task.commands.terms.values() if callable(getattr(t, "hold", None))), None)

@@ -1,6 +1,7 @@
 """The paper's results, every table and figure from one command.
 
-    python -m lap_warp.reproduce --out results/paper                  # every group that can run here
+    python -m lap_warp.reproduce --out results/paper                  # every paper group that can run here
+    python -m lap_warp.reproduce --out results/deploy --only velocity --time_limit 540 --resume
     python -m lap_warp.reproduce --out results/paper --only main transfer --time_limit 540 --resume
     python -m lap_warp.reproduce --out /tmp/smoke --smoke              # the plumbing of main, on the CPU
 
@@ -19,6 +20,11 @@ Groups (the paper's do not overlap, nor do the last three; see ``lap_warp.reprod
                rerun in one code version
   worlds       a1_flat and a1_flat_latent at 2M on 16, 64 and 4096 worlds, today's settings, 5 seeds
   optimiser    the same two at 2M with the paper preset (stable-baselines3's PPO, 16 worlds), 5 seeds
+Beyond the paper, run only when named (--only), at 4096 worlds x 1000 iterations:
+  velocity     a1_velocity (3 seeds), a1_velocity_latent (2), a1_velocity_position and h1_velocity (1):
+               randomisation on, judged by the velocity evaluation's tracking, falls and pushes
+  rough        a1_rough and a1_rough_perceptive (2 seeds), a1_rough_latent (1): the terrain curriculum,
+               judged by the terrain evaluation's crossings and climbs
 
 Every job is one ordinary training run (its folder under OUT/logs); it runs
 side by side with others on the card and writes OUT/runs/<job>.json when it
@@ -65,7 +71,9 @@ def main(argv=None) -> Path:
     parser = argparse.ArgumentParser(prog="python -m lap_warp.reproduce", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="folder of the grid: results, logs, report")
-    parser.add_argument("--only", nargs="+", choices=groups.GROUPS, help="groups to run (default: all)")
+    parser.add_argument("--only", nargs="+", choices=groups.GROUPS,
+                        help="groups to run (default: the paper's and the untangling ones; velocity and rough "
+                             "only by name)")
     parser.add_argument("--budgets", nargs="+", metavar="BUDGET",
                         help="only the jobs of these budgets (e.g. 4096x300, 2M)")
     existing = parser.add_mutually_exclusive_group()
@@ -101,7 +109,7 @@ def main(argv=None) -> Path:
     check_at_least(capacity=(args.capacity, 1))
     # Ray's workers run elsewhere (another folder, another node): they get the grid's paths in full.
     out = Path(args.out).resolve() if args.backend == "ray" else Path(args.out)
-    names = args.only or (["main"] if args.smoke else list(groups.GROUPS))
+    names = args.only or (["main"] if args.smoke else list(groups.PAPER_GROUPS))
     if args.smoke and set(names) != {"main"}:
         raise LapWarpError("--smoke runs the plumbing of main only: drop --only or pass --only main")
     device = "cpu" if args.smoke and not args.device else args.device

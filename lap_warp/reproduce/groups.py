@@ -22,8 +22,13 @@ from pathlib import Path
 
 from lap_warp.paths import resolve_path
 
-GROUPS = ("main", "transfer", "sensitivity", "style", "position", "h1", "rod", "gym", "seeds", "optimiser", "worlds")
+PAPER_GROUPS = ("main", "transfer", "sensitivity", "style", "position", "h1", "rod", "gym", "seeds", "optimiser",
+                "worlds")
 UNTANGLING = ("seeds", "optimiser", "worlds")  # the groups that rerun the paper's, in one code version
+# Beyond the paper, run with --only: policies meant to leave simulation (velocity commands with
+# randomisation, rough terrain), judged by the velocity and terrain evaluations as well.
+DEPLOY_GROUPS = ("velocity", "rough")
+GROUPS = PAPER_GROUPS + DEPLOY_GROUPS
 
 # The budgets: the paper's env steps at 512 worlds (the A1's 2M, the H1's 5M, the rod's 3M),
 # and the trainer's defaults (4096 worlds x 300 iterations).
@@ -49,6 +54,10 @@ C2_TASKS = ("a1_flat", "a1_flat_latent")  # PPO and latent: C2's two methods
 WORLDS = (16, 64, 4096)  # worlds at the A1's 2M besides the paper grid's 512 (seeds's)
 PAPER_PRESET = "runner.preset=paper"
 PAPER_PRESET_WORLDS = 16  # the preset's own (lap_warp.task_cfg.PAPER_WORLDS)
+LONG = dict(num_envs=4096, max_iterations=1000)  # the deploy groups' budget: 4096 worlds x 1000 iterations
+VELOCITY_RUNS = (("a1_velocity", (0, 1, 2)), ("a1_velocity_latent", (0, 1)), ("a1_velocity_position", (0,)),
+                 ("h1_velocity", (0,)))
+ROUGH_RUNS = (("a1_rough", (0, 1)), ("a1_rough_perceptive", (0, 1)), ("a1_rough_latent", (0,)))
 # The eval points of main's A1 4096 x 300 runs: their 4096 x 50 prefix is a table of the docs.
 EVAL_AT_50 = "eval.at=[0.1,0.1667,0.25,0.5,1.0]"
 
@@ -59,6 +68,8 @@ NEEDS = {
     "h1": (("robots/h1/walk_demo.npz", "robots/h1/prior_decoder.pt"),
            "the H1 expert's demo and prior (README: python -m robots.h1.expert, then lap_warp.prior)"),
     "rod": (("robots/a1/trot_demo.npz", "robots/a1/prior_decoder.pt"), "the A1 demo and prior"),
+    "velocity": (("robots/a1/prior_decoder.pt",), "the A1 prior (README)"),
+    "rough": (("robots/a1/prior_decoder.pt",), "the A1 prior (README)"),
     "gym": (("robots/halfcheetah/run_demo.npz", "robots/halfcheetah/prior_decoder.pt"),
             "the half-cheetah's open-loop demo and prior (python -m robots.halfcheetah.expert, lap_warp.prior)"),
 }
@@ -171,6 +182,9 @@ def group_jobs(group: str, out: Path) -> list[Job]:
         for n in WORLDS:
             for task in C2_TASKS:
                 jobs += [Job(group, "2M", f"{task} n={n}", task, s, n, env_steps=2e6) for s in FIVE_SEEDS]
+    elif group in DEPLOY_GROUPS:
+        for task, seeds in VELOCITY_RUNS if group == "velocity" else ROUGH_RUNS:
+            jobs += [Job(group, "4096x1000", task, task, s, **LONG) for s in seeds]
     else:
         raise ValueError(group)
     return jobs

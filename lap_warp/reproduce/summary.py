@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from lap_warp.errors import LapWarpError
-from lap_warp.reproduce import claims, stats
+from lap_warp.reproduce import claims, deploy_tables, stats
 from lap_warp.reproduce import groups as g
 from lap_warp.reproduce.claims import expert_return, final_eval
 from lap_warp.tools import report
@@ -137,6 +137,8 @@ def render(tables: dict, header: str, out: Path | None, dpi: int = 110, walks: b
         if causes := fall_cause_table(data):
             lines.append("Falls by the limit crossed (final evaluation, mean over the seeds that record it):"
                          f"\n\n{causes}\n")
+        if group in g.DEPLOY_GROUPS:
+            lines += deploy_tables.tables(data)
         if any(r["steps_per_iteration"] for r in data["runs"]):
             trained = {"meta": data["meta"], "runs": [r for r in data["runs"] if r["steps_per_iteration"]]}
             lines.append(f"Task return at points of the budget:\n\n{report.eval_table(trained, 'task_return')}\n")
@@ -238,9 +240,17 @@ def compact_run(run: dict, meta: dict, card: str | None = None) -> dict:
     run does not record its own."""
     record = {k: run.get(k) for k in RUN_KEYS} | {"card": run.get("card") or card or "not recorded",
                                                     "date": run.get("date") or meta.get("date")}
-    record["evals"] = [{k: _rounded(e.get(k)) for k in EVAL_KEYS if k in e}
-                       for e in sorted(run.get("evals") or [], key=lambda e: e["iteration"])]
+    record["evals"] = [_compact_eval(e) for e in sorted(run.get("evals") or [], key=lambda e: e["iteration"])]
     return record
+
+
+def _compact_eval(e: dict) -> dict:
+    out = {k: _rounded(e.get(k)) for k in EVAL_KEYS if k in e}
+    if isinstance(e.get("velocity"), dict):  # the deploy groups' figures, without their per-command tables
+        out["velocity"] = _rounded(deploy_tables.compact_velocity(e["velocity"]))
+    if isinstance(e.get("terrain"), dict):
+        out["terrain"] = _rounded(deploy_tables.compact_terrain(e["terrain"]))
+    return out
 
 
 def compact(out: Path, jobs: list[g.Job] = (), card: str | None = None) -> dict:
