@@ -207,7 +207,8 @@ class Runner(OnPolicyRunner):
     def _evaluations_left_s(self, it: int) -> float:
         """The seconds of the evaluations still to run, the one after iteration ``it`` among them
         (its log line comes first): the ETA's share of them."""
-        return self.evaluator.expected_left_s(it) if self.evaluator is not None else 0.0
+        expected = getattr(self.evaluator, "expected_left_s", None)  # an evaluator of one's own may not say
+        return expected(it) if expected is not None else 0.0
 
     def _after_iteration(self, it: int) -> None:
         self._set_progress(it + 1)
