@@ -98,8 +98,8 @@ class EpisodeLogger(Logger):
 
 def time_left_s(elapsed_s: float, first_s: float, done: int, left: int) -> float:
     """The time ``left`` iterations take, paced by this process's ``done`` ones (``elapsed_s`` in
-    all) after its first (``first_s``): the first holds the kernels' compiles and graph captures,
-    a minute on a cold cache. With one done, that one paces them."""
+    all) after its first (``first_s``), which holds the kernels' compiles and graph captures. With
+    one done, that one paces them."""
     per = (elapsed_s - first_s) / (done - 1) if done > 1 else elapsed_s / max(done, 1)
     return per * left
 

@@ -329,8 +329,9 @@ class Evaluator:
         ``training_task``: the training worlds, whose curricula the evaluation worlds take (their command
         ranges and terrain levels) and whose terrain levels the terrain figures report."""
         state = self.task.set_training_progress(progress)  # the policy acts as it does in training there
-        if training_task is not None:  # and its worlds draw from the training's curricula (command ranges, levels)
-            self.task.curriculum.load_state_dict(training_task.curriculum.state_dict())
+        curricula = getattr(training_task, "curriculum", None)
+        if curricula is not None:  # and its worlds draw from the training's curricula (command ranges, levels)
+            self.task.curriculum.load_state_dict(curricula.state_dict())
             self.task.episode_steps.zero_()  # as loaded: the start's reset judges no earlier evaluation's episodes
         result = evaluate(self.task, policy, self.seed) | state
         if self.velocity_due(iteration):

@@ -129,7 +129,7 @@ class body_velocity:  # noqa: N801  (a term: named like the functions)
     ``vy`` (m/s), yaw rate ``wz`` (rad/s), each drawn uniformly from its range. A
     ``heading_share`` of the worlds track a heading drawn from ``heading_range`` (rad, world
     frame) instead of a drawn yaw rate: wz = clip(``heading_stiffness`` x heading error) within
-    the yaw-rate range, recomputed whenever the command is read. A ``standing_share`` of the
+    the yaw-rate range, from the base's yaw when the command is read. A ``standing_share`` of the
     worlds are commanded to stand (all zero). A curriculum's ``scale`` (a device scalar)
     shrinks every range by its factor; ``hold`` fixes one command everywhere. The heading
     worlds' command is made once per state of the simulation (``Sim.state_epoch``) and
