@@ -23,7 +23,8 @@ with legged_gym's and mjlab's uniform noise of +- 0.1 m, clipped at +- 1 m.
 
 Rewards: as ``a1_velocity``'s, but the flat orientation weighs 0, as in legged_gym's
 rough tasks (its -5 is its flat-ground ANYmal's): on a slope a level base is not
-the posture to ask for.
+the posture to ask for; and the trunk's height term is left out, for the same reason as
+the base height of the critic and of the terminations.
 
 Terminations: the trunk touching the ground (legged_gym's ``terminate_after_contacts_on``
 the base), and roll or pitch past 0.8 rad. A base height means nothing where the
@@ -78,6 +79,7 @@ def a1_rough_cfg(latent: bool = False, style: bool = False, perceptive: bool = F
         privileged["height_scan"] = height_scan_term()
     cfg.observations.privileged = privileged
     cfg.rewards["flat_orientation"].weight = 0.0
+    del cfg.rewards["base_height"]  # a height above the world's origin, not above the ground under the trunk
     cfg.terminations = {
         "base_contact": TermCfg("body_contact", params={"bodies": [cfg.robot.trunk_body]}),
         "base_tilted": TermCfg("base_tilted", params={"max_roll": MAX_TILT, "max_pitch": MAX_TILT}),

@@ -12,7 +12,10 @@ their task return sums): legged_gym's velocity-task terms and scales (``LeggedRo
 tracking 1.0 and 0.5 with sigma 0.25, i.e. std 0.5; vertical velocity -2; roll / pitch rate
 -0.05; torques -1e-5; joint accelerations -2.5e-7; action rate -0.01; feet air time 1.0
 with a 0.5 s threshold; collisions -1, here trunk, hips and thighs on the floor), with the flat
-orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0).
+orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0). Two stance terms
+of the A1's own (``stance_rewards``): the abduction joints' distance from the standing pose (-0.5,
+as Isaac Lab's H1 tasks hold their hip joints with a joint-deviation term) and the trunk's from its standing height, 0.27 m (-100,
+legged_gym's ``base_height``, there weighted 0).
 legged_gym multiplies its scales by its 0.02 s step; here the weights are per control
 step as given, so the terms keep legged_gym's ratios and the whole reward is 50 times
 its per-step size (PPO normalises the advantages, so the policy's update does not see
@@ -75,6 +78,8 @@ STANDING_SHARE = 0.1
 HEADING_STIFFNESS = 0.5  # rad/s of yaw rate per rad of heading error (legged_gym's)
 MAX_TILT = 0.8  # rad of roll or pitch that ends an episode
 TORQUE_INIT_STD = 0.3  # the policy's starting noise in direct torque control (the module's docstring)
+HIP_DEVIATION_WEIGHT = -0.5  # per rad^2 of the four abduction joints from the standing pose
+BASE_HEIGHT_WEIGHT = -100.0  # per m^2 of the trunk from its standing height: -0.16 a step at 0.23 m
 # Position control: the expert's PD gains (as a1_flat_position's) and legged_gym's 0.25 rad of target per
 # unit of action. legged_gym's A1 gains (kp 20, kd 0.5) let this model sag to a trunk at 0.19-0.21 m, on
 # the fall limit, its thighs on the floor; at kp 60 it stands at 0.245 m.
@@ -145,6 +150,17 @@ def velocity_rewards(undesired_bodies: list[str], style_weight: float = 0.0, sty
     }
 
 
+def stance_rewards() -> dict[str, RewardTermCfg]:
+    """The A1's stance: abduction joints near the standing pose and the trunk near its standing height.
+    Without them the torque-controlled gait crouches with its rear legs splayed, close to the fall limit
+    (docs/tasks.md has the runs with and without them)."""
+    return {
+        "hip_deviation": RewardTermCfg("joint_deviation_l2", HIP_DEVIATION_WEIGHT,
+                                       {"joints": [f"{leg}_hip_joint" for leg in a1.LEGS]}),
+        "base_height": RewardTermCfg("base_height_l2", BASE_HEIGHT_WEIGHT, {"target": a1.STANDING_HEIGHT}),
+    }
+
+
 def velocity_events(start: dict[str, EventTermCfg], position: bool = False) -> dict[str, EventTermCfg]:
     """The start state's event and the velocity tasks' randomisation (``randomization_events``:
     contact friction, base mass and centre of mass per world; motor strength or PD gains and an
@@ -171,7 +187,7 @@ def a1_velocity_cfg(latent: bool = False, style: bool = False, position: bool = 
         commands=velocity_commands((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
         actions=actions,
         observations=ObservationsCfg(policy=sensed_policy_terms(phase=style), privileged=privileged_terms()),
-        rewards=velocity_rewards(undesired, STYLE_WEIGHT / TASK_WEIGHT if style else 0.0),
+        rewards=velocity_rewards(undesired, STYLE_WEIGHT / TASK_WEIGHT if style else 0.0) | stance_rewards(),
         monitor=("style",),
         positive_reward=True,
         style=StyleCfg(demo=DEMO),

@@ -145,6 +145,34 @@ def test_the_l2_penalties_are_zero_at_rest_and_grow_with_motion():
     torch.testing.assert_close(rewards.flat_orientation_l2(task, robot), torch.tensor([0.0, math.sin(0.3) ** 2]))
 
 
+def test_the_a1_stance_terms_are_zero_standing_and_grow_splayed_or_crouched():
+    import robots.a1 as a1
+    from lap_warp.registry import get_task
+
+    task, robot = stub_state(n=2)
+    standing = torch.tensor(a1.STANDING_JOINT_POS)
+    robot.cfg = SimpleNamespace(joint_names=a1.JOINT_NAMES)
+    robot.standing_joint_pos = standing
+    splayed = standing.clone()
+    splayed[[0, 3, 6, 9]] = torch.tensor([0.3, -0.3, 0.6, -0.6])  # the abduction joints
+    splayed[1] += 1.0  # a thigh: not one of the named joints
+    robot.joint_pos = torch.stack([standing, splayed])
+    robot.base.pos_w = torch.tensor([[0.0, 0.0, a1.STANDING_HEIGHT], [0.0, 0.0, 0.23]])
+    for name in ("a1_velocity", "a1_velocity_latent_style", "a1_velocity_position", "a1_rough_perceptive"):
+        terms = get_task(name).make_cfg().rewards
+        hip = terms["hip_deviation"]
+        assert hip.weight < 0 and hip.params["joints"] == [f"{leg}_hip_joint" for leg in a1.LEGS]
+        torch.testing.assert_close(rewards.joint_deviation_l2(hip, task)(task, robot, **hip.params),
+                                   torch.tensor([0.0, 2 * 0.09 + 2 * 0.36]))
+        if name.startswith("a1_rough"):  # a height above the origin means nothing over a terrain
+            assert "base_height" not in terms
+            continue
+        height = terms["base_height"]
+        assert height.weight < 0 and height.params["target"] == a1.STANDING_HEIGHT
+        torch.testing.assert_close(rewards.base_height_l2(task, robot, **height.params), torch.tensor([0.0, 0.04 ** 2]))
+    assert not {"hip_deviation", "base_height"} & set(get_task("h1_velocity").make_cfg().rewards)
+
+
 def test_joint_torques_and_accelerations():
     task, robot = stub_state(n=2)
     task.sim = SimpleNamespace(qfrc_actuator=torch.tensor([[9.0, 1.0, 2.0], [9.0, 0.0, 0.0]]))
