@@ -14,6 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+import torch
 
 from lap_warp.errors import LapWarpError
 from lap_warp.output.commands import check_command, parse_schedule
@@ -293,6 +294,31 @@ def test_play_holds_a_command_on_the_velocity_task(export, tmp_path):
     np.testing.assert_array_equal(held, np.broadcast_to(np.float32([0.3, -0.2, 0.0]), held.shape))
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["command_schedule"] == [[0.0, 0.3, -0.2, 0.0]]
+
+
+def test_play_reports_the_tracking_of_the_velocity_command(export):
+    """Each engine's summary has the tracking RMS of the body-frame command, over the steps past the start."""
+    from lap_warp.math_utils import quat_rotate_inverse
+    from lap_warp.output.rollout import velocity_tracking
+
+    task, out, _ = export
+    if task != "a1_velocity":
+        pytest.skip("the body-frame command's task")
+    held = _slice(_metadata(out / "policy.onnx"), "velocity_command")
+    for file, engine in (("rollout.npz", "warp"), ("rollout_mujoco.npz", "mujoco")):
+        record = dict(np.load(out / file))
+        # The base's velocity: the free joint's world-frame velocity in the base's frame, and its yaw rate.
+        qpos, qvel = (torch.from_numpy(record[k]).double() for k in ("qpos", "qvel"))
+        lin_b = quat_rotate_inverse(qpos[..., 3:7].reshape(-1, 4), qvel[..., :3].reshape(-1, 3)).reshape(qvel[..., :3].shape)
+        vel_b = torch.cat((lin_b[..., :2], qvel[..., 5:6]), -1).numpy()
+        np.testing.assert_allclose(record["base_vel_b"], vel_b, atol=1e-5)
+        np.testing.assert_array_equal(record["velocity_command_b"], record["obs"][..., held])
+        summary = json.loads((out / "summary.json").read_text())[engine]["velocity"]
+        assert summary["counted_steps"] == int((record["episode_step"][1:] >= 100).sum())
+        tracking = velocity_tracking(record, skip_s=0.1)  # steps 9 to 48 of the 50, both commands of the schedule
+        error = (vel_b[1:] - record["velocity_command_b"][:-1])[record["episode_step"][1:] >= 10]
+        assert tracking["counted_steps"] == error.shape[0] == 40 * 2
+        np.testing.assert_allclose(list(tracking["track_rms"].values()), np.sqrt((error ** 2).mean(0)), rtol=1e-5)
 
 
 def test_runner_refuses_what_it_does_not_know(export, tmp_path):

@@ -63,3 +63,42 @@ def test_the_terrain_table():
     assert "by_command" not in final["velocity"]["nominal"] and final["velocity"]["push"]["survival"] == 0.97
     assert "levels" not in final["terrain"]["grid"]["by_type"]["flat"] and final["terrain"]["climb"] == climb
     assert final["task_return"] == pytest.approx(950.0)
+
+
+def test_run_folders_summarise_as_a_grid_s_runs(tmp_path):
+    import json
+
+    import yaml
+
+    from lap_warp.errors import LapWarpError
+
+    folders = []
+    for seed in (1, 2):
+        folder = tmp_path / f"run{seed}"
+        folder.mkdir()
+        (folder / "config.yaml").write_text(yaml.safe_dump(
+            {"task": "a1_velocity", "env": {"num_envs": 4096, "seed": seed}, "runner": {"num_steps_per_env": 24}}))
+        final = {"iteration": 999, "env_steps": 98304000, "episodes": 256, "task_return": 950.0 + seed,
+                 "fall_share": 0.0, "walks": True, "velocity": velocity(0.1, seed, 0.97)}
+        (folder / "eval.jsonl").write_text(json.dumps({"iteration": 99, "task_return": 300.0}) + "\n"
+                                           + json.dumps(final) + "\n")
+        (folder / "progress.jsonl").write_text(json.dumps({"iteration": 0, "time": 1798122015.7}) + "\n")
+        folders.append(str(folder))
+    out = tmp_path / "velocity.json"
+    common = ["--group", "velocity", "--budget", "4096x1000", "--card", "NVIDIA H200", "--commit", "abc1234"]
+    with pytest.raises(LapWarpError, match="--rows names 1 rows for 2 run folders"):
+        summary.main(["runs", *folders, *common, "--rows", "a", "--out", str(out)])
+    with pytest.raises(LapWarpError, match=r"no config.yaml \(not a train.py run folder"):
+        summary.main(["runs", *folders, str(tmp_path), *common, "--out", str(out)])
+    assert not out.exists()  # nothing written before every folder is read
+    summary.main(["runs", *folders, *common, "--out", str(out)])
+    data = summary.load_summaries([out])[("velocity", "4096x1000")]
+    first = data["runs"][0]
+    assert {k: first[k] for k in ("task", "seed", "num_envs", "iterations", "steps_per_iteration", "card", "commit",
+                                  "date")} == {"task": "a1_velocity", "seed": 1, "num_envs": 4096, "iterations": 1000,
+                                               "steps_per_iteration": 98304, "card": "NVIDIA H200",
+                                               "commit": "abc1234", "date": "2026-12-24 14:20"}
+    assert [e["iteration"] for e in first["evals"]] == [99, 999]
+    assert "by_command" not in first["evals"][-1]["velocity"]["nominal"]
+    rows = deploy_tables.velocity_table(data).splitlines()
+    assert rows[2].startswith("| a1_velocity | 2 | 0.100 ± 0.000 |") and rows[2].endswith("| 0 of 2 |")

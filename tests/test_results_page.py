@@ -47,3 +47,20 @@ def test_the_full_report_is_the_summarys(tmp_path):
     linked = {line.split("(img/")[1].rstrip(")") for line in (tmp_path / "report.md").read_text().splitlines()
               if line.startswith("![")}
     assert linked == figures  # every figure the report shows is committed, and no other
+
+
+VELOCITY = {("velocity", "4096x1000"): ROOT / "docs/results/velocity.json",
+            ("velocity", "4096x500"): ROOT / "docs/results/velocity_tuning.json"}
+
+
+def test_the_results_page_shows_the_velocity_summaries_tables():
+    from lap_warp.reproduce import deploy_tables
+
+    page = (ROOT / "docs/results.md").read_text()
+    for key, path in VELOCITY.items():
+        data = summary.load_summaries([path])[key]
+        for table in (deploy_tables.velocity_table(data), summary.final_table(data)):
+            assert table in page, f"docs/results.md: a table of {path.name} is not the one it gives"
+        changed = copy.deepcopy(data)
+        changed["runs"][0]["evals"][-1]["velocity"]["push"]["survival"] -= 0.1
+        assert deploy_tables.velocity_table(changed) not in page

@@ -179,7 +179,9 @@ def engine_line(engine: str, s: dict) -> str:
         scored = f"first episodes: none ended in {s['steps']} steps; "
     line = (f"[lap-warp] {engine:>6}: {scored}task reward/step {fmt(s['task_reward_per_step'])}, style/step "
             f"{fmt(s['style_reward_per_step'])}, speed {s['forward_speed_mean']:.3f} m/s, falls {s['falls']}; "
-            f"solver {solver['iterations']} / {solver['ls_iterations']} iterations, tolerance {solver['tolerance']:g}")
+            + (f"tracking rms vx {fmt(r['vx'])} vy {fmt(r['vy'])} m/s wz {fmt(r['wz'])} rad/s; "
+               if (r := (s.get("velocity") or {}).get("track_rms")) else "")
+            + f"solver {solver['iterations']} / {solver['ls_iterations']} iterations, tolerance {solver['tolerance']:g}")
     if "mujoco_warnings" in s:
         warnings = ", ".join(f"{name} x{n}" for name, n in s["mujoco_warnings"].items())
         line += f"; MuJoCo warnings: {warnings or 'none'}"

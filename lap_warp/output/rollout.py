@@ -46,6 +46,7 @@ import torch
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.learn.evaluation import record_falls, scores_of_record
+from lap_warp.learn.velocity_eval import held_command_term
 from lap_warp.paths import resolve_path
 from lap_warp.prior.demos import model_checksum
 from lap_warp.sim.capacity import free_memory
@@ -116,6 +117,7 @@ class Recorder:
         self.gear = torch.tensor(mjm.actuator_gear[:, 0], dtype=torch.float32, device=task.device)
         self.ctrl_low, self.ctrl_high = (t.to(task.device) for t in ctrl_limits(task))
         self.steps: dict[str, list[torch.Tensor]] = {}
+        self.held_command = held_command_term(task)
 
     def _add(self, key: str, value: torch.Tensor) -> None:
         self.steps.setdefault(key, []).append(value.detach().clone())
@@ -136,6 +138,10 @@ class Recorder:
         speeds = [(r.base.lin_vel_w[:, :2] * heading).sum(-1) for r in t.robots.values()]
         self._add("forward_speed", torch.stack(speeds).mean(0))
         self._add("foot_force", torch.cat([r.foot_forces for r in t.robots.values()], -1))
+        if self.held_command is not None:  # a body-frame velocity command: what its tracking is judged on
+            self._add("velocity_command_b", self.held_command.command)
+            base = t.robot.base
+            self._add("base_vel_b", torch.cat((base.lin_vel_b[:, :2], base.ang_vel_b[:, 2:]), -1))
         for key, value in t.recorded_state().items():
             self._add(key, value)
 
@@ -296,7 +302,26 @@ def summarize(record: dict, style_term: str = "style") -> dict:
         "capacity_resets": int(record["capacity_overflow"].sum()),
         "falls_per_world_episode": float(falls.sum() / (done.sum() + (~done[-1]).sum())),
     }
+    if "velocity_command_b" in record:
+        summary["velocity"] = velocity_tracking(record)
     return summary
+
+
+# The steps of each episode's start left out of the tracking (the start from rest), as in the evaluation.
+TRACKING_SKIP_S = 1.0
+
+
+def velocity_tracking(record: dict, skip_s: float = TRACKING_SKIP_S) -> dict:
+    """The RMS of the base's body-frame velocity after each step (forward, lateral, yaw rate) against
+    the step's command, over every world's steps from ``skip_s`` into its episode on: the evaluation's
+    ``track_rms``, and the deploy runner's, of the commands the rollout held. A step that ends an
+    episode is not counted (the state after it is the next episode's start)."""
+    after = record["episode_step"][1:]  # the state after step t is the one recorded before step t + 1
+    counted = after >= int(round(skip_s / float(record["control_dt"])))
+    error = (record["base_vel_b"][1:] - record["velocity_command_b"][:-1]).astype(np.float64)[counted]
+    rms = np.sqrt((error ** 2).mean(0)) if error.size else [None] * 3
+    return {"skip_s": skip_s, "counted_steps": int(counted.sum()),
+            "track_rms": {axis: None if v is None else float(v) for axis, v in zip(("vx", "vy", "wz"), rms)}}
 
 
 def _mean_or_none(record: dict, key: str):

@@ -11,6 +11,11 @@ is enough to write the report and its figures again:
 
     python -m lap_warp.reproduce.summary compact OUT --card "NVIDIA H100 80GB HBM3" --out summary.json
     python -m lap_warp.reproduce.summary report docs/results/paper_grid.json --out docs/results
+
+Runs trained by hand (``train.py`` run folders) are summarised likewise, under a group and a budget:
+
+    python -m lap_warp.reproduce.summary runs logs/a1_velocity/<run> ... --group velocity --budget 4096x1000 \\
+        --card "NVIDIA H200" --commit <commit> --out summary.json
 """
 
 from __future__ import annotations
@@ -18,11 +23,13 @@ from __future__ import annotations
 import argparse
 import json
 import tarfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from lap_warp.errors import LapWarpError
+from lap_warp.files import check_output_file
 from lap_warp.reproduce import claims, deploy_tables, stats
 from lap_warp.reproduce import groups as g
 from lap_warp.reproduce.claims import expert_return, final_eval
@@ -260,6 +267,37 @@ def compact(out: Path, jobs: list[g.Job] = (), card: str | None = None) -> dict:
             "runs": runs}
 
 
+def run_folder_record(run_dir: Path, group: str, budget: str, card: str | None = None, commit: str | None = None,
+                      row: str | None = None) -> dict:
+    """A ``train.py`` run folder (its config.yaml, eval.jsonl and progress.jsonl) as a compact record
+    of ``group`` at ``budget``: runs trained outside a grid, summarised as the grid's are. ``row``:
+    the row the tables show it in (default: its task), e.g. a variant trained with other overrides."""
+    import yaml
+
+    config_path, eval_path = run_dir / "config.yaml", run_dir / "eval.jsonl"
+    for path in (config_path, eval_path):
+        if not path.is_file():
+            raise LapWarpError(f"{run_dir}: no {path.name} (not a train.py run folder with evaluations)")
+    try:
+        config = yaml.safe_load(config_path.read_text())
+        evals = [json.loads(line) for line in eval_path.read_text().splitlines() if line.strip()]
+        env, runner = config["env"], config["runner"]
+        steps = env["num_envs"] * runner["num_steps_per_env"]
+    except (ValueError, KeyError, TypeError, yaml.YAMLError) as e:
+        raise LapWarpError(f"{run_dir}: unreadable config.yaml or eval.jsonl ({e})") from None
+    if not evals:
+        raise LapWarpError(f"{eval_path}: no evaluation")
+    progress = run_dir / "progress.jsonl"
+    first = progress.read_text().split("\n", 1)[0] if progress.is_file() else ""
+    started = json.loads(first).get("time") if first.strip() else None
+    last = max(e["iteration"] for e in evals)
+    run = {"group": group, "budget": budget, "task": row or config["task"], "seed": env["seed"],
+           "num_envs": env["num_envs"], "iterations": last + 1, "steps_per_iteration": steps, "card": card,
+           "commit": commit or "not recorded",
+           "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime(started)) if started else None, "evals": evals}
+    return compact_run(run, {})
+
+
 def dumps(summary: dict) -> str:
     """One run a line: small, and a change to one run is one line of a diff."""
     body = ",\n".join(json.dumps(r, separators=(",", ":")) for r in summary["runs"])
@@ -291,6 +329,16 @@ def main(argv=None) -> None:
     c.add_argument("grid", help="the folder given to python -m lap_warp.reproduce --out")
     c.add_argument("--card", help="the card of the runs that do not record one")
     c.add_argument("--out", required=True, help="the summary's JSON file")
+    f = sub.add_parser("runs", help="train.py run folders as one compact summary of a group and budget")
+    f.add_argument("runs", nargs="+", help="run folders (logs/<task>/<run>), each with config.yaml and eval.jsonl")
+    f.add_argument("--group", required=True, help="the group the runs are reported under, e.g. velocity")
+    f.add_argument("--budget", required=True, help="the budget they are reported under, e.g. 4096x1000")
+    f.add_argument("--rows", nargs="+", help="the row the tables show each run in, one per run folder "
+                   "(default: each run's task), e.g. variants trained with other overrides")
+    f.add_argument("--card", help="the card they ran on")
+    f.add_argument("--commit", help="the code they ran")
+    f.add_argument("--what", default="train.py runs", help="the summary's one-line description")
+    f.add_argument("--out", required=True, help="the summary's JSON file")
     r = sub.add_parser("report", help="report.md and its figures from summaries")
     r.add_argument("summaries", nargs="+")
     r.add_argument("--out", required=True, help="folder of report.md and img/")
@@ -305,6 +353,17 @@ def main(argv=None) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(dumps(compact(grid, card=args.card)))
         print(f"summary: {out}")
+        return
+    if args.command == "runs":
+        rows = args.rows or [None] * len(args.runs)
+        if len(rows) != len(args.runs):
+            raise LapWarpError(f"--rows names {len(rows)} rows for {len(args.runs)} run folders; give one per run")
+        records = [run_folder_record(Path(run), args.group, args.budget, args.card, args.commit, row)
+                   for run, row in zip(args.runs, rows)]
+        check_output_file(out, "--out")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(dumps({"what": args.what, "runs": records}))
+        print(f"summary: {out} ({len(records)} runs)")
         return
     if not stats.available():
         raise LapWarpError(stats.MISSING)
