@@ -367,6 +367,21 @@ def test_a1_velocity_trains_two_iterations(tmp_path):
                         "runner.hidden_dims=[16, 16]", "eval.num_envs=0"])
     state = torch.load(run / "model_1.pt", weights_only=False)
     assert state["iter"] == 1 and state["infos"]["task"] == "a1_velocity"
+    # Played without its randomisation, the critic sees fewer privileged inputs (no draws): the policy
+    # loads and acts as trained, the whole runner (a resume) is refused in one line.
+    from lap_warp.config import parse_overrides
+    from lap_warp.learn.rl import load_runner
+    from lap_warp.registry import get_task
+    from lap_warp.task_cfg import configured
+
+    entry = get_task("a1_velocity")
+    cfg = entry.make_cfg()
+    off = [f"events.{name}=null" for name in cfg.events if name != "start_state"]
+    cfg = configured(cfg, [parse_overrides(["env.num_envs=2", "runner.hidden_dims=[16, 16]", *off])])
+    task, runner = load_runner(entry.task_class, cfg, "cpu", run / "model_1.pt", "a1_velocity")
+    torch.testing.assert_close(runner.alg.actor.state_dict()["mlp.0.weight"], state["actor_state_dict"]["mlp.0.weight"])
+    with pytest.raises(LapWarpError, match="does not fit this task's networks"):
+        runner.load_checkpoint(run / "model_1.pt")
 
 
 def test_a_velocity_step_makes_no_host_round_trip(monkeypatch):

@@ -290,12 +290,14 @@ class Runner(OnPolicyRunner):
         atomic_torch_save(state, path)
         self.logger.save_model(path, self.current_learning_iteration)
 
-    def load_checkpoint(self, path: Path) -> int:
-        """Load weights, optimiser and iteration; returns the next iteration."""
+    def load_checkpoint(self, path: Path, policy_only: bool = False) -> int:
+        """Load weights, optimiser and iteration; returns the next iteration. ``policy_only``: the
+        actor alone, for a runner that only acts (play, the viewers): the critic's inputs may differ
+        there (privileged terms of events left out) without changing the policy's."""
         state = read_checkpoint(path, self.device)
         check_checkpoint_task(path, self.task_name, state)
         try:
-            self.alg.load(state, None, True)
+            self.alg.load(state, {"actor": True} if policy_only else None, True)
         except RuntimeError as e:
             raise LapWarpError(f"checkpoint {path} does not fit this task's networks: {_first_mismatch(e)}") from None
         # rsl-rl stores the iteration it saved at; training resumes after it.
@@ -404,12 +406,12 @@ def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
 
 
 def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
-    """The task and a runner holding the checkpoint's networks, as train.py builds them."""
+    """The task and a runner holding the checkpoint's policy, as train.py builds them, to act."""
     task = task_class(cfg, device)
     env = RslRlVecEnv(task, to_dict(cfg))
     runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
     runner.task_name = task_name
-    runner.load_checkpoint(checkpoint)
+    runner.load_checkpoint(checkpoint, policy_only=True)
     return task, runner
 
 

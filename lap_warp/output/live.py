@@ -62,7 +62,7 @@ class CheckpointPolicy:
             return None
         newest = found[-1]
         try:
-            self.runner.load_checkpoint(newest)
+            self.runner.load_checkpoint(newest, policy_only=True)
         except (LapWarpError, OSError, RuntimeError, EOFError) as e:  # a file being replaced, or networks that differ
             line = f"[lap-warp] viewer: kept {self.checkpoint.name}; {newest.name} did not load: {e}"
             if line != self.error:
