@@ -12,10 +12,10 @@ their task return sums): legged_gym's velocity-task terms and scales (``LeggedRo
 tracking 1.0 and 0.5 with sigma 0.25, i.e. std 0.5; vertical velocity -2; roll / pitch rate
 -0.05; torques -1e-5; joint accelerations -2.5e-7; action rate -0.01; feet air time 1.0
 with a 0.5 s threshold; collisions -1, here trunk, hips and thighs on the floor), with the flat
-orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0). Two stance terms
-of the A1's own (``stance_rewards``): the abduction joints' distance from the standing pose (-0.5,
-as Isaac Lab's H1 tasks hold their hip joints with a joint-deviation term) and the trunk's from its standing height, 0.27 m (-100,
-legged_gym's ``base_height``, there weighted 0).
+orientation weight of its flat-ground ANYmal task (-5; the base leaves it at 0). Two stance
+terms of the A1's own (``stance_rewards``): the abduction joints' distance from the standing
+pose (-0.5, as Isaac Lab's H1 tasks hold their hip joints with a joint-deviation term) and the
+trunk's from its standing height, 0.27 m (-100, legged_gym's ``base_height``, there weighted 0).
 legged_gym multiplies its scales by its 0.02 s step; here the weights are per control
 step as given, so the terms keep legged_gym's ratios and the whole reward is 50 times
 its per-step size (PPO normalises the advantages, so the policy's update does not see
@@ -153,7 +153,7 @@ def velocity_rewards(undesired_bodies: list[str], style_weight: float = 0.0, sty
 def stance_rewards() -> dict[str, RewardTermCfg]:
     """The A1's stance: abduction joints near the standing pose and the trunk near its standing height.
     Without them the torque-controlled gait crouches with its rear legs splayed, close to the fall limit
-    (docs/tasks.md has the runs with and without them)."""
+    (docs/results.md, "Velocity commands", has runs with and without them)."""
     return {
         "hip_deviation": RewardTermCfg("joint_deviation_l2", HIP_DEVIATION_WEIGHT,
                                        {"joints": [f"{leg}_hip_joint" for leg in a1.LEGS]}),

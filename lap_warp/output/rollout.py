@@ -50,6 +50,7 @@ from lap_warp.learn.velocity_eval import held_command_term
 from lap_warp.paths import resolve_path
 from lap_warp.prior.demos import model_checksum
 from lap_warp.sim.capacity import free_memory
+from lap_warp.task_cfg import EvalCfg
 
 OBS_GROUP = "policy"
 
@@ -307,11 +308,7 @@ def summarize(record: dict, style_term: str = "style") -> dict:
     return summary
 
 
-# The steps of each episode's start left out of the tracking (the start from rest), as in the evaluation.
-TRACKING_SKIP_S = 1.0
-
-
-def velocity_tracking(record: dict, skip_s: float = TRACKING_SKIP_S) -> dict:
+def velocity_tracking(record: dict, skip_s: float = EvalCfg.velocity_skip_s) -> dict:
     """The RMS of the base's body-frame velocity after each step (forward, lateral, yaw rate) against
     the step's command, over every world's steps from ``skip_s`` into its episode on: the evaluation's
     ``track_rms``, and the deploy runner's, of the commands the rollout held. A step that ends an

@@ -278,23 +278,20 @@ def run_folder_record(run_dir: Path, group: str, budget: str, card: str | None =
     for path in (config_path, eval_path):
         if not path.is_file():
             raise LapWarpError(f"{run_dir}: no {path.name} (not a train.py run folder with evaluations)")
+    progress = run_dir / "progress.jsonl"
     try:
         config = yaml.safe_load(config_path.read_text())
         evals = [json.loads(line) for line in eval_path.read_text().splitlines() if line.strip()]
-        env, runner = config["env"], config["runner"]
-        steps = env["num_envs"] * runner["num_steps_per_env"]
-    except (ValueError, KeyError, TypeError, yaml.YAMLError) as e:
-        raise LapWarpError(f"{run_dir}: unreadable config.yaml or eval.jsonl ({e})") from None
-    if not evals:
-        raise LapWarpError(f"{eval_path}: no evaluation")
-    progress = run_dir / "progress.jsonl"
-    first = progress.read_text().split("\n", 1)[0] if progress.is_file() else ""
-    started = json.loads(first).get("time") if first.strip() else None
-    last = max(e["iteration"] for e in evals)
-    run = {"group": group, "budget": budget, "task": row or config["task"], "seed": env["seed"],
-           "num_envs": env["num_envs"], "iterations": last + 1, "steps_per_iteration": steps, "card": card,
-           "commit": commit or "not recorded",
-           "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime(started)) if started else None, "evals": evals}
+        first = progress.read_text().split("\n", 1)[0] if progress.is_file() else ""
+        started = json.loads(first).get("time") if first.strip() else None  # the run's first iteration
+        env = config["env"]
+        run = {"group": group, "budget": budget, "task": row or config["task"], "seed": env["seed"],
+               "num_envs": env["num_envs"], "iterations": max(e["iteration"] for e in evals) + 1,
+               "steps_per_iteration": env["num_envs"] * config["runner"]["num_steps_per_env"], "card": card,
+               "commit": commit or "not recorded",
+               "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime(started)) if started else None, "evals": evals}
+    except (ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError) as e:
+        raise LapWarpError(f"{run_dir}: unreadable config.yaml, eval.jsonl or progress.jsonl ({e!r})") from None
     return compact_run(run, {})
 
 
