@@ -408,11 +408,16 @@ def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
 def load_runner(task_class, cfg, device: str, checkpoint: Path, task_name: str):
     """The task and a runner holding the checkpoint's policy, as train.py builds them, to act."""
     task = task_class(cfg, device)
+    return task, policy_runner(task, cfg, device, checkpoint, task_name)
+
+
+def policy_runner(task, cfg, device: str, checkpoint: Path, task_name: str) -> Runner:
+    """A runner on ``task``'s worlds holding the checkpoint's policy (and curricula), to act."""
     env = RslRlVecEnv(task, to_dict(cfg))
     runner = Runner(env, runner_dict(cfg.runner), log_dir=None, device=device)
     runner.task_name = task_name
     runner.load_checkpoint(checkpoint, policy_only=True)
-    return task, runner
+    return runner
 
 
 # Written into a run folder when its training ends as asked (not when it is stopped or fails).
