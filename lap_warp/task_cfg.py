@@ -122,6 +122,9 @@ class RewardTermCfg:
     weight: float = 1.0
     params: dict[str, Any] = field(default_factory=dict)
     robot: str = ""
+    # Added after the step's sum is clipped at 0 (``TaskCfg.positive_reward``), as legged_gym adds its
+    # termination term: a penalty for falling that the clip would otherwise hide.
+    after_clip: bool = False
 
 
 @dataclass

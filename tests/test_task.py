@@ -51,6 +51,21 @@ def test_reward_weights_applied_and_zero_terms_skipped(fresh_a1, zero_action):
     assert "alive" not in manager.terms
 
 
+def test_a_term_after_the_clip_is_a_penalty_the_clip_does_not_hide(fresh_a1, zero_action, monkeypatch):
+    task = fresh_a1
+    task.step(zero_action + 0.3)
+    valid = torch.ones(task.num_envs, dtype=torch.bool)
+    fell = torch.zeros(task.num_envs, dtype=torch.bool)
+    fell[0] = True
+    monkeypatch.setattr(type(task), "terminated", property(lambda self: fell), raising=False)
+    monkeypatch.setattr(task.cfg, "positive_reward", True)
+    terms = {"torque_l2": -100.0, "fall": RewardTermCfg("fell", -10.0, after_clip=True)}
+    clipped = RewardManager(task, terms).compute(valid)  # the torques alone sum below 0: clipped to 0
+    torch.testing.assert_close(clipped, torch.where(fell, -10.0, 0.0))
+    terms["fall"] = RewardTermCfg("fell", -10.0)  # inside the clip: the fall costs nothing
+    torch.testing.assert_close(RewardManager(task, terms).compute(valid), torch.zeros(task.num_envs))
+
+
 def test_unknown_reward_term_rejected(fresh_a1):
     with pytest.raises(LapWarpError, match=r"unknown reward term.*'speed'.*available.*planar_velocity_tracking"):
         RewardManager(fresh_a1, {"speed": 1.0})

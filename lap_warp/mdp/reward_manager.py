@@ -13,7 +13,8 @@ several robots, a term with no robot is the mean over them, and the key
 term is monitored (evaluated and logged, not rewarded); an unknown name or
 parameter is an error that says what is valid. With ``TaskCfg.positive_reward`` the
 step's sum is clipped at 0 from below (legged_gym's ``only_positive_rewards``); the terms'
-sums are logged unclipped.
+sums are logged unclipped. A term with ``after_clip`` is added after that clip, as legged_gym
+adds its termination term: a penalty for falling that the clip would otherwise hide.
 """
 
 from __future__ import annotations
@@ -50,10 +51,11 @@ def available_terms(task_class: type) -> dict[str, Callable]:
 
 
 def _spec(value=0.0) -> SimpleNamespace:
-    """A term config (func, weight, params, robot) of a ``RewardTermCfg`` or a bare weight."""
+    """A term config (func, weight, params, robot, after_clip) of a ``RewardTermCfg`` or a bare weight."""
     if isinstance(value, (int, float)):
-        return SimpleNamespace(func="", weight=float(value), params={}, robot="")
-    return SimpleNamespace(func=value.func, weight=value.weight, params=dict(value.params), robot=value.robot)
+        return SimpleNamespace(func="", weight=float(value), params={}, robot="", after_clip=False)
+    return SimpleNamespace(func=value.func, weight=value.weight, params=dict(value.params), robot=value.robot,
+                           after_clip=bool(value.after_clip))
 
 
 class RewardManager:
@@ -67,6 +69,7 @@ class RewardManager:
         for name in monitor:
             specs.setdefault(name, _spec())
         self.weights = {name: float(spec.weight) for name, spec in specs.items() if float(spec.weight) != 0.0}
+        self.after_clip = [name for name in self.weights if specs[name].after_clip]
         # Monitored terms are evaluated and logged with weight 0 (e.g. the style
         # reward of a policy not trained on it).
         evaluated = list(self.weights) + [m for m in monitor if m not in self.weights]
@@ -157,10 +160,14 @@ class RewardManager:
         self.rollout_sums += values.mean(1)
         for name, value in self.last_values.items():  # term by term, in order: the sum's rounding as ever
             weight = self.weights.get(name, 0.0)
-            if weight:
+            if weight and name not in self.after_clip:
                 total += weight * value
         self.rollout_steps += 1
-        return total.clamp(min=0.0) if self.positive else total
+        if self.positive:
+            total = total.clamp(min=0.0)
+        for name in self.after_clip:
+            total += self.weights[name] * self.last_values[name]
+        return total
 
     def reset(self, mask: torch.Tensor) -> None:
         """Start the episode sums afresh in the worlds of ``mask``, and the terms' own state."""

@@ -31,6 +31,13 @@ def alive(task, robot) -> torch.Tensor:
 
 
 @term
+def fell(task, robot) -> torch.Tensor:
+    """1 at the step that ends in a fall (a termination term, not the time-out): with a negative weight
+    and ``after_clip``, legged_gym's termination penalty."""
+    return task.terminated.float()
+
+
+@term
 def torque_l2(task, robot) -> torch.Tensor:
     """Squared norm of the robot's motor commands (use a negative weight)."""
     return task.sim.ctrl[:, robot.actuator_ids].square().sum(-1)
