@@ -107,6 +107,10 @@ def resolve_task_cfg(args, notify=print, evaluates: bool = False) -> tuple[str, 
     updates = ([{"runner": {"preset": preset}}] if preset is not None else []) \
         + [load_yaml(path) for path in args.config] + [parse_overrides(args.set)]
     cfg = configured(cfg, updates)
+    if getattr(args, "no_randomization", False):
+        from lap_warp.mdp.events import nominal_events
+
+        cfg.events = nominal_events(cfg.events)
     device = args.device or default_device()
     check_device(device)
 

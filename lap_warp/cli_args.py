@@ -30,6 +30,9 @@ def add_task_args(parser: argparse.ArgumentParser, several_sizes: bool = False) 
                         help="config overrides, e.g. --set rewards.task=1.0 env.num_envs=4096")
     parser.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                         help="module or .py file that registers extra tasks (repeatable)")
+    parser.add_argument("--no_randomization", action="store_true",
+                        help="leave out the event terms that randomise the worlds (friction, mass, motor strength, "
+                             "latency, pushes, ...), keeping those that start or place them; observation noise stays")
 
 
 def run_main(main: Callable[[], None]) -> None:

@@ -367,18 +367,18 @@ def test_a1_velocity_trains_two_iterations(tmp_path):
                         "runner.hidden_dims=[16, 16]", "eval.num_envs=0"])
     state = torch.load(run / "model_1.pt", weights_only=False)
     assert state["iter"] == 1 and state["infos"]["task"] == "a1_velocity"
-    # Played without its randomisation, the critic sees fewer privileged inputs (no draws): the policy
-    # loads and acts as trained, the whole runner (a resume) is refused in one line.
-    from lap_warp.config import parse_overrides
+    # Played without its randomisation (--no_randomization: the start state's event alone), the critic
+    # sees fewer privileged inputs (no draws): the policy loads and acts as trained, the whole runner
+    # (a resume) is refused in one line.
+    from lap_warp.cli import resolve_task_cfg
     from lap_warp.learn.rl import load_runner
-    from lap_warp.registry import get_task
-    from lap_warp.task_cfg import configured
+    from lap_warp.learn.train_args import parse_args
 
-    entry = get_task("a1_velocity")
-    cfg = entry.make_cfg()
-    off = [f"events.{name}=null" for name in cfg.events if name != "start_state"]
-    cfg = configured(cfg, [parse_overrides(["env.num_envs=2", "runner.hidden_dims=[16, 16]", *off])])
-    task, runner = load_runner(entry.task_class, cfg, "cpu", run / "model_1.pt", "a1_velocity")
+    args = parse_args(["--task", "a1_velocity", "--device", "cpu", "--num_envs", "2", "--no_randomization",
+                       "--set", "runner.hidden_dims=[16, 16]"])
+    _, task_class, cfg, _ = resolve_task_cfg(args, notify=lambda line: None)
+    assert list(cfg.events) == ["start_state"]
+    task, runner = load_runner(task_class, cfg, "cpu", run / "model_1.pt", "a1_velocity")
     torch.testing.assert_close(runner.alg.actor.state_dict()["mlp.0.weight"], state["actor_state_dict"]["mlp.0.weight"])
     with pytest.raises(LapWarpError, match="does not fit this task's networks"):
         runner.load_checkpoint(run / "model_1.pt")

@@ -34,7 +34,7 @@ import math
 import torch
 
 from lap_warp.math_utils import quat_rotate_inverse
-from lap_warp.mdp.events import randomizes
+from lap_warp.mdp.events import nominal_events
 from lap_warp.task_cfg import EventTermCfg
 
 GRID_VX = (-0.5, 0.0, 0.5, 1.0)  # m/s, forward
@@ -115,7 +115,7 @@ def velocity_cfgs(eval_cfg) -> dict:
     (``None``: the set runs on the evaluation worlds themselves; absent: not run)."""
     events = eval_cfg.events
     nominal = copy.deepcopy(eval_cfg)
-    nominal.events = {k: v for k, v in events.items() if not randomizes(v, f"events.{k}")}  # the start state stays
+    nominal.events = nominal_events(events)  # the start state stays
     push = copy.deepcopy(eval_cfg)
     push.events = {k: v for k, v in events.items() if v.func != PUSH_TERM} | {"eval_push": push_event_cfg(eval_cfg.eval)}
     if nominal.events.keys() == events.keys():

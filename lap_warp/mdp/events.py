@@ -126,6 +126,11 @@ def randomizes(cfg, where: str = "events") -> bool:
     return not (getattr(cls, "restarts_worlds", False) or getattr(cls, "places_worlds", False))
 
 
+def nominal_events(terms: dict, where: str = "events") -> dict:
+    """The event terms that start or place the worlds, without those that randomise them."""
+    return {name: cfg for name, cfg in terms.items() if not randomizes(cfg, f"{where}.{name}")}
+
+
 def uses_friction(terms: dict) -> bool:
     """Whether the events change the friction per world (the simulation is built for it)."""
     return any(cfg.func == "foot_friction" for cfg in terms.values())
