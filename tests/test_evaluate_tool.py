@@ -16,8 +16,8 @@ def run(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("logs")
     return run_training(["--task", "a1_velocity", "--device", "cpu", "--num_envs", "2", "--max_iterations", "1",
-                         "--log_root", str(root), "--set", "runner.num_steps_per_env=4", "runner.hidden_dims=[16, 16]",
-                         "eval.num_envs=0"])
+                         "--seed", "3", "--log_root", str(root), "--set", "runner.num_steps_per_env=4",
+                         "runner.hidden_dims=[16, 16]", "eval.at=[1.0]", *SHORT])
 
 
 def test_a_checkpoint_is_evaluated_as_training_evaluates_it(run, tmp_path, capsys):
@@ -32,6 +32,11 @@ def test_a_checkpoint_is_evaluated_as_training_evaluates_it(run, tmp_path, capsy
         assert saved["velocity"][name]["episodes"] == 4
     assert saved["velocity"]["nominal"]["by_command"]
     assert "eval it 0: task return" in capsys.readouterr().out
+    # The run's seed and curricula: the figures of the training's own evaluation of this checkpoint.
+    trained = json.loads((run / "eval.jsonl").read_text().splitlines()[-1])
+    for key in ("task_return", "fall_share", "episode_length"):
+        assert saved[key] == trained[key], key
+    assert saved["velocity"]["push"]["track_rms"] == trained["velocity"]["push"]["track_rms"]
     # Seeded: the same worlds and draws give the same figures.
     again = evaluate.main(["--task", "a1_velocity", "--checkpoint", str(run / "model_0.pt"), "--device", "cpu",
                            "--set", *SHORT, "eval.velocity=off"])

@@ -10,8 +10,9 @@ worlds, 256 by default, 32 on the CPU), and for a task with a velocity command
 the velocity sets (the command grid's tracking with randomisation off, the
 falls with it off and on, the push test; ``eval.velocity=off`` leaves them
 out), and for a terrain task the terrain sets. The worlds take the
-checkpoint's curricula (command ranges, terrain levels), and the policy acts
-as at the end of training. --checkpoint is a file, a run folder or 'latest'
+checkpoint's curricula (command ranges, terrain levels) and the run's seed,
+and the policy acts as at the end of training: the same settings on the same
+device give the figures of the training's own evaluation at that checkpoint. --checkpoint is a file, a run folder or 'latest'
 (the newest finished run of the task under --log_root), as play.py's; the
 task's config is its registered one with --config and --set applied, the
 network sizes the run's. It prints the training's eval line; --out writes
@@ -35,7 +36,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", required=True, help="a checkpoint file, a run folder, or 'latest'")
     p.add_argument("--log_root", default="logs", help="where 'latest' looks (default: logs)")
     p.add_argument("--device", help="'cpu' or 'cuda:K' (default: the GPU if present, else the CPU)")
-    p.add_argument("--seed", type=int, help="the seed of the run; the evaluation worlds draw with it + eval.seed_offset")
+    p.add_argument("--seed", type=int, help="the evaluation worlds draw with this + eval.seed_offset (default: the "
+                   "run's seed, as its training's evaluations drew)")
     p.add_argument("--config", action="append", default=[], help="YAML file of config overrides (repeatable)")
     p.add_argument("--set", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. eval.num_envs=1024 eval.velocity=off")
@@ -70,6 +72,8 @@ def main(argv=None) -> dict:
                                  notify=notices.append)
     check_checkpoint_task(checkpoint, name)
     apply_run_networks(cfg, checkpoint, args.set)
+    if args.seed is None:  # the run's seed: its evaluation worlds are the training's own
+        cfg.env.seed = run_seed(checkpoint, cfg.env.seed)
     for notice in notices:
         print(notice)
 
@@ -87,6 +91,17 @@ def main(argv=None) -> dict:
         print(f"[lap-warp] wrote {args.out}")
     print(f"[lap-warp] evaluated in {time.time() - started:.1f} s")
     return result
+
+
+def run_seed(checkpoint: Path, default: int) -> int:
+    """The seed in the run's saved config (config.yaml beside the checkpoint), else ``default``."""
+    import yaml
+
+    saved = checkpoint.parent / "config.yaml"
+    if not saved.is_file():
+        return default
+    seed = ((yaml.safe_load(saved.read_text()) or {}).get("env") or {}).get("seed")
+    return default if seed is None else int(seed)
 
 
 if __name__ == "__main__":
