@@ -30,6 +30,7 @@ import numpy as np
 
 from lap_warp.errors import LapWarpError
 from lap_warp.files import check_output_file
+from lap_warp.learn.evaluation import read_evals
 from lap_warp.reproduce import claims, deploy_tables, stats
 from lap_warp.reproduce import groups as g
 from lap_warp.reproduce.claims import expert_return, final_eval
@@ -278,10 +279,12 @@ def run_folder_record(run_dir: Path, group: str, budget: str, card: str | None =
     for path in (config_path, eval_path):
         if not path.is_file():
             raise LapWarpError(f"{run_dir}: no {path.name} (not a train.py run folder with evaluations)")
+    evals = read_evals(run_dir)  # as the grid reads them: a cut last line skipped, a re-evaluated iteration once
+    if not evals:
+        raise LapWarpError(f"{eval_path}: no evaluation")
     progress = run_dir / "progress.jsonl"
     try:
         config = yaml.safe_load(config_path.read_text())
-        evals = [json.loads(line) for line in eval_path.read_text().splitlines() if line.strip()]
         first = progress.read_text().split("\n", 1)[0] if progress.is_file() else ""
         started = json.loads(first).get("time") if first.strip() else None  # the run's first iteration
         env = config["env"]
@@ -291,7 +294,7 @@ def run_folder_record(run_dir: Path, group: str, budget: str, card: str | None =
                "commit": commit or "not recorded",
                "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime(started)) if started else None, "evals": evals}
     except (ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError) as e:
-        raise LapWarpError(f"{run_dir}: unreadable config.yaml, eval.jsonl or progress.jsonl ({e!r})") from None
+        raise LapWarpError(f"{run_dir}: unreadable config.yaml or progress.jsonl ({e!r})") from None
     return compact_run(run, {})
 
 
