@@ -392,13 +392,16 @@ def new_run_dir(parent: Path, name: str) -> Path:
 NETWORK_FIELDS = ("hidden_dims", "activation", "obs_normalization", "privileged_critic", "log_std")
 
 
+def saved_run_config(checkpoint: Path) -> dict:
+    """The run's saved config (config.yaml beside the checkpoint) as a dict; empty where there is none."""
+    saved = checkpoint.parent / "config.yaml"
+    return (yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else {}
+
+
 def apply_run_networks(cfg, checkpoint: Path, overrides: list[str]) -> None:
     """Network sizes from the run's saved config (config.yaml beside the
     checkpoint), so a run trained with other sizes loads; --set wins."""
-    saved = checkpoint.parent / "config.yaml"
-    if not saved.is_file():
-        return
-    runner = (yaml.safe_load(saved.read_text()) or {}).get("runner") or {}
+    runner = saved_run_config(checkpoint).get("runner") or {}
     for name in NETWORK_FIELDS:
         if name in runner and not any(s.startswith(f"runner.{name}=") for s in overrides):
             value = runner[name]

@@ -95,12 +95,9 @@ def main(argv=None) -> dict:
 
 def run_seed(checkpoint: Path, default: int) -> int:
     """The seed in the run's saved config (config.yaml beside the checkpoint), else ``default``."""
-    import yaml
+    from lap_warp.learn.rl import saved_run_config
 
-    saved = checkpoint.parent / "config.yaml"
-    if not saved.is_file():
-        return default
-    seed = ((yaml.safe_load(saved.read_text()) or {}).get("env") or {}).get("seed")
+    seed = (saved_run_config(checkpoint).get("env") or {}).get("seed")
     return default if seed is None else int(seed)
 
 
