@@ -46,7 +46,7 @@ import torch
 from lap_warp.errors import LapWarpError
 from lap_warp.files import atomic_path, check_writable
 from lap_warp.learn.evaluation import record_falls, scores_of_record
-from lap_warp.learn.velocity_eval import held_command_term
+from lap_warp.learn.velocity_eval import AXES, held_command_term
 from lap_warp.paths import resolve_path
 from lap_warp.prior.demos import model_checksum
 from lap_warp.sim.capacity import free_memory
@@ -318,7 +318,7 @@ def velocity_tracking(record: dict, skip_s: float = EvalCfg.velocity_skip_s) -> 
     error = (record["base_vel_b"][1:] - record["velocity_command_b"][:-1]).astype(np.float64)[counted]
     rms = np.sqrt((error ** 2).mean(0)) if error.size else [None] * 3
     return {"skip_s": skip_s, "counted_steps": int(counted.sum()),
-            "track_rms": {axis: None if v is None else float(v) for axis, v in zip(("vx", "vy", "wz"), rms)}}
+            "track_rms": {axis: None if v is None else float(v) for axis, v in zip(AXES, rms)}}
 
 
 def _mean_or_none(record: dict, key: str):
